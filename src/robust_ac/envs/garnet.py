@@ -1,0 +1,44 @@
+"""Garnet MDPs G(n_states, n_actions) (Archibald et al. 1995; paper §7)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from robust_ac.mdp import TabularMDP
+
+REWARDS = ("paper", "random")
+
+
+def garnet(n_states: int = 12, n_actions: int = 6, branching: int | None = None,
+           reward: str = "paper", seed: int = 0, gamma: float = 0.9) -> TabularMDP:
+    """A random Garnet MDP with a uniform initial distribution.
+
+    Each ``(s, a)`` row moves to ``branching`` distinct next states (all ``n_states`` when
+    ``None``, the paper's dense kernels) with probabilities from a uniform random split of
+    [0, 1]. ``reward="paper"``: 1 for ``a1`` in ``s1`` or ``a2`` in any other state, else 0
+    (paper §7; it needs ``n_actions >= 2``). ``reward="random"``: i.i.d. uniform on [0, 1).
+    """
+    if n_states < 1 or n_actions < 1:
+        raise ValueError(f"n_states and n_actions must be >= 1, got {n_states}, {n_actions}")
+    if reward not in REWARDS:
+        raise ValueError(f"reward must be one of {REWARDS}, got {reward!r}")
+    if reward == "paper" and n_actions < 2:
+        raise ValueError("reward='paper' needs n_actions >= 2 (it rewards a1 in s1, a2 elsewhere)")
+    k = n_states if branching is None else int(branching)
+    if not 1 <= k <= n_states:
+        raise ValueError(f"branching must lie in [1, n_states={n_states}], got {branching}")
+    rng = np.random.default_rng(seed)
+    P = np.zeros((n_states, n_actions, n_states))
+    for s in range(n_states):
+        for a in range(n_actions):
+            cuts = np.sort(rng.uniform(size=k - 1))
+            probs = np.diff(np.concatenate([[0.0], cuts, [1.0]]))
+            P[s, a, rng.choice(n_states, size=k, replace=False)] = probs
+    if reward == "paper":
+        r = np.zeros((n_states, n_actions))
+        r[0, 0] = 1.0
+        r[1:, 1] = 1.0
+    else:
+        r = rng.uniform(size=(n_states, n_actions))
+    rho = np.full(n_states, 1.0 / n_states)
+    return TabularMDP(P, r, gamma, rho)

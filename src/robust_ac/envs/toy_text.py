@@ -1,0 +1,38 @@
+"""Tabular models of gymnasium's toy-text environments (Taxi, FrozenLake, CliffWalking)."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+
+from robust_ac.mdp import TabularMDP
+
+
+def from_gymnasium(env_id: str, gamma: float = 0.9, **env_kwargs: object) -> TabularMDP:
+    """The exact model of a gymnasium env that exposes ``unwrapped.P`` (e.g. ``"Taxi-v4"``).
+
+    ``P[s][a]`` lists ``(prob, next_state, reward, terminated)``; a terminating outcome moves
+    its mass to the terminal outcome (so that row of our ``P`` sums to less than 1), rewards
+    are averaged over outcomes, and ``rho`` is the env's ``initial_state_distrib``. Time
+    limits are truncation, not termination, and are ignored by the model.
+    """
+    try:
+        env = gym.make(env_id, **env_kwargs)
+    except gym.error.Error as err:
+        raise ValueError(f"unknown gymnasium env id {env_id!r}: {err}") from err
+    raw = env.unwrapped
+    model = getattr(raw, "P", None)
+    if model is None or not isinstance(env.observation_space, gym.spaces.Discrete):
+        raise ValueError(f"{env_id!r} does not expose a tabular model (unwrapped.P)")
+    n, A = int(env.observation_space.n), int(env.action_space.n)
+    P = np.zeros((n, A, n))
+    r = np.zeros((n, A))
+    for s in range(n):
+        for a in range(A):
+            for prob, s_next, reward, terminated in model[s][a]:
+                r[s, a] += prob * reward
+                if not terminated:
+                    P[s, a, int(s_next)] += prob
+    rho = np.asarray(getattr(raw, "initial_state_distrib", np.full(n, 1.0 / n)), dtype=float)
+    env.close()
+    return TabularMDP(P, r, gamma, rho / rho.sum())
