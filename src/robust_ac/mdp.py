@@ -117,7 +117,9 @@ def contaminated_resolvent_solve(mdp: TabularMDP, policy: Tensor, R: float, rhs:
 def _affine_parts(mdp: TabularMDP, policy: Tensor, R: float) -> tuple[Tensor, Tensor]:
     """``(a, b)`` with ``V = a + b · m`` for any worst value ``m`` (DESIGN.md §2)."""
     _, r_pi = policy_kernel(mdp, policy)
-    rhs = torch.stack([r_pi, torch.full_like(r_pi, mdp.gamma * R)], dim=-1)
+    # γR Σ_a π(a|s) (= γR on the simplex) keeps V = T_π V exact off the simplex too, so that
+    # autograd in any direction of π matches the policy gradient theorem.
+    rhs = torch.stack([r_pi, mdp.gamma * R * policy.sum(-1)], dim=-1)
     sol = contaminated_resolvent_solve(mdp, policy, R, rhs)
     return sol[:, 0], sol[:, 1]
 
