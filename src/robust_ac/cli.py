@@ -1,0 +1,116 @@
+"""The Hydra entry point (``train.py``, console script ``robust-ac-train``).
+
+Bad config values exit with status 2 and a one-line message (set ``HYDRA_FULL_ERROR=1`` for
+the traceback) and leave no run directory behind. In a multirun a failing job writes
+``error.txt`` into its run dir and the sweep goes on; the sweep exits non-zero at the end,
+listing the failures.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import shutil
+import sys
+import traceback
+from pathlib import Path
+from typing import Any
+
+import hydra
+from hydra.core.hydra_config import HydraConfig
+from hydra.experimental.callback import Callback
+from hydra.types import RunMode
+from omegaconf import DictConfig, OmegaConf
+
+from robust_ac.config import ConfigError, register_configs
+from robust_ac.trainer import SUMMARY, NonFiniteError, TrainingInterrupted, load_run_config
+from robust_ac.trainer import train as run_training
+
+log = logging.getLogger("robust_ac")
+CONFIG_DIR = str(Path(__file__).resolve().parents[2] / "configs")
+ERROR_FILE = "error.txt"
+
+register_configs()
+
+
+def _verbose() -> bool:
+    return os.environ.get("HYDRA_FULL_ERROR") == "1"
+
+
+def _remove_if_not_a_result(out_dir: Path) -> None:
+    """Delete a run dir that holds no training output (only Hydra's own files)."""
+    if not out_dir.exists() or (out_dir / SUMMARY).exists():
+        return
+    ours = {p.name for p in out_dir.iterdir()} - {".hydra", "train.log", "main.log"}
+    if not ours:
+        shutil.rmtree(out_dir, ignore_errors=True)
+
+
+def run(cfg: DictConfig) -> dict[str, Any] | None:
+    """Train one config in Hydra's output dir; turn known failures into clear exits."""
+    hc = HydraConfig.get()
+    out_dir = Path(hc.runtime.output_dir)
+    multirun = hc.mode == RunMode.MULTIRUN
+    if cfg.resume is not None:
+        resume_dir = Path(hydra.utils.to_absolute_path(str(cfg.resume)))
+        _remove_if_not_a_result(out_dir)
+        out_dir = resume_dir
+        saved = load_run_config(resume_dir)
+        saved.resume = str(resume_dir)
+        saved.progress = cfg.progress
+        cfg = saved
+    try:
+        summary = run_training(cfg, out_dir)
+    except ConfigError as err:
+        _remove_if_not_a_result(out_dir)
+        if multirun:
+            out_dir.mkdir(parents=True, exist_ok=True)
+            (out_dir / ERROR_FILE).write_text(str(err))
+            log.error("%s", err)
+            return None
+        if _verbose():
+            raise
+        print(f"error: {err}", file=sys.stderr)
+        sys.exit(2)
+    except TrainingInterrupted as err:
+        print(f"interrupted: {err}", file=sys.stderr)
+        sys.exit(130)
+    except Exception as err:  # a failed job must not take the sweep down
+        if not multirun:
+            if _verbose() or not isinstance(err, NonFiniteError):
+                raise
+            print(f"error: {err} (last good checkpoint kept in {out_dir})", file=sys.stderr)
+            sys.exit(1)
+        (out_dir / ERROR_FILE).write_text(traceback.format_exc())
+        log.error("job %s failed: %s", hc.job.num, err)
+        return None
+    log.info("summary: %s", summary)
+    return summary
+
+
+class FailureReport(Callback):
+    """At the end of a multirun, list the jobs that wrote ``error.txt`` and exit non-zero."""
+
+    def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
+        sweep = Path(config.hydra.sweep.dir)
+        failed = sorted(sweep.rglob(ERROR_FILE))
+        if failed:
+            print(f"{len(failed)} job(s) failed:", file=sys.stderr)
+            for path in failed:
+                first = path.read_text().strip().splitlines()[-1:]
+                print(f"  {path.parent}: {first[0] if first else ''}", file=sys.stderr)
+            sys.exit(1)
+
+
+@hydra.main(version_base="1.3", config_path=CONFIG_DIR, config_name="config")
+def _hydra_main(cfg: DictConfig) -> None:
+    run(cfg)
+
+
+def main() -> None:
+    """``python train.py [overrides]``."""
+    _hydra_main()
+
+
+if __name__ == "__main__":
+    main()

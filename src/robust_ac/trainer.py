@@ -1,0 +1,238 @@
+"""The training loop: config -> env model -> algorithm -> exact evaluator -> logs/checkpoints.
+
+``train(cfg, out_dir)`` is importable and returns the final metrics; ``train.py`` wraps it
+with Hydra. The run directory receives TensorBoard events (``tb/``), the resolved
+``config.yaml``, ``metrics.csv``, a state-dict ``checkpoint.pt``, ``policy.npy``, ``mdp.npz``
+and, last of all, ``summary.json`` (a run without it did not finish).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import random
+import signal
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from omegaconf import DictConfig, OmegaConf
+from tqdm import tqdm
+
+from robust_ac.algos import ALGORITHMS, Algorithm, RunContext
+from robust_ac.checkpoint import (
+    CHECKPOINT,
+    load_checkpoint,
+    rng_state,
+    save_checkpoint,
+    set_rng_state,
+)
+from robust_ac.config import Config, ConfigError, validate
+from robust_ac.envs import make_tabular
+from robust_ac.evaluation import Evaluator
+from robust_ac.logging import RunLogger
+from robust_ac.mdp import TabularMDP
+
+SUMMARY = "summary.json"
+
+
+class TrainingInterrupted(RuntimeError):
+    """SIGINT/SIGTERM arrived; a checkpoint was written and the run can be resumed."""
+
+
+class NonFiniteError(RuntimeError):
+    """A loss, gradient or value became NaN or inf; the last good checkpoint is kept."""
+
+
+def build_mdp(cfg: Any) -> TabularMDP:
+    """The tabular model named by ``cfg.env`` at discount ``cfg.gamma``."""
+    env = cfg.env
+    if env.name == "garnet":
+        return make_tabular("garnet", gamma=cfg.gamma, n_states=env.n_states,
+                            n_actions=env.n_actions, branching=env.branching,
+                            reward=env.reward, seed=env.seed)
+    return make_tabular(env.name, gamma=cfg.gamma, **dict(env.kwargs))
+
+
+def seed_everything(seed: int) -> None:
+    random.seed(seed)
+    np.random.seed(seed)
+    torch.manual_seed(seed)
+
+
+@contextmanager
+def _stop_on_signals() -> Iterator[dict[str, int]]:
+    """Turn SIGINT/SIGTERM into a flag the loop checks after each iteration."""
+    flag: dict[str, int] = {}
+    handled = (signal.SIGINT, signal.SIGTERM)
+
+    def handler(signum: int, _frame: object) -> None:
+        flag["signal"] = signum
+
+    try:
+        previous = {s: signal.signal(s, handler) for s in handled}
+    except ValueError:  # not the main thread (e.g. a joblib worker thread): no handlers
+        yield flag
+        return
+    try:
+        yield flag
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
+
+
+def _check_finite(metrics: dict[str, float], algo: Algorithm, t: int) -> None:
+    for key, value in metrics.items():
+        if not math.isfinite(value):
+            raise NonFiniteError(f"{key} is {value} at iteration {t}")
+    for name, tensor in _tensors(algo.state_dict()):
+        if torch.is_floating_point(tensor) and not torch.isfinite(tensor).all():
+            raise NonFiniteError(f"parameter {name} is not finite at iteration {t}")
+
+
+def _tensors(state: Any, prefix: str = "") -> Iterator[tuple[str, torch.Tensor]]:
+    if isinstance(state, torch.Tensor):
+        yield prefix, state
+    elif isinstance(state, dict):
+        for k, v in state.items():
+            yield from _tensors(v, f"{prefix}.{k}" if prefix else str(k))
+    elif isinstance(state, list | tuple):
+        for i, v in enumerate(state):
+            yield from _tensors(v, f"{prefix}[{i}]")
+
+
+def _truncate_csv(path: Path, last_iteration: int) -> None:
+    """Drop rows logged after the checkpoint being resumed (they will be logged again)."""
+    if not path.exists():
+        return
+    lines = path.read_text().splitlines(keepends=True)
+    kept = lines[:1] + [ln for ln in lines[1:] if int(ln.split(",", 1)[0]) <= last_iteration]
+    path.write_text("".join(kept))
+
+
+def load_run_config(run_dir: Path) -> DictConfig:
+    """The resolved config saved in a run directory, for ``resume=<run dir>``."""
+    path = Path(run_dir) / "config.yaml"
+    if not path.exists():
+        raise ConfigError(f"invalid config: resume={str(run_dir)!r}; allowed: a run directory "
+                          f"holding config.yaml and {CHECKPOINT}")
+    schema = OmegaConf.structured(Config)
+    return OmegaConf.merge(schema, OmegaConf.load(path))
+
+
+def _finish(out_dir: Path, mdp: TabularMDP, algo: Algorithm, summary: dict[str, Any]) -> None:
+    np.save(out_dir / "policy.npy", algo.policy_matrix().numpy())
+    np.savez(out_dir / "mdp.npz", **mdp.to_numpy())
+    tmp = out_dir / f".{SUMMARY}.tmp"
+    tmp.write_text(json.dumps(summary, indent=2) + "\n")
+    tmp.replace(out_dir / SUMMARY)
+
+
+def train(cfg: Any, out_dir: str | Path) -> dict[str, Any]:  # noqa: C901
+    """Train ``cfg.algo`` on ``cfg.env``, evaluating exactly at ``cfg.R``; return the summary.
+
+    Continues from ``out_dir/checkpoint.pt`` when ``cfg.resume`` is set (``out_dir`` is then
+    the run being resumed). Raises ``ConfigError`` before any work for invalid values,
+    ``TrainingInterrupted`` after checkpointing on SIGINT/SIGTERM and ``NonFiniteError`` when
+    a metric or parameter stops being finite.
+    """
+    if not isinstance(cfg, DictConfig):
+        cfg = OmegaConf.structured(cfg)
+    validate(cfg)
+    out_dir = Path(out_dir)
+    resuming = cfg.resume is not None
+    ckpt_path = out_dir / CHECKPOINT
+    if resuming and not ckpt_path.exists():
+        raise ConfigError(f"invalid config: resume={cfg.resume!r}; allowed: a run directory "
+                          f"holding {CHECKPOINT}")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    torch.set_num_threads(int(cfg.threads))
+    device = torch.device(cfg.device)
+    if device.type == "cuda" and not torch.cuda.is_available():
+        raise ConfigError(f"invalid config: device={cfg.device!r}; allowed: cpu (no CUDA "
+                          "device is available here)")
+    seed_everything(int(cfg.seed))
+    mdp = build_mdp(cfg)
+    iterations = int(cfg.iterations if cfg.iterations is not None else cfg.algo.iterations)
+    generator = torch.Generator(device).manual_seed(int(cfg.seed))
+    ctx = RunContext(mdp=mdp, R=float(cfg.R), sigma=float(cfg.sigma), seed=int(cfg.seed),
+                     iterations=iterations, device=device, generator=generator)
+    algo = ALGORITHMS[cfg.algo.name](ctx, cfg.algo, cfg.model)
+    evaluator = Evaluator(mdp, float(cfg.R))
+
+    start, wall_before = 0, 0.0
+    if resuming:
+        state = load_checkpoint(ckpt_path)
+        algo.load_state_dict(state["algorithm"])
+        set_rng_state(state["rng"], generator)
+        start, wall_before = int(state["iteration"]), float(state["wall_s"])
+        _truncate_csv(out_dir / "metrics.csv", start)
+    else:
+        (out_dir / "config.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))
+    logger = RunLogger(out_dir, resume_from=start if resuming else None)
+    if not resuming:
+        flat = {k: v for k, v in _flatten(OmegaConf.to_container(cfg, resolve=True)).items()}
+        logger.hparams(flat)
+    if start == 0:
+        logger.log(0, evaluator(algo.policy_matrix()))
+
+    def checkpoint(t: int, wall: float) -> None:
+        save_checkpoint(ckpt_path, {"iteration": t, "wall_s": wall, "rng": rng_state(generator),
+                                    "algorithm": algo.state_dict(),
+                                    "config": OmegaConf.to_container(cfg, resolve=True)})
+
+    t0 = time.perf_counter()
+    last_eval: dict[str, float] = {}
+    bar = tqdm(total=iterations, initial=start, disable=not cfg.progress, dynamic_ncols=True,
+               desc=f"{cfg.algo.name} {cfg.env.name} R={cfg.R}")
+    try:
+        with _stop_on_signals() as stop:
+            t_last_log, it_last_log = time.perf_counter(), start
+            for t in range(start, iterations):
+                metrics = algo.update(t)
+                _check_finite(metrics, algo, t)
+                done = t + 1
+                bar.update(1)
+                if done % cfg.log_every == 0 or done == iterations:
+                    now = time.perf_counter()
+                    metrics["charts/iterations_per_s"] = (done - it_last_log) / max(
+                        now - t_last_log, 1e-9)
+                    t_last_log, it_last_log = now, done
+                    last_eval = evaluator(algo.policy_matrix())
+                    logger.log(done, {**last_eval, **metrics})
+                    bar.set_postfix(worst_case_J=f"{last_eval['robust/worst_case_J']:.4f}")
+                if cfg.checkpoint_every and done % cfg.checkpoint_every == 0:
+                    checkpoint(done, wall_before + time.perf_counter() - t0)
+                if stop and done < iterations:
+                    checkpoint(done, wall_before + time.perf_counter() - t0)
+                    raise TrainingInterrupted(
+                        f"stopped by signal {stop['signal']} after iteration {done}; resume "
+                        f"with: python train.py resume={out_dir}")
+    finally:
+        bar.close()
+        logger.close()
+    wall = wall_before + time.perf_counter() - t0
+    checkpoint(iterations, wall)
+    final = last_eval or evaluator(algo.policy_matrix())
+    summary: dict[str, Any] = {
+        "worst_case_J": final["robust/worst_case_J"], "nominal_J": final["robust/nominal_J"],
+        "J_star": evaluator.J_star, "J_uniform": evaluator.J_uniform,
+        "normalized_score": final["robust/normalized_score"], "iterations": iterations,
+        "wall_s": wall, "algo": cfg.algo.name, "env": cfg.env.name, "R": float(cfg.R),
+        "train_R": float(cfg.algo.train_R), "seed": int(cfg.seed)}
+    _finish(out_dir, mdp, algo, summary)
+    return summary
+
+
+def _flatten(d: Any, prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    if isinstance(d, dict):
+        for k, v in d.items():
+            out.update(_flatten(v, f"{prefix}.{k}" if prefix else str(k)))
+    else:
+        out[prefix] = d
+    return out

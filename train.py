@@ -1,0 +1,9 @@
+"""Train a robust (or vanilla) policy: ``python train.py env=garnet R=0.15``.
+
+A thin wrapper around ``robust_ac.trainer.train``; see ``configs/`` and the README.
+"""
+
+from robust_ac.cli import main
+
+if __name__ == "__main__":
+    main()
