@@ -1,0 +1,75 @@
+"""Shared fixtures: small random MDPs (with or without termination) and random policies."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+import pytest
+import torch
+
+from robust_ac import TabularMDP
+
+MDPFactory = Callable[..., TabularMDP]
+
+
+def random_mdp(n: int = 6, A: int = 3, gamma: float = 0.9, terminate: bool = False,
+               seed: int = 0, reward_low: float = -1.0) -> TabularMDP:
+    """A dense random MDP; with ``terminate`` about half the rows lose 0-50 % of their mass."""
+    rng = np.random.default_rng(seed)
+    P = rng.exponential(size=(n, A, n))
+    P /= P.sum(-1, keepdims=True)
+    if terminate:
+        keep = np.where(rng.uniform(size=(n, A, 1)) < 0.5, rng.uniform(0.5, 1.0, (n, A, 1)), 1.0)
+        keep[0, 0, 0] = 0.7  # at least one short row
+        P *= keep
+    r = rng.uniform(reward_low, 1.0, size=(n, A))
+    rho = rng.dirichlet(np.ones(n))
+    return TabularMDP(P, r, gamma, rho)
+
+
+def random_policy(n: int, A: int, seed: int = 0) -> torch.Tensor:
+    """A strictly positive random stochastic policy (n, A), float64."""
+    rng = np.random.default_rng(seed + 10_000)
+    return torch.as_tensor(rng.dirichlet(np.ones(A), size=n))
+
+
+@pytest.fixture
+def make_mdp() -> MDPFactory:
+    """Factory fixture: ``make_mdp(n=6, A=3, gamma=0.9, terminate=False, seed=0)``."""
+    return random_mdp
+
+
+@pytest.fixture
+def make_policy() -> Callable[..., torch.Tensor]:
+    """Factory fixture: ``make_policy(n, A, seed=0)``, a strictly positive random policy."""
+    return random_policy
+
+
+def chi_square(counts: np.ndarray, probs: np.ndarray, alpha: float = 1e-3) -> tuple[float, float]:
+    """Pearson's statistic of ``counts`` against ``probs`` (same shape; the rows of 2-d input
+    are independent multinomials) and its ``1 - alpha`` critical value (Wilson–Hilferty).
+
+    Cells with zero probability must have zero counts (asserted); they carry no dof.
+    """
+    counts = np.atleast_2d(np.asarray(counts, dtype=float))
+    probs = np.atleast_2d(np.asarray(probs, dtype=float))
+    assert counts.shape == probs.shape
+    assert not counts[probs <= 0].any(), "a zero-probability outcome was sampled"
+    sampled = counts.sum(-1) > 0
+    counts, probs = counts[sampled], probs[sampled]
+    expected = counts.sum(-1, keepdims=True) * probs / probs.sum(-1, keepdims=True)
+    live = probs > 0
+    stat = float(((counts - expected)[live] ** 2 / expected[live]).sum())
+    dof = int(live.sum() - len(counts))
+    if dof == 0:
+        return stat, 0.0
+    z = float(torch.special.ndtri(torch.tensor(1.0 - alpha, dtype=torch.float64)))
+    h = 2.0 / (9.0 * dof)
+    return stat, dof * (1.0 - h + z * np.sqrt(h)) ** 3
+
+
+@pytest.fixture
+def chi2() -> Callable[..., tuple[float, float]]:
+    """The ``chi_square(counts, probs, alpha=1e-3) -> (statistic, critical value)`` helper."""
+    return chi_square
