@@ -1,0 +1,122 @@
+"""The Hydra trainer: configs compose, the entry point writes a complete run dir, seeds repeat."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hydra import compose, initialize_config_dir
+from hydra.errors import ConfigCompositionException
+from omegaconf import OmegaConf
+
+from robust_ac import TabularMDP, robust_objective
+from robust_ac.cli import CONFIG_DIR
+from robust_ac.config import AlgoConfig, EnvConfig, ModelConfig, register_configs, validate
+from robust_ac.trainer import train
+
+ROOT = Path(__file__).resolve().parents[1]
+register_configs()
+
+
+def options(group: str) -> list[str]:
+    return sorted(p.stem for p in (ROOT / "configs" / group).glob("*.yaml"))
+
+
+def compose_cfg(*overrides: str):
+    with initialize_config_dir(config_dir=CONFIG_DIR, version_base="1.3"):
+        return compose("config", overrides=list(overrides))
+
+
+@pytest.mark.parametrize("group", ["env", "algo", "model"])
+def test_every_config_composes_against_its_schema(group: str) -> None:
+    schema = {"env": EnvConfig, "algo": AlgoConfig, "model": ModelConfig}[group]
+    assert options(group), f"no configs in configs/{group}"
+    for name in options(group):
+        cfg = compose_cfg(f"{group}={name}")
+        node = OmegaConf.to_object(cfg[group])
+        assert isinstance(node, schema), (group, name, type(node))
+        validate(cfg)
+
+
+def test_experiment_configs_compose() -> None:
+    for name in options("experiment"):
+        validate(compose_cfg(f"+experiment={name}"))
+
+
+def test_mistyped_key_and_wrong_type_fail_at_compose_time() -> None:
+    with pytest.raises(ConfigCompositionException):
+        compose_cfg("algo=rpg", "algo.lrr=0.1")
+    with pytest.raises(ConfigCompositionException):
+        compose_cfg("R=abc")
+    with pytest.raises(ConfigCompositionException):
+        compose_cfg("env.n_states=many")
+
+
+def test_algorithms_state_what_they_train_against() -> None:
+    assert compose_cfg("algo=rpg", "R=0.2").algo.train_R == 0.2
+    assert compose_cfg("algo=pg", "R=0.2").algo.train_R == 0.0
+    srpg = compose_cfg("algo=srpg", "R=0.2", "sigma=10")
+    assert (srpg.algo.train_R, srpg.algo.train_sigma) == (0.2, 10.0)
+
+
+def test_same_seed_same_metrics(tmp_path: Path) -> None:
+    cfg = compose_cfg("algo=rpg", "model=softmax", "iterations=30", "progress=false",
+                      "env.reward=random")
+    a = train(cfg, tmp_path / "a")
+    b = train(cfg, tmp_path / "b")
+    for key in ("worst_case_J", "nominal_J", "normalized_score"):
+        assert a[key] == b[key]
+    rows = [list(csv.DictReader((tmp_path / d / "metrics.csv").open())) for d in "ab"]
+    drop = {"charts/iterations_per_s"}
+    assert [{k: v for k, v in r.items() if k not in drop} for r in rows[0]] == \
+           [{k: v for k, v in r.items() if k not in drop} for r in rows[1]]
+
+
+def test_rpg_improves_and_summary_is_exact(tmp_path: Path) -> None:
+    cfg = compose_cfg("algo=rpg", "iterations=200", "progress=false", "env.reward=random",
+                      "R=0.2")
+    s = train(cfg, tmp_path)
+    assert s["normalized_score"] > 0.99
+    data = np.load(tmp_path / "mdp.npz")
+    mdp = TabularMDP(data["P"], data["r"], float(data["gamma"]), data["rho"])
+    policy = np.load(tmp_path / "policy.npy")
+    J = float(robust_objective(mdp, policy, 0.2))  # independent re-evaluation from the files
+    assert abs(J - s["worst_case_J"]) < 1e-12
+    assert s["worst_case_J"] <= s["J_star"] + 1e-9
+
+
+def test_entry_point_smoke_run_writes_the_run_dir(tmp_path: Path) -> None:
+    run_dir = tmp_path / "run"
+    proc = subprocess.run(
+        [sys.executable, "train.py", "algo=rpg", "iterations=7", "log_every=2", "R=0.1",
+         "progress=false", f"hydra.run.dir={run_dir}"],
+        cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    for name in ("config.yaml", "metrics.csv", "summary.json", "checkpoint.pt", "policy.npy",
+                 "mdp.npz"):
+        assert (run_dir / name).exists(), name
+    assert list((run_dir / "tb").glob("events.out.tfevents.*"))
+    summary = json.loads((run_dir / "summary.json").read_text())
+    for key in ("worst_case_J", "nominal_J", "J_star", "normalized_score", "iterations",
+                "wall_s"):
+        assert key in summary
+    assert summary["iterations"] == 7
+    rows = list(csv.DictReader((run_dir / "metrics.csv").open()))
+    assert [int(r["iteration"]) for r in rows] == [0, 2, 4, 6, 7]
+    assert np.load(run_dir / "policy.npy").shape == (12, 6)
+
+
+def test_multirun_sweeps_every_combination(tmp_path: Path) -> None:
+    proc = subprocess.run(
+        [sys.executable, "train.py", "-m", "algo=rpg,pg", "R=0,0.1", "seed=0,1",
+         "iterations=3", "progress=false", f"hydra.sweep.dir={tmp_path}"],
+        cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    summaries = [json.loads(p.read_text()) for p in tmp_path.glob("*/summary.json")]
+    assert sorted((s["algo"], s["R"], s["seed"]) for s in summaries) == sorted(
+        (a, R, s) for a in ("rpg", "pg") for R in (0.0, 0.1) for s in (0, 1))
