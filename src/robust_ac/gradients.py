@@ -18,7 +18,7 @@ import math
 import torch
 from torch import Tensor, nn
 
-from robust_ac.mdp import TabularMDP, check_policy, robust_q, robust_value, visitation
+from robust_ac.mdp import TabularMDP, check_policy, evaluate_policy, visitation
 from robust_ac.uncertainty import min_weights
 
 
@@ -38,11 +38,10 @@ def robust_gradient_table(mdp: TabularMDP, policy: Tensor, R: float, sigma: floa
     """
     policy = check_policy(mdp, policy).detach()
     start = mdp.rho if measure is None else torch.as_tensor(measure, dtype=torch.float64)
-    V = robust_value(mdp, policy, R, sigma)
-    Q = robust_q(mdp, policy, R, sigma)
-    w = min_weights(V, sigma, mdp.can_terminate)
-    d = visitation(mdp, policy, R, torch.stack([start, w]))
-    d_rho, d_w = d[0], d[1]
+    ev = evaluate_policy(mdp, policy, R, sigma)
+    w = min_weights(ev.V, sigma, mdp.can_terminate)
+    d = visitation(mdp, policy, R, torch.stack([start, w]), lu=ev.lu)
+    d_rho, d_w, Q = d[0], d[1], ev.Q
     kappa = d_term_coefficient(mdp.gamma, R, d_rho.sum(), d_w.sum())
     c = 1.0 - mdp.gamma + mdp.gamma * R
     return (d_rho + kappa * d_w)[:, None] * Q / c

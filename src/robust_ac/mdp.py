@@ -107,20 +107,21 @@ def policy_kernel(mdp: TabularMDP, policy: Tensor) -> tuple[Tensor, Tensor]:
     return torch.einsum("sa,sat->st", policy, mdp.P), (policy * mdp.r).sum(-1)
 
 
-def contaminated_resolvent_solve(mdp: TabularMDP, policy: Tensor, R: float, rhs: Tensor) -> Tensor:
-    """Solve ``(I - γ(1-R) P_π) X = rhs`` (rhs of shape (n,) or (n, k))."""
+def contaminated_resolvent(mdp: TabularMDP, policy: Tensor, R: float) -> tuple[Tensor, Tensor]:
+    """LU factors of ``M = I - γ(1-R) P_π`` (``torch.linalg.lu_factor``), shared by solves."""
     P_pi, _ = policy_kernel(mdp, policy)
-    M = torch.eye(mdp.n_states, dtype=P_pi.dtype) - mdp.gamma * (1.0 - R) * P_pi
-    return torch.linalg.solve(M, rhs)
+    M = torch.eye(mdp.n_states, dtype=P_pi.dtype, device=P_pi.device) - mdp.gamma * (1.0 - R) * P_pi
+    return torch.linalg.lu_factor(M)
 
 
-def _affine_parts(mdp: TabularMDP, policy: Tensor, R: float) -> tuple[Tensor, Tensor]:
+def _affine_parts(mdp: TabularMDP, policy: Tensor, R: float,
+                  lu: tuple[Tensor, Tensor]) -> tuple[Tensor, Tensor]:
     """``(a, b)`` with ``V = a + b · m`` for any worst value ``m`` (DESIGN.md §2)."""
     _, r_pi = policy_kernel(mdp, policy)
     # γR Σ_a π(a|s) (= γR on the simplex) keeps V = T_π V exact off the simplex too, so that
     # autograd in any direction of π matches the policy gradient theorem.
     rhs = torch.stack([r_pi, mdp.gamma * R * policy.sum(-1)], dim=-1)
-    sol = contaminated_resolvent_solve(mdp, policy, R, rhs)
+    sol = torch.linalg.lu_solve(*lu, rhs)
     return sol[:, 0], sol[:, 1]
 
 
@@ -148,17 +149,25 @@ def _soft_worst_value(a: Tensor, b: Tensor, sigma: float, can_terminate: bool,
     return m + (soft_min(a + b * m, sigma, can_terminate) - m) / denom
 
 
-def worst_value(mdp: TabularMDP, policy: Tensor, R: float, sigma: float = math.inf) -> Tensor:
-    """Nature's (soft) worst value ``m = smin_σ(V^π)`` of the exact robust value (scalar)."""
-    return _robust_value_parts(mdp, policy, R, sigma)[1]
+@dataclass(frozen=True)
+class PolicyEvaluation:
+    """The exact robust evaluation of one policy: ``V`` (n,), ``Q`` (n, A), nature's worst
+    value ``m`` (scalar) and the LU factors of ``I - γ(1-R) P_π`` (for visitation solves)."""
+
+    V: Tensor
+    Q: Tensor
+    m: Tensor
+    lu: tuple[Tensor, Tensor]
 
 
-def _robust_value_parts(mdp: TabularMDP, policy: Tensor, R: float,
-                        sigma: float) -> tuple[Tensor, Tensor]:
+def evaluate_policy(mdp: TabularMDP, policy: Tensor, R: float,
+                    sigma: float = math.inf) -> PolicyEvaluation:
+    """``V^π``, ``Q^π`` and ``m`` from one LU factorisation (see ``robust_value``)."""
     policy = check_policy(mdp, policy)
     R = RContamination(R).R
     sigma = check_sigma(sigma)
-    a, b = _affine_parts(mdp, policy, R)
+    lu = contaminated_resolvent(mdp, policy, R)
+    a, b = _affine_parts(mdp, policy, R, lu)
     term = mdp.can_terminate
     if math.isinf(sigma):
         m = (a / (1.0 - b)).min()
@@ -166,7 +175,14 @@ def _robust_value_parts(mdp: TabularMDP, policy: Tensor, R: float,
             m = torch.clamp(m, max=0.0)
     else:
         m = _soft_worst_value(a, b, sigma, term)
-    return a + b * m, m
+    V = a + b * m
+    Q = mdp.r + mdp.gamma * ((1.0 - R) * torch.einsum("sat,t->sa", mdp.P, V) + R * m)
+    return PolicyEvaluation(V, Q, m, lu)
+
+
+def worst_value(mdp: TabularMDP, policy: Tensor, R: float, sigma: float = math.inf) -> Tensor:
+    """Nature's (soft) worst value ``m = smin_σ(V^π)`` of the exact robust value (scalar)."""
+    return evaluate_policy(mdp, policy, R, sigma).m
 
 
 def robust_value(mdp: TabularMDP, policy: Tensor, R: float, sigma: float = math.inf) -> Tensor:
@@ -176,13 +192,12 @@ def robust_value(mdp: TabularMDP, policy: Tensor, R: float, sigma: float = math.
     §2), differentiable in ``policy``. Soft-min: the fixed point of the smoothed Bellman
     operator (paper §5), solved to ~1e-13 and differentiable by the implicit function theorem.
     """
-    return _robust_value_parts(mdp, policy, R, sigma)[0]
+    return evaluate_policy(mdp, policy, R, sigma).V
 
 
 def robust_q(mdp: TabularMDP, policy: Tensor, R: float, sigma: float = math.inf) -> Tensor:
     """Robust action value ``Q^π(s,a) = r(s,a) + γ σ_{s,a}(V^π)`` (n, A) (``Q_σ`` for finite σ)."""
-    V, m = _robust_value_parts(mdp, policy, R, sigma)
-    return mdp.r + mdp.gamma * ((1.0 - R) * torch.einsum("sat,t->sa", mdp.P, V) + R * m)
+    return evaluate_policy(mdp, policy, R, sigma).Q
 
 
 def robust_objective(mdp: TabularMDP, policy: Tensor, R: float, sigma: float = math.inf,
@@ -246,17 +261,19 @@ def robust_value_iteration(mdp: TabularMDP, R: float, sigma: float = math.inf,
     raise RuntimeError(f"robust policy iteration did not converge in {max_iter} iterations")
 
 
-def visitation(mdp: TabularMDP, policy: Tensor, R: float, start: Tensor) -> Tensor:
+def visitation(mdp: TabularMDP, policy: Tensor, R: float, start: Tensor,
+               lu: tuple[Tensor, Tensor] | None = None) -> Tensor:
     """Contaminated discounted visitation ``d_start(s')`` (paper §3), for start distributions.
 
     ``d_s(s') = (1-γ+γR) Σ_t (γ(1-R))^t P(S_t = s' | S_0 = s, π)`` under the nominal kernel.
     ``start`` is (n,) or (k, n) (rows are start distributions); the result has its shape. Mass
-    that terminates is lost, so the rows sum to less than 1 where the MDP terminates.
+    that terminates is lost, so the rows sum to less than 1 where the MDP terminates. ``lu``
+    reuses the factors of ``evaluate_policy(...).lu``.
     """
     policy = check_policy(mdp, policy)
-    P_pi, _ = policy_kernel(mdp, policy)
-    M = torch.eye(mdp.n_states, dtype=P_pi.dtype) - mdp.gamma * (1.0 - R) * P_pi
+    if lu is None:
+        lu = contaminated_resolvent(mdp, policy, R)
     start = torch.as_tensor(start, dtype=torch.float64)
-    sol = torch.linalg.solve(M.T, start.T if start.ndim == 2 else start)
-    d = (1.0 - mdp.gamma + mdp.gamma * R) * sol
-    return d.T if start.ndim == 2 else d
+    rhs = start.T if start.ndim == 2 else start[:, None]
+    d = (1.0 - mdp.gamma + mdp.gamma * R) * torch.linalg.lu_solve(*lu, rhs, adjoint=True)
+    return d.T if start.ndim == 2 else d[:, 0]

@@ -11,7 +11,6 @@ from torch import Tensor
 
 from robust_ac.algos.base import Algorithm, RunContext, register
 from robust_ac.gradients import robust_policy_gradient
-from robust_ac.mdp import robust_objective
 from robust_ac.policies import make_policy
 
 
@@ -50,11 +49,8 @@ class RobustPolicyGradient(Algorithm):
             for p, g in zip(self.policy.parameters(), grads, strict=True):
                 p.add_(g, alpha=lr)
             self.policy.project_()
-            train_J = robust_objective(self.mdp, self.policy.matrix(), self.R, self.sigma,
-                                       self.measure)
         grad_norm = math.sqrt(sum(float((g * g).sum()) for g in grads))
-        return {"losses/grad_norm": grad_norm, "charts/learning_rate": lr,
-                "train/objective": float(train_J)}
+        return {"losses/grad_norm": grad_norm, "charts/learning_rate": lr}
 
     def policy_matrix(self) -> Tensor:
         with torch.no_grad():
