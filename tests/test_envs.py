@@ -61,7 +61,7 @@ def test_taxi_matches_real_env_every_state_and_action(chi2: Chi2) -> None:
     P = mdp.P.numpy()
     assert set(np.unique(P)) <= {0.0, 1.0}  # the dry Taxi is deterministic
     rows = [(s, a) for s in range(500) for a in range(6)]
-    counts, mean_r, std_r = _sample_real_env("Taxi-v4", rows, k=1)
+    counts, mean_r, _ = _sample_real_env("Taxi-v4", rows, k=1)
     probs = _outcome_probs(mdp).reshape(-1, 501)
     np.testing.assert_array_equal(counts, probs)  # deterministic: the one outcome, exactly
     np.testing.assert_array_equal(mean_r, mdp.r.numpy().reshape(-1))

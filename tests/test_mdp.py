@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Callable
 
@@ -171,7 +172,7 @@ def test_soft_value_tends_to_hard_within_bound(make_mdp: Callable[..., TabularMD
         assert gap.max() <= bound + 1e-10, (sigma, gap.max(), bound)
         gaps.append(gap.max())
     assert gaps[0] > 1e-3 and gaps[-1] < 1e-4  # the bound is not vacuous here
-    assert all(a >= b for a, b in zip(gaps, gaps[1:], strict=False))
+    assert all(a >= b for a, b in itertools.pairwise(gaps))
 
 
 # ---------------------------------------------------------------- robust optimum
@@ -199,6 +200,8 @@ def test_smoothed_value_iteration(make_mdp: Callable[..., TabularMDP]) -> None:
     mdp = make_mdp(n=6, A=3, terminate=True, seed=9)
     V_star, pi_star = robust_value_iteration(mdp, 0.3, sigma=2.0)
     np.testing.assert_allclose(V_star.numpy(), bellman_optimal(mdp, 0.3, 2.0), atol=1e-9, rtol=0)
+    np.testing.assert_allclose(robust_value(mdp, pi_star, 0.3, 2.0).numpy(), V_star.numpy(),
+                               atol=1e-9, rtol=0)
 
 
 # ---------------------------------------------------------------- autograd

@@ -1,0 +1,137 @@
+"""What the robust problem of a tabular env looks like: ``python -m robust_ac.diagnose``.
+
+Composes the project's Hydra config (``configs/``; the ``algo`` group is not needed and is
+dropped unless an override names it), builds the tabular model and prints its size, the
+robust optimum ``J*_R``, the nominal optimum ``J*_0``, the worst case at ``R`` of the
+nominal-optimal policy (the price of non-robustness), the uniform policy's worst case, and
+how far apart the robust and nominal optimal policies are.
+
+    python -m robust_ac.diagnose env=taxi R=0.1
+    python -m robust_ac.diagnose env=garnet env.n_states=20 R=0.2 gamma=0.95
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass
+
+import hydra
+import torch
+from omegaconf import DictConfig
+
+from robust_ac.config import register_configs
+from robust_ac.mdp import TabularMDP, robust_value, robust_value_iteration
+from robust_ac.uncertainty import RContamination
+
+_TIE_TOL = 1e-9
+
+
+@dataclass(frozen=True)
+class Diagnosis:
+    """The figures ``main`` prints (``J`` values are ``ρ·V``)."""
+
+    n_states: int
+    n_actions: int
+    can_terminate: bool
+    gamma: float
+    R: float
+    J_robust: float  # J*_R: the robust optimum
+    J_nominal: float  # J*_0: the nominal optimum (R = 0)
+    J_nominal_policy_at_R: float  # worst-case J at R of the nominal-optimal policy
+    J_uniform_at_R: float  # worst-case J at R of the uniform policy
+    differ_states: int  # states where the two optimal (deterministic) policies differ
+    strictly_worse_states: int  # ... where the nominal action is strictly worse at R
+    nominal_tie_states: int  # states with several nominal-optimal actions
+
+    @property
+    def price(self) -> float:
+        """Price of non-robustness ``J*_R − J_R(π*_0)`` (>= 0)."""
+        return self.J_robust - self.J_nominal_policy_at_R
+
+    @property
+    def relative_price(self) -> float:
+        """The price relative to ``|J*_R|`` (``inf`` when ``J*_R = 0`` and the price is not)."""
+        if self.J_robust == 0.0:
+            return 0.0 if self.price == 0.0 else float("inf")
+        return self.price / abs(self.J_robust)
+
+
+def _near_max(Q: torch.Tensor) -> torch.Tensor:
+    """Boolean (n, A): the actions within round-off of each state's best."""
+    best = Q.max(-1, keepdim=True).values
+    return Q >= best - _TIE_TOL * (1.0 + best.abs())
+
+
+def diagnose(mdp: TabularMDP, R: float) -> Diagnosis:
+    """Compute the robust-vs-nominal figures of ``mdp`` at radius ``R`` (hard min)."""
+    R = RContamination(R).R
+    V_R, pi_R = robust_value_iteration(mdp, R)
+    V_0, pi_0 = robust_value_iteration(mdp, 0.0)
+    rho = mdp.rho
+    uniform = torch.full((mdp.n_states, mdp.n_actions), 1.0 / mdp.n_actions,
+                         dtype=torch.float64)
+    Q_R = mdp.r + mdp.gamma * RContamination(R).support(mdp.P, V_R, can_terminate=mdp.can_terminate)
+    Q_0 = mdp.r + mdp.gamma * torch.einsum("sat,t->sa", mdp.P, V_0)
+    a_R, a_0 = pi_R.argmax(-1), pi_0.argmax(-1)
+    nominal_ok_at_R = _near_max(Q_R).gather(1, a_0[:, None]).squeeze(1)
+    return Diagnosis(
+        n_states=mdp.n_states, n_actions=mdp.n_actions, can_terminate=mdp.can_terminate,
+        gamma=mdp.gamma, R=R,
+        J_robust=float(rho @ V_R), J_nominal=float(rho @ V_0),
+        J_nominal_policy_at_R=float(rho @ robust_value(mdp, pi_0, R)),
+        J_uniform_at_R=float(rho @ robust_value(mdp, uniform, R)),
+        differ_states=int((a_R != a_0).sum()),
+        strictly_worse_states=int((~nominal_ok_at_R).sum()),
+        nominal_tie_states=int((_near_max(Q_0).sum(-1) > 1).sum()),
+    )
+
+
+def format_report(d: Diagnosis, env_name: str) -> str:
+    """The human-readable report ``main`` prints."""
+    rel = f"{100 * d.relative_price:.4g} % of |J*_R|"
+    rows = [
+        ("states", f"{d.n_states}"),
+        ("actions", f"{d.n_actions}"),
+        ("can terminate", "yes" if d.can_terminate else "no"),
+        ("robust optimum J*_R", f"{d.J_robust:.10g}"),
+        ("nominal optimum J*_0 (R=0)", f"{d.J_nominal:.10g}"),
+        ("nominal-optimal policy, worst-case J at R", f"{d.J_nominal_policy_at_R:.10g}"),
+        ("price of non-robustness", f"{d.price:.10g}  ({rel})"),
+        ("uniform policy, worst-case J at R", f"{d.J_uniform_at_R:.10g}"),
+        ("optimal policies differ in", f"{d.differ_states} of {d.n_states} states"),
+        ("  nominal action strictly worse at R in", f"{d.strictly_worse_states} states"),
+        ("  states with tied nominal-optimal actions", f"{d.nominal_tie_states}"),
+    ]
+    width = max(len(k) for k, _ in rows)
+    head = f"robust-ac diagnose: env={env_name}  gamma={d.gamma:g}  R={d.R:g}  (J = rho . V)"
+    return "\n".join([head, *(f"  {k:<{width}}  {v}" for k, v in rows)])
+
+
+def compose(overrides: list[str]) -> DictConfig:
+    """The project's config with ``overrides``; the ``algo`` group is dropped unless named."""
+    from robust_ac.cli import CONFIG_DIR
+
+    register_configs()
+    names_algo = any(o.lstrip("+~").split("=")[0].split(".")[0] == "algo" for o in overrides)
+    extra = [] if names_algo else ["~algo"]
+    with hydra.initialize_config_dir(config_dir=CONFIG_DIR, version_base="1.3"):
+        return hydra.compose("config", overrides=[*overrides, *extra])
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Console entry point: Hydra-style ``key=value`` overrides; prints the report."""
+    from robust_ac.trainer import build_mdp
+
+    overrides = list(sys.argv[1:] if argv is None else argv)
+    cfg = compose(overrides)
+    torch.set_num_threads(int(cfg.threads))
+    try:
+        mdp = build_mdp(cfg)
+        report = format_report(diagnose(mdp, float(cfg.R)), str(cfg.env.name))
+    except ValueError as err:
+        raise SystemExit(f"robust-ac diagnose: {err}") from err
+    print(report)
+
+
+if __name__ == "__main__":
+    main()
