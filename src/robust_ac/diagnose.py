@@ -17,7 +17,9 @@ from dataclasses import dataclass
 
 import hydra
 import torch
+from hydra.errors import HydraException
 from omegaconf import DictConfig
+from omegaconf.errors import OmegaConfBaseException
 
 from robust_ac.config import register_configs
 from robust_ac.mdp import TabularMDP, robust_value, robust_value_iteration
@@ -123,12 +125,12 @@ def main(argv: list[str] | None = None) -> None:
     from robust_ac.trainer import build_mdp
 
     overrides = list(sys.argv[1:] if argv is None else argv)
-    cfg = compose(overrides)
-    torch.set_num_threads(int(cfg.threads))
     try:
+        cfg = compose(overrides)
+        torch.set_num_threads(int(cfg.threads))
         mdp = build_mdp(cfg)
         report = format_report(diagnose(mdp, float(cfg.R)), str(cfg.env.name))
-    except ValueError as err:
+    except (ValueError, HydraException, OmegaConfBaseException) as err:
         raise SystemExit(f"robust-ac diagnose: {err}") from err
     print(report)
 
