@@ -129,3 +129,55 @@ def test_measure_replaces_rho() -> None:
     (auto,) = torch.autograd.grad(robust_objective(mdp, pi, 0.2, measure=mu), pi)
     torch.testing.assert_close(robust_gradient_table(mdp, pi.detach(), 0.2, measure=mu), auto,
                                atol=1e-10, rtol=0)
+
+
+def block_mdp(seed: int) -> TabularMDP:
+    """Two disconnected random MDPs side by side (sizes 4 and 3), with termination."""
+    a, b = random_mdp(4, 2, seed, True), random_mdp(3, 2, seed + 1, True)
+    P = torch.zeros(7, 2, 7, dtype=torch.float64)
+    P[:4, :, :4], P[4:, :, 4:] = a.P, b.P
+    rho = torch.cat([a.rho, b.rho]) / 2
+    return TabularMDP(P, torch.cat([a.r, b.r]), 0.9, rho)
+
+
+def dense_copy(mdp: TabularMDP) -> TabularMDP:
+    dense = TabularMDP(mdp.P, mdp.r, mdp.gamma, mdp.rho)
+    object.__setattr__(dense, "_blocks", None)
+    object.__setattr__(dense, "_sparse", None)
+    return dense
+
+
+@pytest.mark.parametrize("sigma", [math.inf, 2.0])
+def test_block_diagonal_solves_equal_the_dense_solve(sigma: float) -> None:
+    from robust_ac.mdp import robust_value, visitation
+
+    mdp = block_mdp(4)
+    assert mdp.blocks is not None and mdp.blocks.shape == (2, 4)
+    dense = dense_copy(mdp)
+    pi = interior_policy(7, 2, 4).requires_grad_()
+    for R in (0.0, 0.3):
+        V = robust_value(mdp, pi, R, sigma)
+        torch.testing.assert_close(V, robust_value(dense, pi, R, sigma), atol=1e-12, rtol=0)
+        torch.testing.assert_close(visitation(mdp, pi, R, mdp.rho),
+                                   visitation(dense, pi, R, mdp.rho), atol=1e-12, rtol=0)
+        (auto,) = torch.autograd.grad(mdp.rho @ V, pi)
+        torch.testing.assert_close(robust_gradient_table(mdp, pi.detach(), R, sigma), auto,
+                                   atol=1e-10, rtol=0)
+
+
+def test_taxi_structure_blocks_and_sparse_kernel_equal_the_dense_path() -> None:
+    from robust_ac.mdp import robust_q, robust_value
+
+    taxi = make_tabular("Taxi-v4")
+    assert taxi.blocks is not None and taxi.blocks.shape == (4, 125)
+    assert taxi._sparse is not None
+    dense = dense_copy(taxi)
+    pi = interior_policy(500, 6, 0).requires_grad_()
+    for sigma in (math.inf, 1.0):
+        V = robust_value(taxi, pi, 0.1, sigma)
+        torch.testing.assert_close(V, robust_value(dense, pi, 0.1, sigma), atol=1e-9, rtol=0)
+        torch.testing.assert_close(robust_q(taxi, pi, 0.1, sigma),
+                                   robust_q(dense, pi, 0.1, sigma), atol=1e-9, rtol=0)
+        (auto,) = torch.autograd.grad(taxi.rho @ V, pi)
+        torch.testing.assert_close(robust_gradient_table(taxi, pi.detach(), 0.1, sigma), auto,
+                                   atol=1e-9, rtol=0)

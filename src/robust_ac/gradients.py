@@ -40,7 +40,7 @@ def robust_gradient_table(mdp: TabularMDP, policy: Tensor, R: float, sigma: floa
     start = mdp.rho if measure is None else torch.as_tensor(measure, dtype=torch.float64)
     ev = evaluate_policy(mdp, policy, R, sigma)
     w = min_weights(ev.V, sigma, mdp.can_terminate)
-    d = visitation(mdp, policy, R, torch.stack([start, w]), lu=ev.lu)
+    d = visitation(mdp, policy, R, torch.stack([start, w]), resolvent=ev.resolvent)
     d_rho, d_w, Q = d[0], d[1], ev.Q
     kappa = d_term_coefficient(mdp.gamma, R, d_rho.sum(), d_w.sum())
     c = 1.0 - mdp.gamma + mdp.gamma * R

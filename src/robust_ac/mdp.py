@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
-from torch import Tensor
+from torch import Tensor, nn
 
 from robust_ac.uncertainty import RContamination, check_sigma, min_weights, soft_min
 
@@ -73,6 +73,12 @@ class TabularMDP:
         object.__setattr__(self, "r", r)
         object.__setattr__(self, "rho", rho)
         object.__setattr__(self, "gamma", gamma)
+        object.__setattr__(self, "_can_terminate", bool((row_sums < 1.0 - 1e-12).any()))
+        object.__setattr__(self, "_blocks", _independent_blocks(P))
+        nz = P.reshape(n * A, n).nonzero()
+        sparse = len(nz) <= 0.1 * n * A * n  # the kernel's non-zeros, where that is cheaper
+        object.__setattr__(self, "_sparse", (nz[:, 0], nz[:, 1], P.reshape(n * A, n)[
+            nz[:, 0], nz[:, 1]]) if sparse else None)
 
     @property
     def n_states(self) -> int:
@@ -85,12 +91,47 @@ class TabularMDP:
     @property
     def can_terminate(self) -> bool:
         """Whether some transition leads to the terminal outcome with positive probability."""
-        return bool((self.P.sum(-1) < 1.0 - 1e-12).any())
+        return self._can_terminate  # type: ignore[attr-defined]
+
+    @property
+    def blocks(self) -> Tensor | None:
+        """State indices (k, L) of the kernel's independent components, padded with ``n``, or
+        ``None`` when it does not decompose usefully (see ``_independent_blocks``)."""
+        return self._blocks  # type: ignore[attr-defined]
 
     def to_numpy(self) -> dict[str, np.ndarray]:
         """The arrays of the model, as saved to ``mdp.npz``."""
         return {"P": self.P.numpy(), "r": self.r.numpy(), "gamma": np.array(self.gamma),
                 "rho": self.rho.numpy()}
+
+
+def _independent_blocks(P: Tensor, max_fraction: float = 0.75) -> Tensor | None:
+    """Connected components of the kernel's support graph (any action, either direction).
+
+    Without an edge between two components, ``I - γ(1-R) P_π`` is block diagonal for every
+    policy; nature's min couples them only through the scalar ``m``. Taxi splits into 4 of
+    125 states (one per destination). Returns the (k, L) index table padded with ``n`` when
+    there are several components and the largest has at most ``max_fraction`` of the states.
+    """
+    n = P.shape[0]
+    support = (P > 0).any(1).numpy()
+    src, dst = np.nonzero(support | support.T)
+    labels = np.arange(n)
+    while True:  # label propagation: every state takes the smallest label of its component
+        new = labels.copy()
+        np.minimum.at(new, src, labels[dst])
+        new = new[new]
+        if np.array_equal(new, labels):
+            break
+        labels = new
+    comps = [np.flatnonzero(labels == c) for c in np.unique(labels)]
+    L = max(len(c) for c in comps)
+    if len(comps) == 1 or L > max_fraction * n:
+        return None
+    table = np.full((len(comps), L), n)
+    for i, c in enumerate(comps):
+        table[i, : len(c)] = c
+    return torch.as_tensor(table, dtype=torch.long)
 
 
 def check_policy(mdp: TabularMDP, policy: Tensor) -> Tensor:
@@ -104,24 +145,69 @@ def check_policy(mdp: TabularMDP, policy: Tensor) -> Tensor:
 
 def policy_kernel(mdp: TabularMDP, policy: Tensor) -> tuple[Tensor, Tensor]:
     """``(P_π, r_π)``: ``P_π[s, s'] = Σ_a π(a|s) P[s, a, s']`` and ``r_π[s] = Σ_a π(a|s) r``."""
-    return torch.einsum("sa,sat->st", policy, mdp.P), (policy * mdp.r).sum(-1)
+    r_pi = (policy * mdp.r).sum(-1)
+    if mdp._sparse is None:  # type: ignore[attr-defined]
+        return torch.einsum("sa,sat->st", policy, mdp.P), r_pi
+    row, col, val = mdp._sparse  # type: ignore[attr-defined]
+    n = mdp.n_states
+    flat = (row // mdp.n_actions) * n + col
+    weights = policy.reshape(-1)[row] * val
+    P_pi = torch.zeros(n * n, dtype=weights.dtype).index_add(0, flat, weights)
+    return P_pi.reshape(n, n), r_pi
 
 
-def contaminated_resolvent(mdp: TabularMDP, policy: Tensor, R: float) -> tuple[Tensor, Tensor]:
-    """LU factors of ``M = I - γ(1-R) P_π`` (``torch.linalg.lu_factor``), shared by solves."""
-    P_pi, _ = policy_kernel(mdp, policy)
-    M = torch.eye(mdp.n_states, dtype=P_pi.dtype, device=P_pi.device) - mdp.gamma * (1.0 - R) * P_pi
-    return torch.linalg.lu_factor(M)
+def expected_next_value(mdp: TabularMDP, V: Tensor) -> Tensor:
+    """``Σ_s' P[s, a, s'] V(s')`` (n, A) (the terminal outcome contributes 0)."""
+    if mdp._sparse is None:  # type: ignore[attr-defined]
+        return torch.einsum("sat,t->sa", mdp.P, V)
+    row, col, val = mdp._sparse  # type: ignore[attr-defined]
+    out = V.new_zeros(mdp.n_states * mdp.n_actions).index_add(0, row, val * V[col])
+    return out.reshape(mdp.n_states, mdp.n_actions)
+
+
+class Resolvent:
+    """LU factors of ``M = I - γ(1-R) P_π``, one per independent block where P decomposes.
+
+    ``solve(rhs)`` gives ``M^{-1} rhs`` and ``solve(rhs, adjoint=True)`` gives ``M^{-T} rhs``
+    for rhs of shape (n, j); both are differentiable (autograd through the LU).
+    """
+
+    def __init__(self, mdp: TabularMDP, P_pi: Tensor, R: float) -> None:
+        n, c = mdp.n_states, mdp.gamma * (1.0 - R)
+        self.n, self.blocks = n, mdp.blocks
+        if self.blocks is None:
+            M = torch.eye(n, dtype=P_pi.dtype, device=P_pi.device) - c * P_pi
+        else:  # padding index n is a zero row/column of P_π, so its block rows are I
+            idx = self.blocks.to(P_pi.device)
+            padded = nn.functional.pad(P_pi, (0, 1, 0, 1))
+            L = idx.shape[1]
+            M = (torch.eye(L, dtype=P_pi.dtype, device=P_pi.device)
+                 - c * padded[idx[:, :, None], idx[:, None, :]])
+        self.lu, self.pivots = torch.linalg.lu_factor(M)
+
+    def solve(self, rhs: Tensor, adjoint: bool = False) -> Tensor:
+        if self.blocks is None:
+            return torch.linalg.lu_solve(self.lu, self.pivots, rhs, adjoint=adjoint)
+        idx = self.blocks.to(rhs.device)
+        padded = nn.functional.pad(rhs, (0, 0, 0, 1))
+        x = torch.linalg.lu_solve(self.lu, self.pivots, padded[idx], adjoint=adjoint)
+        out = rhs.new_zeros(self.n + 1, rhs.shape[1])
+        return out.index_copy(0, idx.reshape(-1), x.reshape(-1, rhs.shape[1]))[: self.n]
+
+
+def contaminated_resolvent(mdp: TabularMDP, policy: Tensor, R: float) -> Resolvent:
+    """The factorised ``I - γ(1-R) P_π``, shared by the value and visitation solves."""
+    return Resolvent(mdp, policy_kernel(mdp, policy)[0], R)
 
 
 def _affine_parts(mdp: TabularMDP, policy: Tensor, R: float,
-                  lu: tuple[Tensor, Tensor]) -> tuple[Tensor, Tensor]:
+                  resolvent: Resolvent) -> tuple[Tensor, Tensor]:
     """``(a, b)`` with ``V = a + b · m`` for any worst value ``m`` (DESIGN.md §2)."""
-    _, r_pi = policy_kernel(mdp, policy)
+    r_pi = (policy * mdp.r).sum(-1)
     # γR Σ_a π(a|s) (= γR on the simplex) keeps V = T_π V exact off the simplex too, so that
     # autograd in any direction of π matches the policy gradient theorem.
     rhs = torch.stack([r_pi, mdp.gamma * R * policy.sum(-1)], dim=-1)
-    sol = torch.linalg.lu_solve(*lu, rhs)
+    sol = resolvent.solve(rhs)
     return sol[:, 0], sol[:, 1]
 
 
@@ -152,12 +238,12 @@ def _soft_worst_value(a: Tensor, b: Tensor, sigma: float, can_terminate: bool,
 @dataclass(frozen=True)
 class PolicyEvaluation:
     """The exact robust evaluation of one policy: ``V`` (n,), ``Q`` (n, A), nature's worst
-    value ``m`` (scalar) and the LU factors of ``I - γ(1-R) P_π`` (for visitation solves)."""
+    value ``m`` (scalar) and the factorised ``I - γ(1-R) P_π`` (for visitation solves)."""
 
     V: Tensor
     Q: Tensor
     m: Tensor
-    lu: tuple[Tensor, Tensor]
+    resolvent: Resolvent
 
 
 def evaluate_policy(mdp: TabularMDP, policy: Tensor, R: float,
@@ -166,8 +252,8 @@ def evaluate_policy(mdp: TabularMDP, policy: Tensor, R: float,
     policy = check_policy(mdp, policy)
     R = RContamination(R).R
     sigma = check_sigma(sigma)
-    lu = contaminated_resolvent(mdp, policy, R)
-    a, b = _affine_parts(mdp, policy, R, lu)
+    resolvent = contaminated_resolvent(mdp, policy, R)
+    a, b = _affine_parts(mdp, policy, R, resolvent)
     term = mdp.can_terminate
     if math.isinf(sigma):
         m = (a / (1.0 - b)).min()
@@ -176,8 +262,8 @@ def evaluate_policy(mdp: TabularMDP, policy: Tensor, R: float,
     else:
         m = _soft_worst_value(a, b, sigma, term)
     V = a + b * m
-    Q = mdp.r + mdp.gamma * ((1.0 - R) * torch.einsum("sat,t->sa", mdp.P, V) + R * m)
-    return PolicyEvaluation(V, Q, m, lu)
+    Q = mdp.r + mdp.gamma * ((1.0 - R) * expected_next_value(mdp, V) + R * m)
+    return PolicyEvaluation(V, Q, m, resolvent)
 
 
 def worst_value(mdp: TabularMDP, policy: Tensor, R: float, sigma: float = math.inf) -> Tensor:
@@ -262,18 +348,18 @@ def robust_value_iteration(mdp: TabularMDP, R: float, sigma: float = math.inf,
 
 
 def visitation(mdp: TabularMDP, policy: Tensor, R: float, start: Tensor,
-               lu: tuple[Tensor, Tensor] | None = None) -> Tensor:
+               resolvent: Resolvent | None = None) -> Tensor:
     """Contaminated discounted visitation ``d_start(s')`` (paper §3), for start distributions.
 
     ``d_s(s') = (1-γ+γR) Σ_t (γ(1-R))^t P(S_t = s' | S_0 = s, π)`` under the nominal kernel.
     ``start`` is (n,) or (k, n) (rows are start distributions); the result has its shape. Mass
-    that terminates is lost, so the rows sum to less than 1 where the MDP terminates. ``lu``
-    reuses the factors of ``evaluate_policy(...).lu``.
+    that terminates is lost, so the rows sum to less than 1 where the MDP terminates.
+    ``resolvent`` reuses ``evaluate_policy(...).resolvent``.
     """
     policy = check_policy(mdp, policy)
-    if lu is None:
-        lu = contaminated_resolvent(mdp, policy, R)
+    if resolvent is None:
+        resolvent = contaminated_resolvent(mdp, policy, R)
     start = torch.as_tensor(start, dtype=torch.float64)
     rhs = start.T if start.ndim == 2 else start[:, None]
-    d = (1.0 - mdp.gamma + mdp.gamma * R) * torch.linalg.lu_solve(*lu, rhs, adjoint=True)
+    d = (1.0 - mdp.gamma + mdp.gamma * R) * resolvent.solve(rhs, adjoint=True)
     return d.T if start.ndim == 2 else d[:, 0]
