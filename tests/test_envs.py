@@ -222,3 +222,8 @@ def test_tabular_env_truncates_and_rejects_bad_actions(
     assert flags == [(False, False), (False, False), (False, True)]
     with pytest.raises(ValueError, match="action"):
         env.step(np.int64(2))
+
+
+def test_fickle_taxi_is_rejected_its_model_would_be_wrong() -> None:
+    with pytest.raises(ValueError, match="fickle_passenger"):
+        make_tabular("Taxi-v4", fickle_passenger=True)

@@ -1,4 +1,4 @@
-"""Environments: Garnet and gymnasium toy-text models, their gymnasium envs, the batched simulator."""
+"""Environments: Garnet, gymnasium toy-text models, their gymnasium envs, the batched simulator."""
 
 from __future__ import annotations
 

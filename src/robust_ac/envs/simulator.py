@@ -26,7 +26,7 @@ class BatchedSimulator:
         n, A = mdp.n_states, mdp.n_actions
         P = mdp.P.numpy()
         outcomes = np.concatenate([P, (1.0 - P.sum(-1, keepdims=True)).clip(0)], axis=-1)
-        outcomes[outcomes < 1e-15] = 0.0
+        outcomes[outcomes < 1e-12] = 0.0  # the tolerance of TabularMDP.can_terminate
         rows = outcomes.reshape(n * A, n + 1)
         K = int((rows > 0).sum(-1).max())
         # stable argsort on "is zero" keeps the non-zero outcomes first, in state order
@@ -77,6 +77,7 @@ class BatchedSimulator:
             jump = self._uniform(row.shape[0]) < adversary_prob
             nxt = torch.where(jump, adversary_states, nxt)
         terminated = nxt == self.n_states
-        if bool(terminated.any()):
-            nxt = torch.where(terminated, self.reset(row.shape[0]), nxt)
+        done = terminated.nonzero().squeeze(1)
+        if done.numel():  # fresh s0 ~ rho for the terminated copies only
+            nxt = nxt.index_put((done,), self.reset(done.numel()))
         return nxt, self._reward[row], terminated

@@ -16,6 +16,9 @@ def from_gymnasium(env_id: str, gamma: float = 0.9, **env_kwargs: object) -> Tab
     are averaged over outcomes, and ``rho`` is the env's ``initial_state_distrib``. Time
     limits are truncation, not termination, and are ignored by the model.
     """
+    if env_kwargs.get("fickle_passenger"):
+        raise ValueError("fickle_passenger=True changes Taxi inside step(), not in its model P: "
+                         "the tabular model would be wrong")
     try:
         env = gym.make(env_id, **env_kwargs)
     except gym.error.Error as err:
