@@ -20,8 +20,9 @@ import hydra
 from hydra.core.hydra_config import HydraConfig
 from hydra.experimental.callback import Callback
 from hydra.types import RunMode
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
+from robust_ac.checkpoint import CHECKPOINT
 from robust_ac.config import ConfigError, register_configs
 from robust_ac.trainer import SUMMARY, NonFiniteError, TrainingInterrupted, load_run_config
 from robust_ac.trainer import train as run_training
@@ -46,20 +47,33 @@ def _remove_if_not_a_result(out_dir: Path) -> None:
         shutil.rmtree(out_dir, ignore_errors=True)
 
 
+def _checkpoint_note(out_dir: Path) -> str:
+    """Where the last good checkpoint of a failed run is, or that there is none."""
+    path = out_dir / CHECKPOINT
+    if not path.exists():
+        return f"no checkpoint was written (set checkpoint_every to keep one); logs in {out_dir}"
+    return f"the last good checkpoint is kept in {path} (resume with: resume={out_dir})"
+
+
 def run(cfg: DictConfig) -> dict[str, Any] | None:
     """Train one config in Hydra's output dir; turn known failures into clear exits."""
     hc = HydraConfig.get()
     out_dir = Path(hc.runtime.output_dir)
     multirun = hc.mode == RunMode.MULTIRUN
-    if cfg.resume is not None:
-        resume_dir = Path(hydra.utils.to_absolute_path(str(cfg.resume)))
-        _remove_if_not_a_result(out_dir)
-        out_dir = resume_dir
-        saved = load_run_config(resume_dir)
-        saved.resume = str(resume_dir)
-        saved.progress = cfg.progress
-        cfg = saved
     try:
+        if cfg.resume is not None:
+            resume_dir = Path(hydra.utils.to_absolute_path(str(cfg.resume)))
+            _remove_if_not_a_result(out_dir)
+            saved = load_run_config(resume_dir)  # a ConfigError when it is no run dir
+            ignored = [o for o in hc.overrides.task
+                       if o.split("=", 1)[0].lstrip("+~") not in ("resume", "progress")]
+            if ignored:
+                print(f"warning: resume continues {resume_dir} with its saved config.yaml; "
+                      f"ignoring {' '.join(ignored)}", file=sys.stderr)
+            out_dir = resume_dir
+            saved.resume = str(resume_dir)
+            saved.progress = cfg.progress
+            cfg = saved
         summary = run_training(cfg, out_dir)
     except ConfigError as err:
         _remove_if_not_a_result(out_dir)
@@ -79,7 +93,7 @@ def run(cfg: DictConfig) -> dict[str, Any] | None:
         if not multirun:
             if _verbose() or not isinstance(err, NonFiniteError):
                 raise
-            print(f"error: {err} (last good checkpoint kept in {out_dir})", file=sys.stderr)
+            print(f"error: {err}; {_checkpoint_note(out_dir)}", file=sys.stderr)
             sys.exit(1)
         (out_dir / ERROR_FILE).write_text(traceback.format_exc())
         log.error("job %s failed: %s", hc.job.num, err)

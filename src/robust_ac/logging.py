@@ -19,14 +19,17 @@ def hparams_markdown(flat: dict[str, Any]) -> str:
 class RunLogger:
     """Writes scalar metric dicts to TensorBoard and to ``metrics.csv`` (one row per call).
 
-    The CSV columns are fixed by the first row; later keys outside them are TensorBoard-only.
-    Appends when resuming, so a continued run keeps one file.
+    A metric that first appears after the first row adds a column (the file is rewritten
+    once, earlier rows leave it empty). Appends when resuming, so a continued run keeps one
+    file.
     """
 
     def __init__(self, out_dir: Path, resume_from: int | None = None) -> None:
         self.out_dir = Path(out_dir)
         # purge_step drops events logged after the checkpoint a resumed run restarts from
-        self.writer = SummaryWriter(log_dir=str(self.out_dir / "tb"), purge_step=resume_from)
+        # (those at steps >= purge_step; the checkpoint's own step was logged before it)
+        purge = None if resume_from is None else resume_from + 1
+        self.writer = SummaryWriter(log_dir=str(self.out_dir / "tb"), purge_step=purge)
         self.csv_path = self.out_dir / "metrics.csv"
         self._fields: list[str] | None = None
         if resume_from is not None and self.csv_path.exists():
@@ -40,16 +43,25 @@ class RunLogger:
     def log(self, step: int, metrics: dict[str, float]) -> None:
         for key, value in metrics.items():
             self.writer.add_scalar(key, value, step)
-        row = {"iteration": step, **metrics}
-        new = self._fields is None
-        if new:
-            self._fields = list(row)
+        row = {"iteration": step, **{k: (v if math.isfinite(v) else repr(v))
+                                     for k, v in metrics.items()}}
+        if self._fields is None or not set(row) <= set(self._fields):
+            self._extend_columns(list(row))
         with self.csv_path.open("a", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=self._fields, extrasaction="ignore")
-            if new:
-                w.writeheader()
-            w.writerow({k: (v if not isinstance(v, float) or math.isfinite(v) else repr(v))
-                        for k, v in row.items()})
+            csv.DictWriter(f, fieldnames=self._fields or []).writerow(row)
+
+    def _extend_columns(self, keys: list[str]) -> None:
+        """(Re)write ``metrics.csv`` with new columns appended (earlier rows leave them empty)."""
+        old = self._fields or []
+        rows: list[dict[str, str]] = []
+        if old and self.csv_path.exists():
+            with self.csv_path.open(newline="") as f:
+                rows = list(csv.DictReader(f))
+        self._fields = old + [k for k in keys if k not in old]
+        with self.csv_path.open("w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=self._fields)
+            w.writeheader()
+            w.writerows(rows)
 
     def close(self) -> None:
         self.writer.flush()
