@@ -73,11 +73,14 @@ class ActorCriticConfig(AlgoConfig):
     actor_lr: float = 0.05
     critic_lr: float = 0.05
     optimizer: str = "sgd"  # sgd | adam
+    critic_optimizer: str | None = None  # sgd | adam; None: the same as optimizer
     critic_steps: int = 30  # T_c: robust TD updates per iteration
     td_batch: int = 256  # transitions per TD update; 1 is the paper's sequential algorithm
     pairs: int = 64  # M: trajectory pairs per actor step
     worst_over: str = "all"  # V* over "all" states, or over the states in the "batch"
     max_horizon: int = 10_000  # cap on the geometric horizon T (a safety net)
+    mu: str = "uniform"  # optimisation measure s_0 ~ mu of the B trajectories: uniform | rho
+    td_restart: float = 0.0  # per-step probability that a TD chain restarts from mu (0: Alg. 3)
 
 
 @dataclass

@@ -58,11 +58,17 @@ class MLPCritic(Critic):
         self.net = mlp(n_states, n_actions, tuple(hidden), activation, dtype)
 
     def q(self, states: Tensor) -> Tensor:
-        return self.net(one_hot(states, self.n_states, self.dtype))
+        # one_hot(s) @ W.T is column s of W: index it instead of multiplying by zeros
+        first = self.net[0]
+        return self.net[1:](first.weight.T[states] + first.bias)
 
     def table(self) -> Tensor:
-        eye = torch.eye(self.n_states, dtype=self.dtype, device=next(self.parameters()).device)
-        return self.net(eye)
+        first = self.net[0]
+        return self.net[1:](first.weight.T + first.bias)
+
+    def q_one_hot(self, states: Tensor) -> Tensor:
+        """``q`` computed literally as ``MLP(one_hot(s))`` (the reference for ``q``)."""
+        return self.net(one_hot(states, self.n_states, self.dtype))
 
 
 def make_critic(kind: str, n_states: int, n_actions: int, hidden: tuple[int, ...] = (20,),

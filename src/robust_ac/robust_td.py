@@ -51,11 +51,14 @@ class RobustTD:
     def __init__(self, critic: Critic, simulator: BatchedSimulator, R: float,
                  sigma: float = math.inf, lr: float = 0.05, batch: int = 1,
                  worst_over: str = "all", optimizer: str = "sgd",
-                 can_terminate: bool | None = None) -> None:
+                 can_terminate: bool | None = None, restart: float = 0.0,
+                 restart_measure: Tensor | None = None) -> None:
         if worst_over not in WORST_OVER:
             raise ValueError(f"worst_over must be one of {WORST_OVER}, got {worst_over!r}")
         if batch < 1:
             raise ValueError(f"batch must be >= 1, got {batch}")
+        if not 0.0 <= restart <= 1.0:
+            raise ValueError(f"restart must lie in [0, 1], got {restart}")
         self.critic, self.simulator = critic, simulator
         self.R, self.sigma = RContamination(R).R, check_sigma(sigma)
         self.gamma = simulator.mdp.gamma
@@ -64,6 +67,9 @@ class RobustTD:
                               else bool(can_terminate))
         self.optimizer = make_optimizer(optimizer, critic.parameters(), lr)
         self.generator = simulator.generator
+        self.restart = float(restart)
+        self.restart_measure = (simulator.mdp.rho if restart_measure is None
+                                else restart_measure)
         self.states = simulator.reset(self.batch)  # the chains' current states s_t
 
     def worst_value(self, pi: Tensor, visited: Tensor | None = None) -> Tensor:
@@ -113,10 +119,25 @@ class RobustTD:
             (0.5 * (delta * delta).mean()).backward()
             self.optimizer.step()
             total += float((delta.detach() ** 2).mean())
+            if self.restart > 0.0:
+                s_next, a_next = self._restart(cum, s_next, a_next)
             s, a = s_next, a_next
         self.states = s
         return {"losses/value_loss": total / max(steps, 1),
                 "transitions": float(steps * self.batch)}
+
+    def _restart(self, cum: Tensor, s: Tensor, a: Tensor) -> tuple[Tensor, Tensor]:
+        """Move each chain, with probability ``restart``, to a fresh ``s ~ restart_measure``.
+
+        Truncation, not termination: the transition just learned from bootstrapped as
+        usual; only the next one starts elsewhere (exploring starts for the critic).
+        """
+        u = torch.rand(s.shape[0], generator=self.generator, device=s.device,
+                       dtype=torch.float64)
+        jump = u < self.restart
+        fresh = self.simulator.sample_states(self.restart_measure, s.shape[0])
+        fresh_a = sample_actions(cum, fresh, self.generator)
+        return torch.where(jump, fresh, s), torch.where(jump, fresh_a, a)
 
     def state_dict(self) -> dict[str, Any]:
         """The chains' states and the critic optimiser (the critic is saved by its owner)."""

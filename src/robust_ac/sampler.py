@@ -92,7 +92,7 @@ class GradientSample:
     D: list[Tensor]  # the D term already weighted by the worst weights' mass |w|
     kappa: float
     mass_worst: float  # |w|: 1 without termination, < 1 (soft) or 0 (hard) when ⊥ is worse
-    alive_rho: float  # estimate of |d_ρ|
+    alive_rho: float  # estimate of |d_ρ| (|d_μ| for an optimisation measure μ)
     alive_worst: float  # estimate of |d_{w/|w|}| (nan without D trajectories)
     transitions: int
 
@@ -105,11 +105,14 @@ class GradientSample:
 def sample_robust_gradient(policy: Policy, Q: Tensor, simulator: BatchedSimulator,
                            gamma: float, R: float, sigma: float, pairs: int,
                            generator: torch.Generator, max_horizon: int | None = None,
-                           can_terminate: bool | None = None) -> GradientSample:
-    """Estimate ``∇J`` from ``pairs`` trajectory pairs (paper Alg. 4 lines 5-15; Alg. 6).
+                           can_terminate: bool | None = None,
+                           measure: Tensor | None = None) -> GradientSample:
+    """Estimate ``∇J_μ`` from ``pairs`` trajectory pairs (paper Alg. 4 lines 5-15; Alg. 6).
 
-    ``Q`` (n, A) is the critic's table (treated as a constant). Pair ``j`` shares its horizon
-    ``T^j`` between the trajectory from ``s_0 ~ ρ`` and the one from ``x_0`` (hard:
+    ``Q`` (n, A) is the critic's table (treated as a constant). ``measure`` is the
+    optimisation measure μ that ``s_0`` is drawn from (paper §3; ``None``: ``ρ``, as Alg. 4).
+    Pair ``j`` shares its horizon ``T^j`` between the trajectory from ``s_0`` and the one
+    from ``x_0`` (hard:
     ``argmin_s V``; smoothed: ``x_0 ~ softmin(σ, V)`` normalised, the D term multiplied by the
     weights' mass). ``g`` is the autograd of the all-actions surrogate
     ``Σ_a π(a|S_T) Q(S_T, a)`` weighted by the alive masks. With R = 0 this is the vanilla
@@ -127,7 +130,10 @@ def sample_robust_gradient(policy: Policy, Q: Tensor, simulator: BatchedSimulato
         mass = float(w.sum())
     cum = action_table(pi)
     horizons = geometric_horizons(pairs, c, generator, Q.device, max_horizon)
-    starts = simulator.reset(pairs)
+    if measure is None:
+        starts = simulator.reset(pairs)
+    else:
+        starts = simulator.sample_states(measure, pairs)
     with_d = mass > 0.0
     if with_d:
         if math.isinf(sigma):

@@ -17,9 +17,10 @@ import torch
 from torch import Tensor
 
 from robust_ac.algos.base import Algorithm, RunContext, register
+from robust_ac.config import ConfigError
 from robust_ac.critics import make_critic
 from robust_ac.envs.simulator import BatchedSimulator
-from robust_ac.mdp import robust_q
+from robust_ac.mdp import TabularMDP, robust_q
 from robust_ac.policies import make_policy
 from robust_ac.robust_td import RobustTD, make_optimizer
 from robust_ac.sampler import GradientSample, sample_robust_gradient
@@ -27,6 +28,19 @@ from robust_ac.sampler import GradientSample, sample_robust_gradient
 # (policy, critic) classes an algorithm uses when ``model.policy``/``model.critic`` are null
 DEFAULT_MODELS: dict[str, tuple[str, str]] = {"robust_ac": ("mlp", "mlp"), "ac": ("mlp", "mlp"),
                                               "srac": ("direct", "tabular")}
+
+
+def optimisation_measure(mu: str, mdp: TabularMDP, device: torch.device) -> Tensor | None:
+    """The start distribution of the B trajectories: ``None`` for ``ρ`` (Alg. 4), or uniform.
+
+    The paper (§3) optimises ``J_μ`` for a measure μ with full support and reports ``J_ρ``.
+    """
+    if mu == "rho":
+        return None
+    if mu == "uniform":
+        return torch.full((mdp.n_states,), 1.0 / mdp.n_states, dtype=torch.float64,
+                          device=device)
+    raise ConfigError(f"invalid config: algo.mu={mu!r}; allowed: uniform or rho")
 
 
 class RobustActorCritic(Algorithm):
@@ -47,8 +61,10 @@ class RobustActorCritic(Algorithm):
                                       mdp.n_actions, tuple(model.critic_hidden),
                                       model.activation).to(self.device)
         self.simulator = BatchedSimulator(mdp, ctx.generator, self.device)
+        self.measure = optimisation_measure(cfg.mu, mdp, self.device)
         self.td = RobustTD(self.critic, self.simulator, self.R, self.sigma, cfg.critic_lr,
-                           cfg.td_batch, cfg.worst_over, cfg.optimizer)
+                           cfg.td_batch, cfg.worst_over, cfg.critic_optimizer or cfg.optimizer,
+                           restart=cfg.td_restart, restart_measure=self.measure)
         self.actor_optimizer = make_optimizer(cfg.optimizer, self.policy.parameters(),
                                               cfg.actor_lr)
 
@@ -66,7 +82,7 @@ class RobustActorCritic(Algorithm):
         # ACTOR: g = B + κ D from M pairs, ascent, projection (Alg. 4 lines 3-17)
         sample = sample_robust_gradient(self.policy, Q, self.simulator, self.mdp.gamma, self.R,
                                         self.sigma, self.cfg.pairs, self.generator,
-                                        self.cfg.max_horizon)
+                                        self.cfg.max_horizon, measure=self.measure)
         self.actor_optimizer.zero_grad(set_to_none=True)
         params = [p for p in self.policy.parameters() if p.requires_grad]
         for p, g in zip(params, sample.grads, strict=True):

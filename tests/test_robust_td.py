@@ -1,0 +1,237 @@
+"""Robust TD (Alg. 3; Alg. 5 its smoothed tabular form) and the critics.
+
+A tabular critic with a fixed policy converges to the exact robust ``Q^π`` (hard and
+soft-min, with and without termination); ``td_batch = 1`` is the paper's sequential update
+step for step; R = 0 is vanilla TD.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+
+import pytest
+import torch
+from conftest import random_mdp, random_policy
+
+from robust_ac.critics import MLPCritic, TabularCritic, make_critic
+from robust_ac.envs import BatchedSimulator, make_tabular
+from robust_ac.mdp import TabularMDP, robust_q
+from robust_ac.robust_td import RobustTD, make_optimizer
+from robust_ac.sampler import action_table, sample_actions
+
+torch.set_num_threads(1)
+
+
+def run_schedule(td: RobustTD, pi: torch.Tensor, schedule: list[tuple[float, int]]) -> None:
+    """Robust TD with a piecewise-constant step size (a decreasing schedule)."""
+    for lr, steps in schedule:
+        for group in td.optimizer.param_groups:
+            group["lr"] = lr
+        td.run(pi, steps)
+
+
+def tabular_td(mdp: TabularMDP, R: float, sigma: float, batch: int = 512,
+               seed: int = 0) -> tuple[TabularCritic, RobustTD]:
+    critic = TabularCritic(mdp.n_states, mdp.n_actions)
+    gen = torch.Generator().manual_seed(seed)
+    return critic, RobustTD(critic, BatchedSimulator(mdp, gen), R, sigma, lr=1.0, batch=batch)
+
+
+SCHEDULE = [(5.0, 400), (1.0, 400), (0.2, 400)]
+
+
+# --------------------------------------------------------------------------- critics
+
+
+def test_critics_shapes_and_one_hot_equivalence() -> None:
+    torch.manual_seed(0)
+    states = torch.tensor([0, 3, 3, 6])
+    tab = make_critic("tabular", 7, 4)
+    assert isinstance(tab, TabularCritic) and tab.q(states).shape == (4, 4)
+    assert tab.table().dtype == torch.float64 and float(tab.table().detach().abs().max()) == 0.0
+    mlp = make_critic("mlp", 7, 4, hidden=(5, 3), activation="relu")
+    assert isinstance(mlp, MLPCritic)
+    assert torch.equal(mlp.q(states), mlp.q_one_hot(states))
+    assert torch.equal(mlp.table(), mlp.q_one_hot(torch.arange(7)))
+    assert mlp.table().dtype == torch.float64
+    with pytest.raises(ValueError, match="critic must be one of"):
+        make_critic("linear", 7, 4)
+    with pytest.raises(ValueError, match="optimizer must be one of"):
+        make_optimizer("rmsprop", tab.parameters(), 0.1)
+
+
+# --------------------------------------------------------------------------- convergence
+
+
+@pytest.mark.parametrize("sigma", [math.inf, 1.0], ids=["hard", "soft-min"])
+def test_tabular_converges_to_robust_q(sigma: float) -> None:
+    mdp = make_tabular("garnet", n_states=6, n_actions=3, seed=1, reward="random")
+    pi, R = random_policy(6, 3, seed=1), 0.3
+    critic, td = tabular_td(mdp, R, sigma)
+    run_schedule(td, pi, SCHEDULE)
+    exact = robust_q(mdp, pi, R, sigma)
+    err = float((critic.table().detach() - exact).abs().max())
+    assert err < 0.03
+    # the tolerance discriminates: the other min, or the nominal Q, is far away
+    other = robust_q(mdp, pi, R, 1.0 if math.isinf(sigma) else math.inf)
+    assert float((other - exact).abs().max()) > 10 * err
+    assert float((robust_q(mdp, pi, 0.0) - exact).abs().max()) > 10 * err
+
+
+def test_tabular_converges_with_termination() -> None:
+    """Terminal transitions bootstrap the nominal part with 0; V* includes ⊥'s value 0."""
+    mdp = random_mdp(n=6, A=3, terminate=True, seed=3)
+    pi, R = random_policy(6, 3, seed=1), 0.3
+    critic, td = tabular_td(mdp, R, math.inf)
+    run_schedule(td, pi, SCHEDULE)
+    exact = robust_q(mdp, pi, R)
+    err = float((critic.table().detach() - exact).abs().max())
+    assert err < 0.06
+    # bootstrapping terminal transitions (as if they did not terminate) is detectably wrong
+    no_term = TabularMDP(mdp.P / mdp.P.sum(-1, keepdim=True), mdp.r, mdp.gamma, mdp.rho)
+    assert float((robust_q(no_term, pi, R) - exact).abs().max()) > 10 * err
+
+
+def test_mlp_critic_gets_close_on_garnet_12_6() -> None:
+    mdp = make_tabular("garnet", n_states=12, n_actions=6, seed=1, reward="random")
+    pi, R = random_policy(12, 6, seed=1), 0.2
+    torch.manual_seed(0)
+    critic = MLPCritic(12, 6, hidden=(20,))
+    gen = torch.Generator().manual_seed(0)
+    td = RobustTD(critic, BatchedSimulator(mdp, gen), R, lr=0.01, batch=256, optimizer="adam")
+    run_schedule(td, pi, [(0.01, 1000), (0.003, 500)])
+    exact = robust_q(mdp, pi, R)
+    err = (critic.table().detach() - exact).abs()
+    assert float(err.max()) < 0.1 * float(exact.abs().max())
+    assert float(err.mean()) < 0.1
+
+
+# --------------------------------------------------------------------------- exactness
+
+
+def paper_td(mdp: TabularMDP, pi: torch.Tensor, R: float, beta: float, steps: int,
+             seed: int, vanilla: bool = False) -> torch.Tensor:
+    """Alg. 3 with a Q table, written out one transition at a time (the reference).
+
+    Draws its randomness in the order ``RobustTD`` does: s_0, a_0, then (s', a') per step.
+    """
+    gen = torch.Generator().manual_seed(seed)
+    sim = BatchedSimulator(mdp, gen)
+    cum = action_table(pi)
+    Q = torch.zeros(mdp.n_states, mdp.n_actions, dtype=torch.float64)
+    s = sim.reset(1)
+    a = sample_actions(cum, s, gen)
+    for _ in range(steps):
+        s_next, r, term = sim.step(s, a)
+        a_next = sample_actions(cum, s_next, gen)
+        i, j, i2, j2 = int(s), int(a), int(s_next), int(a_next)
+        q_next = 0.0 if bool(term) else float(Q[i2, j2])
+        if vanilla:
+            target = float(r) + mdp.gamma * q_next
+        else:
+            V = (pi * Q).sum(-1)
+            v_star = float(V.min())
+            if mdp.can_terminate:
+                v_star = min(v_star, 0.0)
+            target = float(r) + mdp.gamma * (1 - R) * q_next + mdp.gamma * R * v_star
+        delta = float(Q[i, j]) - target
+        Q[i, j] = Q[i, j] - beta * delta
+        s, a = s_next, a_next
+    return Q
+
+
+@pytest.mark.parametrize("terminate", [False, True])
+def test_batch_of_one_is_the_papers_sequential_algorithm(terminate: bool) -> None:
+    mdp = random_mdp(n=5, A=3, terminate=terminate, seed=2)
+    pi, R, beta = random_policy(5, 3, seed=2), 0.25, 0.3
+    critic, td = tabular_td(mdp, R, math.inf, batch=1, seed=11)
+    for group in td.optimizer.param_groups:
+        group["lr"] = beta
+    td.run(pi, 500)
+    reference = paper_td(mdp, pi, R, beta, 500, seed=11)
+    assert torch.allclose(critic.table().detach(), reference, atol=1e-12, rtol=0)
+    assert float(reference.abs().max()) > 0.5  # it learned something
+
+
+def test_zero_radius_is_vanilla_td() -> None:
+    """R = 0: the target is r + γ Q(s', a') (0 after termination), as in vanilla TD."""
+    mdp = random_mdp(n=5, A=3, terminate=True, seed=4)
+    pi, beta = random_policy(5, 3, seed=4), 0.3
+    critic, td = tabular_td(mdp, 0.0, math.inf, batch=1, seed=12)
+    for group in td.optimizer.param_groups:
+        group["lr"] = beta
+    td.run(pi, 500)
+    reference = paper_td(mdp, pi, 0.0, beta, 500, seed=12, vanilla=True)
+    assert torch.allclose(critic.table().detach(), reference, atol=1e-12, rtol=0)
+    # ... and the robust reference at R > 0 differs
+    assert not torch.allclose(reference, paper_td(mdp, pi, 0.3, beta, 500, seed=12))
+
+
+def test_worst_over_batch_is_the_min_over_visited_states() -> None:
+    mdp = make_tabular("garnet", n_states=6, n_actions=2, seed=0, reward="random")
+    pi = random_policy(6, 2, seed=0)
+    critic = TabularCritic(6, 2)
+    with torch.no_grad():
+        critic.values.copy_(torch.arange(12, dtype=torch.float64).reshape(6, 2))
+    td = RobustTD(critic, BatchedSimulator(mdp, torch.Generator().manual_seed(0)), 0.2,
+                  worst_over="batch")
+    V = (pi * critic.values).sum(-1).detach()
+    visited = torch.tensor([4, 2, 4, 5])
+    assert float(td.worst_value(pi, visited)) == float(V[[2, 4, 5]].min())
+    assert float(td.worst_value(pi)) == float(V.min()) < float(td.worst_value(pi, visited))
+    # soft-min over the visited states counts each state once
+    soft = RobustTD(critic, td.simulator, 0.2, sigma=2.0, worst_over="batch")
+    expected = -torch.logsumexp(-2.0 * V[[2, 4, 5]], 0) / 2.0
+    assert torch.allclose(soft.worst_value(pi, visited), expected)
+    with pytest.raises(ValueError, match="worst_over"):
+        RobustTD(critic, td.simulator, 0.2, worst_over="some")
+
+
+def test_batch_mode_runs_and_learns() -> None:
+    mdp = make_tabular("garnet", n_states=6, n_actions=3, seed=1, reward="random")
+    pi, R = random_policy(6, 3, seed=1), 0.3
+    critic = TabularCritic(6, 3)
+    td = RobustTD(critic, BatchedSimulator(mdp, torch.Generator().manual_seed(0)), R, lr=5.0,
+                  batch=512, worst_over="batch")
+    run_schedule(td, pi, SCHEDULE)
+    # a batch of 512 visits every state: the approximation is exact here
+    assert float((critic.table().detach() - robust_q(mdp, pi, R)).abs().max()) < 0.03
+
+
+def test_state_dict_resumes_bit_for_bit() -> None:
+    mdp = random_mdp(n=6, A=3, terminate=True, seed=5)
+    pi = random_policy(6, 3, seed=5)
+    torch.manual_seed(0)
+    critic = MLPCritic(6, 3, hidden=(8,))
+    gen = torch.Generator().manual_seed(3)
+    td = RobustTD(critic, BatchedSimulator(mdp, gen), 0.2, lr=0.01, batch=16, optimizer="adam",
+                  restart=0.1)
+    td.run(pi, 20)
+    saved = (copy.deepcopy(critic.state_dict()), copy.deepcopy(td.state_dict()),
+             gen.get_state())
+    td.run(pi, 20)
+    first = critic.table().detach().clone()
+    critic.load_state_dict(saved[0])
+    td.load_state_dict(saved[1])
+    gen.set_state(saved[2])
+    td.run(pi, 20)
+    assert torch.equal(critic.table().detach(), first)
+
+
+def test_restarts_cover_states_rho_never_reaches() -> None:
+    """``restart`` moves chains to fresh states from the restart measure (exploring starts)."""
+    mdp = make_tabular("garnet", n_states=6, n_actions=2, seed=0, reward="random")
+    P = mdp.P.clone()
+    P[:, :, 5] = 0.0  # state 5 is never reached ...
+    P = P / P.sum(-1, keepdim=True)
+    rho = torch.tensor([0.2, 0.2, 0.2, 0.2, 0.2, 0.0], dtype=torch.float64)  # ... nor started in
+    mdp = TabularMDP(P, mdp.r, mdp.gamma, rho)
+    pi = random_policy(6, 2, seed=0)
+    uniform = torch.full((6,), 1 / 6, dtype=torch.float64)
+    for restart, visits_5 in [(0.0, False), (0.2, True)]:
+        critic = TabularCritic(6, 2)
+        td = RobustTD(critic, BatchedSimulator(mdp, torch.Generator().manual_seed(0)), 0.2,
+                      lr=1.0, batch=64, restart=restart, restart_measure=uniform)
+        td.run(pi, 50)
+        assert bool((critic.values[5] != 0).any()) == visits_5

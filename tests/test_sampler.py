@@ -1,0 +1,242 @@
+"""The geometric-horizon sampler (Alg. 4/6): S_T ~ d_s exactly, and g is unbiased for ∇J.
+
+Unbiasedness is checked against the exact oracle ``robust_gradient_table`` (Theorem 3.2 /
+5.1, with the termination-exact κ) contracted with the policy's Jacobian; each check also
+shows that a plausible mistake (the paper's κ with termination, the D term without the
+weights' mass) is rejected by the same statistics.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+from conftest import chi_square, random_mdp, random_policy
+
+from robust_ac.envs import BatchedSimulator, make_tabular
+from robust_ac.gradients import robust_gradient_table, robust_policy_gradient
+from robust_ac.mdp import TabularMDP, robust_q, robust_value, visitation
+from robust_ac.policies import DirectPolicy, MLPPolicy, SoftmaxPolicy
+from robust_ac.sampler import (
+    GradientSample,
+    action_table,
+    geometric_horizons,
+    rollout,
+    sample_actions,
+    sample_robust_gradient,
+)
+from robust_ac.uncertainty import min_weights
+
+torch.set_num_threads(1)
+
+
+def direct(pi: torch.Tensor) -> DirectPolicy:
+    policy = DirectPolicy(*pi.shape)
+    with torch.no_grad():
+        policy.theta.copy_(pi)
+    return policy
+
+
+def draws(policy: torch.nn.Module, mdp: TabularMDP, R: float, sigma: float, pairs: int,
+          repeats: int, seed: int = 0, **kw: object) -> list[GradientSample]:
+    """``repeats`` independent estimates from the exact robust Q (or Q_σ) of ``policy``."""
+    gen = torch.Generator().manual_seed(seed)
+    sim = BatchedSimulator(mdp, gen)
+    with torch.no_grad():
+        Q = robust_q(mdp, policy.matrix().detach(), R, sigma)
+    return [sample_robust_gradient(policy, Q, sim, mdp.gamma, R, sigma, pairs, gen, **kw)
+            for _ in range(repeats)]
+
+
+def z_scores(samples: torch.Tensor, exact: torch.Tensor) -> torch.Tensor:
+    """Per-coordinate ``(mean - exact) / standard error`` over the first dimension."""
+    mean = samples.mean(0)
+    se = samples.std(0) / math.sqrt(samples.shape[0])
+    return (mean - exact) / se.clamp(min=1e-12)
+
+
+def flat(grads: list[torch.Tensor]) -> torch.Tensor:
+    return torch.cat([g.reshape(-1) for g in grads])
+
+
+# --------------------------------------------------------------------------- horizons, S_T
+
+
+def test_geometric_horizon_pmf() -> None:
+    p, size = 0.3, 200_000
+    T = geometric_horizons(size, p, torch.Generator().manual_seed(1)).numpy()
+    K = 25
+    counts = np.bincount(np.minimum(T, K), minlength=K + 1)
+    pmf = p * (1 - p) ** np.arange(K + 1)
+    pmf[K] = (1 - p) ** K  # P(T >= K)
+    stat, crit = chi_square(counts, pmf)
+    assert stat < crit
+    assert (T >= 0).all()
+    assert geometric_horizons(10, 1.0, torch.Generator()).eq(0).all()
+    with pytest.raises(ValueError, match="geometric"):
+        geometric_horizons(3, 0.0, torch.Generator())
+
+
+def test_action_sampling_matches_policy() -> None:
+    pi = random_policy(4, 5, seed=3)
+    pi[1] = torch.tensor([0.0, 0.5, 0.0, 0.5, 0.0], dtype=torch.float64)  # zero-prob actions
+    states = torch.arange(4).repeat_interleave(50_000)
+    a = sample_actions(action_table(pi), states, torch.Generator().manual_seed(0))
+    counts = np.zeros((4, 5))
+    np.add.at(counts, (states.numpy(), a.numpy()), 1)
+    stat, crit = chi_square(counts, pi.numpy())
+    assert stat < crit
+
+
+@pytest.mark.parametrize("terminate", [False, True])
+def test_end_state_is_distributed_as_visitation(terminate: bool) -> None:
+    """From a fixed start, S_T ~ d_s (plus a 'terminated before T' cell of mass 1 - |d_s|)."""
+    mdp = random_mdp(n=7, A=3, terminate=terminate, seed=4)
+    pi, R, start, size = random_policy(7, 3, seed=1), 0.2, 2, 300_000
+
+    def end_counts(p_geom: float) -> np.ndarray:
+        gen = torch.Generator().manual_seed(5)
+        sim = BatchedSimulator(mdp, gen)
+        T = geometric_horizons(size, p_geom, gen)
+        end, alive, _ = rollout(sim, action_table(pi), torch.full((size,), start), T, gen)
+        counts = np.bincount(end[alive].numpy(), minlength=7).astype(float)
+        return np.append(counts, float((~alive).sum()))
+
+    d = visitation(mdp, pi, R, torch.eye(7, dtype=torch.float64)[start]).numpy()
+    probs = np.append(d, 1.0 - d.sum())
+    if not terminate:
+        assert abs(probs[-1]) < 1e-12
+        probs[-1] = 0.0
+    c = 1 - mdp.gamma + mdp.gamma * R
+    stat, crit = chi_square(end_counts(c), probs)
+    assert stat < crit
+    # the test can fail: the un-contaminated horizon Geom(1-γ) gives another distribution
+    stat_wrong, _ = chi_square(end_counts(1 - mdp.gamma), probs)
+    assert stat_wrong > 10 * crit
+
+
+# --------------------------------------------------------------------------- unbiasedness
+
+
+@pytest.mark.parametrize("sigma", [math.inf, 2.0], ids=["hard", "smoothed"])
+def test_unbiased_direct_no_termination(sigma: float) -> None:
+    """Thm 3.2 (hard) / Thm 5.1 (smoothed): E[g] = ∇J for the direct class, κ = γR/(1-γ)."""
+    mdp = make_tabular("garnet", n_states=8, n_actions=3, seed=2, reward="random")
+    pi, R = random_policy(8, 3, seed=2), 0.25
+    samples = draws(direct(pi), mdp, R, sigma, pairs=20_000, repeats=30)
+    assert all(abs(s.kappa - mdp.gamma * R / (1 - mdp.gamma)) < 1e-12 for s in samples)
+    assert all(s.alive_rho == 1.0 and s.alive_worst == 1.0 for s in samples)
+    g = torch.stack([s.grads[0] for s in samples])
+    exact = robust_gradient_table(mdp, pi, R, sigma)
+    assert z_scores(g, exact).abs().max() < 4.5
+    assert (g.mean(0) - exact).norm() < 0.02 * exact.norm()
+    # the D term matters: B alone is far off
+    b_only = torch.stack([s.B[0] for s in samples])
+    assert z_scores(b_only, exact).abs().max() > 20
+
+
+@pytest.mark.parametrize("kind", ["softmax", "mlp"])
+def test_unbiased_parametric_policy(kind: str) -> None:
+    """For softmax and MLP policies, E[g] = Σ ∂J/∂π ∇_θ π (the oracle through the Jacobian)."""
+    mdp = make_tabular("garnet", n_states=6, n_actions=3, seed=3, reward="random")
+    torch.manual_seed(0)
+    policy = SoftmaxPolicy(6, 3) if kind == "softmax" else MLPPolicy(6, 3, hidden=(5,))
+    if kind == "softmax":
+        with torch.no_grad():
+            policy.logits.normal_()
+    R, sigma = 0.2, 3.0
+    samples = draws(policy, mdp, R, sigma, pairs=20_000, repeats=30)
+    g = torch.stack([flat(s.grads) for s in samples])
+    exact = flat(robust_policy_gradient(mdp, policy, R, sigma))
+    assert z_scores(g, exact).abs().max() < 4.5
+    assert (g.mean(0) - exact).norm() < 0.03 * exact.norm()
+
+
+def terminating_mdp(shift: float) -> TabularMDP:
+    """A random MDP where half the rows terminate with 0-50 % probability, rewards shifted."""
+    base = random_mdp(n=8, A=3, terminate=True, seed=7)
+    return TabularMDP(base.P, base.r + shift, base.gamma, base.rho)
+
+
+@pytest.mark.parametrize(("shift", "sigma"), [(-0.8, math.inf), (0.8, 2.0)],
+                         ids=["hard", "smoothed-partial-mass"])
+def test_unbiased_with_termination(shift: float, sigma: float) -> None:
+    """With termination, κ = γR|d_ρ|/(c - γR|d_w|) (alive fractions) and the D term weighted by
+    the soft-min mass |w| < 1 give E[g] = ∇J; the paper's constant κ does not."""
+    mdp = terminating_mdp(shift)
+    pi, R = random_policy(8, 3, seed=4), 0.3
+    V = robust_value(mdp, pi, R, sigma)
+    mass = float(min_weights(V, sigma, True).sum())
+    if math.isinf(sigma):
+        assert (V < 0).all() and mass == 1.0  # a real state is the worst
+    else:
+        assert 0.3 < mass < 0.6  # the terminal outcome (value 0) carries real soft weight
+    samples = draws(direct(pi), mdp, R, sigma, pairs=20_000, repeats=30)
+    assert all(abs(s.mass_worst - mass) < 1e-12 for s in samples)
+    assert np.mean([s.alive_rho for s in samples]) < 0.95  # termination is frequent
+    g = torch.stack([s.grads[0] for s in samples])
+    exact = robust_gradient_table(mdp, pi, R, sigma)
+    assert z_scores(g, exact).abs().max() < 4.5
+    assert (g.mean(0) - exact).norm() < 0.02 * exact.norm()
+    # plausible mistakes are rejected by the same statistic
+    kappa_paper = mdp.gamma * R / (1 - mdp.gamma)
+    paper = torch.stack([s.B[0] + kappa_paper * s.D[0] for s in samples])
+    assert z_scores(paper, exact).abs().max() > 20
+    if not math.isinf(sigma):
+        no_mass = torch.stack([s.B[0] + s.kappa * s.D[0] / mass for s in samples])
+        assert z_scores(no_mass, exact).abs().max() > 10
+
+
+def test_terminal_outcome_worst_drops_the_d_term() -> None:
+    """Hard min, positive values, termination: nature's worst is ⊥ (value 0): w = 0, g = B."""
+    mdp = terminating_mdp(shift=1.5)
+    pi, R = random_policy(8, 3, seed=5), 0.3
+    assert (robust_value(mdp, pi, R) > 0).all()
+    samples = draws(direct(pi), mdp, R, math.inf, pairs=20_000, repeats=20)
+    assert all(s.mass_worst == 0.0 and s.kappa == 0.0 for s in samples)
+    assert all(float(s.D[0].abs().max()) == 0.0 for s in samples)
+    g = torch.stack([s.grads[0] for s in samples])
+    assert torch.equal(g, torch.stack([s.B[0] for s in samples]))
+    exact = robust_gradient_table(mdp, pi, R)
+    assert z_scores(g, exact).abs().max() < 4.5
+
+
+def test_frozenlake_unbiased() -> None:
+    """FrozenLake (holes and goal terminate, rewards >= 0): hard min, E[g] = ∇J."""
+    mdp = make_tabular("FrozenLake-v1")
+    pi, R = random_policy(16, 4, seed=6), 0.2
+    samples = draws(direct(pi), mdp, R, math.inf, pairs=20_000, repeats=30)
+    g = torch.stack([s.grads[0] for s in samples])
+    exact = robust_gradient_table(mdp, pi, R)
+    live = exact.abs() > 0  # states never visited have an exactly-zero gradient
+    assert torch.equal(g.abs().amax(0) > 0, live)
+    assert z_scores(g, exact)[live].abs().max() < 4.5
+
+
+def test_zero_radius_is_the_vanilla_actor_critic_gradient() -> None:
+    """R = 0: no D trajectories, B = (1/(1-γ)) Σ d_ρ ∇π Q, the vanilla policy gradient."""
+    mdp = make_tabular("garnet", n_states=8, n_actions=3, seed=2, reward="random")
+    pi = random_policy(8, 3, seed=8)
+    samples = draws(direct(pi), mdp, 0.0, math.inf, pairs=20_000, repeats=30)
+    assert all(s.kappa == 0.0 and s.mass_worst == 0.0 for s in samples)
+    g = torch.stack([s.grads[0] for s in samples])
+    # the vanilla theorem, written out: d_ρ with discount γ and the nominal Q
+    d = visitation(mdp, pi, 0.0, mdp.rho)
+    Q = robust_q(mdp, pi, 0.0)
+    vanilla = d[:, None] * Q / (1 - mdp.gamma)
+    assert torch.allclose(vanilla, robust_gradient_table(mdp, pi, 0.0))
+    assert z_scores(g, vanilla).abs().max() < 4.5
+
+
+def test_optimisation_measure() -> None:
+    """``measure`` draws s_0 ~ μ: E[g] = ∇J_μ (the oracle with ``measure=μ``)."""
+    mdp = terminating_mdp(shift=-0.8)
+    pi, R = random_policy(8, 3, seed=9), 0.3
+    mu = torch.full((8,), 1 / 8, dtype=torch.float64)
+    samples = draws(direct(pi), mdp, R, math.inf, pairs=20_000, repeats=30, measure=mu)
+    g = torch.stack([s.grads[0] for s in samples])
+    exact = robust_gradient_table(mdp, pi, R, measure=mu)
+    assert z_scores(g, exact).abs().max() < 4.5
+    assert (exact - robust_gradient_table(mdp, pi, R)).abs().max() > 0.1  # μ ≠ ρ matters
