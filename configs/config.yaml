@@ -17,6 +17,7 @@ threads: 1          # torch CPU threads; 1 is fastest for small tabular solves
 device: cpu
 resume: null        # a run directory to continue: python train.py resume=outputs/...
 progress: true
+save_policies: false # true: policies.npz, the policy at every log step (scripts/reproduce.py)
 
 hydra:
   run:

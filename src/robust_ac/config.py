@@ -84,6 +84,17 @@ class ActorCriticConfig(AlgoConfig):
 
 
 @dataclass
+class RARLConfig(ActorCriticConfig):
+    """RARL (Pinto et al. 2017, as paper §7.4 adapts it): agent and adversary (whose action
+    is the next state, taken with probability ``train_R``) alternate vanilla AC steps."""
+
+    agent_steps: int = 1  # agent AC iterations per alternation (adversary fixed)
+    adversary_steps: int = 1  # adversary AC iterations per alternation (agent fixed)
+    adversary_actor_lr: float | None = None  # None: actor_lr
+    adversary_critic_lr: float | None = None  # None: critic_lr
+
+
+@dataclass
 class Config:
     """The top-level config (``configs/config.yaml``)."""
 
@@ -101,6 +112,7 @@ class Config:
     device: str = "cpu"
     resume: str | None = None  # a run directory to continue
     progress: bool = True
+    save_policies: bool = False  # policies.npz: the policy at every log step (Alg. 5 plots)
 
 
 def register_configs() -> None:
@@ -110,6 +122,7 @@ def register_configs() -> None:
     cs.store(group="env", name="env_schema", node=EnvConfig)
     cs.store(group="algo", name="rpg_schema", node=RPGConfig)
     cs.store(group="algo", name="actor_critic_schema", node=ActorCriticConfig)
+    cs.store(group="algo", name="rarl_schema", node=RARLConfig)
     cs.store(group="model", name="model_schema", node=ModelConfig)
 
 
@@ -122,7 +135,7 @@ def _check(ok: bool, key: str, value: object, allowed: str) -> None:
         _fail(key, value, allowed)
 
 
-def validate(cfg: Any) -> None:
+def validate(cfg: Any) -> None:  # noqa: C901  (a flat list of checks)
     """Check every value's range; raise ``ConfigError`` naming the first bad key."""
     from robust_ac.algos import ALGORITHMS  # the registry, imported late (it imports us)
 
@@ -137,6 +150,11 @@ def validate(cfg: Any) -> None:
         _check(isinstance(v, int | float) and not isinstance(v, bool) and v > 0
                and math.isfinite(v), key, v, "a positive number")
 
+    def seed(key: str, v: object) -> None:
+        _check(isinstance(v, int) and not isinstance(v, bool) and 0 <= v < 2**32, key, v,
+               "an integer in [0, 2**32)")
+
+    seed("seed", cfg.seed)
     unit("R", cfg.R)
     unit("gamma", cfg.gamma)
     sig("sigma", cfg.sigma)
@@ -154,8 +172,11 @@ def validate(cfg: Any) -> None:
     sig("algo.train_sigma", cfg.algo.train_sigma)
     pos("algo.iterations", cfg.algo.iterations)
     for key in ("lr", "actor_lr", "critic_lr", "critic_steps", "td_batch", "pairs",
-                "max_horizon"):
+                "max_horizon", "agent_steps", "adversary_steps"):
         if key in cfg.algo:
+            pos(f"algo.{key}", cfg.algo[key])
+    for key in ("adversary_actor_lr", "adversary_critic_lr"):  # rarl: null means the agent's
+        if cfg.algo.get(key) is not None:
             pos(f"algo.{key}", cfg.algo[key])
     if "schedule" in cfg.algo:
         _check(cfg.algo.schedule in ("constant", "robbins_monro"), "algo.schedule",
@@ -178,6 +199,7 @@ def validate(cfg: Any) -> None:
     _check(cfg.model.activation in ("tanh", "relu", "elu", "sigmoid"), "model.activation",
            cfg.model.activation, "tanh, relu, elu or sigmoid")
     if cfg.env.name == "garnet":
+        seed("env.seed", cfg.env.seed)
         pos("env.n_states", cfg.env.n_states)
         pos("env.n_actions", cfg.env.n_actions)
         _check(cfg.env.branching is None or 1 <= cfg.env.branching <= cfg.env.n_states,

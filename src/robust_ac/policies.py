@@ -7,6 +7,8 @@ constrained (each row in the simplex); ``project_`` restores that after a gradie
 
 from __future__ import annotations
 
+import itertools
+
 import torch
 from torch import Tensor, nn
 
@@ -38,7 +40,7 @@ def mlp(n_in: int, n_out: int, hidden: tuple[int, ...], activation: str,
         raise ValueError(f"activation must be one of {sorted(ACTIVATIONS)}, got {activation!r}")
     layers: list[nn.Module] = []
     sizes = (n_in, *hidden)
-    for a, b in zip(sizes[:-1], sizes[1:], strict=True):
+    for a, b in itertools.pairwise(sizes):
         layers += [nn.Linear(a, b, dtype=dtype), ACTIVATIONS[activation]()]
     layers.append(nn.Linear(sizes[-1], n_out, dtype=dtype))
     return nn.Sequential(*layers)

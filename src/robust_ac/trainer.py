@@ -8,6 +8,7 @@ and, last of all, ``summary.json`` (a run without it did not finish).
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import random
@@ -21,6 +22,7 @@ from typing import Any
 import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
+from omegaconf.errors import OmegaConfBaseException
 from tqdm import tqdm
 
 from robust_ac.algos import ALGORITHMS, Algorithm, RunContext
@@ -31,11 +33,12 @@ from robust_ac.checkpoint import (
     save_checkpoint,
     set_rng_state,
 )
-from robust_ac.config import Config, ConfigError, validate
+from robust_ac.config import AlgoConfig, Config, ConfigError, validate
 from robust_ac.envs import make_tabular
 from robust_ac.evaluation import Evaluator
 from robust_ac.logging import RunLogger
 from robust_ac.mdp import TabularMDP
+from robust_ac.paper_eval import PolicyLog
 
 SUMMARY = "summary.json"
 
@@ -55,7 +58,13 @@ def build_mdp(cfg: Any) -> TabularMDP:
         return make_tabular("garnet", gamma=cfg.gamma, n_states=env.n_states,
                             n_actions=env.n_actions, branching=env.branching,
                             reward=env.reward, seed=env.seed)
-    return make_tabular(env.name, gamma=cfg.gamma, **dict(env.kwargs))
+    try:
+        return make_tabular(env.name, gamma=cfg.gamma, **dict(env.kwargs))
+    except (TypeError, ValueError) as err:  # gymnasium.make rejected the id or its kwargs
+        kwargs = dict(env.kwargs)
+        raise ConfigError(f"invalid config: env.name={env.name!r}, env.kwargs={kwargs!r}; "
+                          "allowed: a gymnasium toy-text id with a tabular model (unwrapped.P) "
+                          f"and keyword arguments gymnasium.make accepts ({err})") from err
 
 
 def seed_everything(seed: int) -> None:
@@ -66,11 +75,14 @@ def seed_everything(seed: int) -> None:
 
 @contextmanager
 def _stop_on_signals() -> Iterator[dict[str, int]]:
-    """Turn SIGINT/SIGTERM into a flag the loop checks after each iteration."""
+    """Turn SIGINT/SIGTERM into a flag the loop checks after each iteration (a second
+    signal raises ``KeyboardInterrupt`` at once)."""
     flag: dict[str, int] = {}
     handled = (signal.SIGINT, signal.SIGTERM)
 
     def handler(signum: int, _frame: object) -> None:
+        if "signal" in flag:  # a second signal: stop at once, without a checkpoint
+            raise KeyboardInterrupt
         flag["signal"] = signum
 
     try:
@@ -120,8 +132,23 @@ def load_run_config(run_dir: Path) -> DictConfig:
     if not path.exists():
         raise ConfigError(f"invalid config: resume={str(run_dir)!r}; allowed: a run directory "
                           f"holding config.yaml and {CHECKPOINT}")
+    saved = OmegaConf.load(path)
     schema = OmegaConf.structured(Config)
-    return OmegaConf.merge(schema, OmegaConf.load(path))
+    # the algo node takes the schema its keys came from (RPGConfig, ActorCriticConfig, ...)
+    keys = set(saved.get("algo") or {})
+    for cls in _subclasses(AlgoConfig):
+        if {f.name for f in dataclasses.fields(cls)} == keys:
+            schema.algo = OmegaConf.structured(cls)
+            break
+    try:
+        return OmegaConf.merge(schema, saved)
+    except OmegaConfBaseException as err:
+        raise ConfigError(f"invalid config: resume={str(run_dir)!r}; allowed: a run directory "
+                          f"whose config.yaml fits the config schemas ({err})") from err
+
+
+def _subclasses(cls: type) -> list[type]:
+    return [cls] + [c for sub in cls.__subclasses__() for c in _subclasses(sub)]
 
 
 def _finish(out_dir: Path, mdp: TabularMDP, algo: Algorithm, summary: dict[str, Any]) -> None:
@@ -177,13 +204,19 @@ def train(cfg: Any, out_dir: str | Path) -> dict[str, Any]:  # noqa: C901
     if not resuming:
         flat = {k: v for k, v in _flatten(OmegaConf.to_container(cfg, resolve=True)).items()}
         logger.hparams(flat)
+    # save_policies: the policy at every log step, for the paper's Alg. 5 estimate of J
+    policy_log = PolicyLog(out_dir, start if resuming else None) if cfg.save_policies else None
     if start == 0:
         logger.log(0, evaluator(algo.policy_matrix()))
+        if policy_log is not None:
+            policy_log.add(0, algo.policy_matrix())
 
     def checkpoint(t: int, wall: float) -> None:
         save_checkpoint(ckpt_path, {"iteration": t, "wall_s": wall, "rng": rng_state(generator),
                                     "algorithm": algo.state_dict(),
                                     "config": OmegaConf.to_container(cfg, resolve=True)})
+        if policy_log is not None:
+            policy_log.save()
 
     t0 = time.perf_counter()
     last_eval: dict[str, float] = {}
@@ -203,7 +236,10 @@ def train(cfg: Any, out_dir: str | Path) -> dict[str, Any]:  # noqa: C901
                         now - t_last_log, 1e-9)
                     t_last_log, it_last_log = now, done
                     last_eval = evaluator(algo.policy_matrix())
+                    _check_finite(last_eval, algo, t)
                     logger.log(done, {**last_eval, **metrics})
+                    if policy_log is not None:
+                        policy_log.add(done, algo.policy_matrix())
                     bar.set_postfix(worst_case_J=f"{last_eval['robust/worst_case_J']:.4f}")
                 if cfg.checkpoint_every and done % cfg.checkpoint_every == 0:
                     checkpoint(done, wall_before + time.perf_counter() - t0)

@@ -68,7 +68,8 @@ class RContamination:
             raise ValueError(f"R must lie in [0, 1) (R = 1 leaves no nominal model), got {R}")
         object.__setattr__(self, "R", R)
 
-    def worst_value(self, V: Tensor, sigma: float = math.inf, can_terminate: bool = False) -> Tensor:
+    def worst_value(self, V: Tensor, sigma: float = math.inf,
+                    can_terminate: bool = False) -> Tensor:
         """Nature's worst value ``min V`` (``min(0, min V)`` with termination), or its soft-min."""
         return soft_min(V, sigma, can_terminate)
 

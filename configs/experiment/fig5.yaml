@@ -1,0 +1,27 @@
+# @package _global_
+# Figure 5: robust vs vanilla actor-critic on Garnet G(30,20), MLP policy (15) and critic (20), R in {0.15, 0.2}.
+# python train.py -m +experiment=fig5   (scripts/reproduce.py fig5 runs it and draws the figure)
+# Model-free robust actor-critic (Alg. 4) vs vanilla actor-critic (train_R = 0), both
+# evaluated exactly at R. One Garnet instance (env.seed = 0); the seeds are training seeds.
+defaults:
+  - override /env: garnet
+  - override /algo: robust_ac
+  - override /model: mlp
+env:
+  n_states: 30
+  n_actions: 20
+  reward: paper        # the paper's reward; scripts/reproduce.py also runs env.reward=random
+  seed: 0
+iterations: 300        # the paper does not state its budget; 300 fits a 2-core machine
+log_every: 10
+save_policies: true    # policies.npz for the paper's Alg. 5 estimate of J
+progress: false
+threads: 1
+hydra:
+  sweep:
+    subdir: ${algo.name}_R${R}_s${seed}
+  sweeper:
+    params:
+      algo: robust_ac,ac
+      R: 0.15,0.2
+      seed: range(0,5)

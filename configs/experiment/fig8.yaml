@@ -1,0 +1,26 @@
+# @package _global_
+# Figure 8 (appendix): robust vs non-robust policy gradient on Garnet G(20,10), R in {0.1, 0.2}.
+# python train.py -m +experiment=fig8   (scripts/reproduce.py fig8 runs it and draws the figure)
+# Exact robust policy gradient (Alg. 1, direct policy) vs vanilla PG, evaluated exactly at R.
+# Both are deterministic given the MDP, so the seeds vary the Garnet instance (env.seed).
+defaults:
+  - override /env: garnet
+  - override /algo: rpg
+env:
+  n_states: 20
+  n_actions: 10
+  reward: paper        # the paper's reward; scripts/reproduce.py also runs env.reward=random
+  seed: ${seed}        # one Garnet instance per seed
+iterations: 1000
+log_every: 10
+save_policies: true    # policies.npz for the paper's Alg. 5 estimate of J
+progress: false
+threads: 1
+hydra:
+  sweep:
+    subdir: ${algo.name}_R${R}_s${seed}
+  sweeper:
+    params:
+      algo: rpg,pg
+      R: 0.1,0.2
+      seed: range(0,10)

@@ -1,0 +1,217 @@
+"""The reproduction pipeline: Alg. 5 estimates, collecting sweeps, figures, tables, failures."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import math
+import subprocess
+import sys
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+
+from robust_ac import TabularMDP
+from robust_ac.cli import CONFIG_DIR
+from robust_ac.config import register_configs
+from robust_ac.mdp import robust_objective
+from robust_ac.paper_eval import PolicyLog, load_policies, paper_estimates
+from robust_ac.plotting import (
+    FigureSpec,
+    compute_paper_bands,
+    failed_dirs,
+    final_rows,
+    is_png,
+    load_runs,
+    markdown_table,
+    paper_targets,
+    plot_figure,
+    select,
+)
+from robust_ac.trainer import train
+
+ROOT = Path(__file__).resolve().parents[1]
+register_configs()
+
+
+def _load_reproduce():
+    spec = importlib.util.spec_from_file_location("reproduce", ROOT / "scripts/reproduce.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["reproduce"] = module  # dataclasses look their module up there
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture
+def one_thread() -> Iterator[None]:
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
+# ---------------------------------------------------------------- Alg. 5 (paper_eval)
+
+@pytest.mark.parametrize("terminate", [False, True])
+def test_alg5_estimate_converges_to_the_exact_robust_J(make_mdp: Callable[..., TabularMDP],
+                                                       make_policy: Callable[..., torch.Tensor],
+                                                       terminate: bool, one_thread: None) -> None:
+    mdp = make_mdp(n=3, A=2, seed=5, terminate=terminate)
+    pi = make_policy(3, 2, seed=1)
+    for R in (0.0, 0.3):
+        exact = float(robust_objective(mdp, pi, R))
+        est = paper_estimates(mdp, pi, R, samples=10_000, repeats=4, seed=0)
+        assert est.shape == (4,)
+        assert abs(float(est.mean()) - exact) < 0.03 * max(1.0, abs(exact)), (R, exact, est)
+
+
+def test_alg5_is_batched_over_policies_and_seeded(make_mdp: Callable[..., TabularMDP],
+                                                  make_policy: Callable[..., torch.Tensor]
+                                                  ) -> None:
+    mdp = make_mdp(n=5, A=3, seed=2)
+    pols = torch.stack([make_policy(5, 3, seed=s) for s in range(3)])
+    a = paper_estimates(mdp, pols, 0.2, samples=50, repeats=7, seed=3)
+    b = paper_estimates(mdp, pols, 0.2, samples=50, repeats=7, seed=3, max_chains=7)
+    assert a.shape == (3, 7) and torch.isfinite(a).all()
+    assert torch.equal(a, paper_estimates(mdp, pols, 0.2, samples=50, repeats=7, seed=3))
+    assert b.shape == (3, 7)  # chunked one policy at a time: same shape, finite
+    assert torch.isfinite(b).all()
+    with pytest.raises(ValueError, match="shape"):
+        paper_estimates(mdp, torch.ones(2, 4, 3) / 3, 0.2)
+
+
+def test_policy_log_saves_and_resumes(tmp_path: Path) -> None:
+    log = PolicyLog(tmp_path)
+    for t in (0, 10, 20):
+        log.add(t, torch.full((2, 3), t, dtype=torch.float64))
+    log.save()
+    iters, pols = load_policies(tmp_path / "policies.npz")
+    assert iters.tolist() == [0, 10, 20] and pols.shape == (3, 2, 3)
+    resumed = PolicyLog(tmp_path, resume_from=10)
+    assert resumed.iterations == [0, 10]
+
+
+# ---------------------------------------------------------------- collecting and plotting
+
+SPEC = FigureSpec("tiny", "tiny G(4,2)", (0.1, 0.2), {"rpg": "robust PG", "pg": "PG"},
+                  seeds_note="Garnet instances")
+
+
+def _tiny_sweep(root: Path) -> Path:
+    """A hand-made sweep: rpg/pg x R in {0.1, 0.2} x seeds {0, 1}, plus one failed job."""
+    sweep = root / "sweep"
+    for algo in ("rpg", "pg"):
+        for R in (0.1, 0.2):
+            for seed in (0, 1):
+                with initialize_config_dir(config_dir=CONFIG_DIR, version_base="1.3"):
+                    cfg = compose("config", overrides=[
+                        f"algo={algo}", "env.n_states=4", "env.n_actions=2",
+                        "env.reward=random", f"env.seed={seed}", f"seed={seed}", f"R={R}",
+                        "iterations=20", "log_every=5", "save_policies=true",
+                        "progress=false"])
+                train(cfg, sweep / f"{algo}_R{R}_s{seed}")
+    bad = sweep / "rpg_R0.9_s0"
+    bad.mkdir()
+    (bad / "error.txt").write_text("Traceback ...\nRuntimeError: boom\n")
+    return sweep
+
+
+def test_collect_plot_and_tabulate_a_tiny_sweep(tmp_path: Path) -> None:
+    sweep = _tiny_sweep(tmp_path)
+    runs = load_runs(sweep)
+    assert len([r for r in runs if r.finished]) == 8
+    assert failed_dirs(sweep) == [sweep / "rpg_R0.9_s0"]
+    group = select(runs, R=0.1, algo__name="rpg")
+    assert [r.get("seed") for r in group] == [0, 1]
+    assert group[0].iterations.tolist() == [0, 5, 10, 15, 20]
+
+    targets = paper_targets(SPEC, runs)
+    assert len(targets) == 4 and all(p.name.endswith("_s0") for p in targets)
+    paper = compute_paper_bands(targets, samples=20, repeats=5)
+    it, est = paper[targets[0]]
+    assert it.tolist() == [0, 5, 10, 15, 20] and est.shape == (5, 5)
+    assert (targets[0] / "paper_eval.npz").exists()  # cached
+
+    png = plot_figure(SPEC, runs, tmp_path / "fig" / "tiny.png", paper, variant="random",
+                      samples=20, repeats=5)
+    assert is_png(png)
+    import matplotlib.image
+
+    image = matplotlib.image.imread(png)
+    assert image.ndim == 3 and image.shape[0] > 100 and image.shape[1] > 100
+
+    rows = final_rows(SPEC, runs, paper)
+    assert len(rows) == 4
+    for row in rows:
+        for key in ("J_median", "J_p5", "J_p95", "J_star_median", "score_median",
+                    "paper_median"):
+            assert math.isfinite(row[key]), (key, row)
+        assert row["J_p5"] <= row["J_median"] <= row["J_p95"]
+        assert row["J_median"] <= row["J_star_median"] + 1e-9
+    table = markdown_table(rows)
+    assert table.count("\n") == 2 + 4 and "robust PG" in table
+
+
+def test_reproduce_registry_and_docs_block(tmp_path: Path) -> None:
+    rep = _load_reproduce()
+    assert set(rep.FIGURES) == {f"fig{i}" for i in range(1, 11)}
+    experiments = {p.stem for p in (ROOT / "configs" / "experiment").glob("*.yaml")}
+    assert {s.config_name for s in rep.FIGURES.values()} <= experiments
+    for spec in rep.FIGURES.values():
+        assert rep.missing_algorithms(spec) == [], spec.name
+    cmd = rep.sweep_command(rep.FIGURES["fig1"], "random", tmp_path, rep.Budget(2, 30), 2,
+                            "joblib")
+    assert "+experiment=fig1" in cmd and "seed=range(0,2)" in cmd
+    assert "hydra/launcher=joblib" in cmd and "env.reward=random" in cmd
+    doc = tmp_path / "results.md"
+    doc.write_text(f"# Results\nintro\n{rep.BEGIN}\nold\n{rep.END}\noutro\n")
+    rep.update_docs("NEW TABLES", [], docs_dir=tmp_path)
+    text = doc.read_text()
+    assert "NEW TABLES" in text and "old" not in text
+    assert text.startswith("# Results\nintro\n") and text.endswith("outro\n")
+
+
+def test_a_failing_job_does_not_lose_the_sweep_with_joblib(tmp_path: Path) -> None:
+    """R=1.5 is rejected in its jobs; the R=0.1 jobs of the same joblib sweep finish."""
+    sweep = tmp_path / "sweep"
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "train.py"), "-m", "algo=rpg", "env.n_states=4",
+         "env.n_actions=2", "iterations=5", "R=0.1,1.5", "seed=0,1", "progress=false",
+         "hydra/launcher=joblib", "hydra.launcher.n_jobs=2", f"hydra.sweep.dir={sweep}"],
+        cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 1, proc.stderr[-2000:]
+    assert "2 job(s) failed" in proc.stderr
+    runs = load_runs(sweep)
+    finished = [r for r in runs if r.finished]
+    assert sorted((r.get("R"), r.get("seed")) for r in finished) == [(0.1, 0), (0.1, 1)]
+    assert len(failed_dirs(sweep)) == 2
+    for path in failed_dirs(sweep):
+        assert "R=1.5" in (path / "error.txt").read_text()
+
+
+# ---------------------------------------------------------------- the whole quick mode
+
+@pytest.mark.slow
+def test_quick_reproduction_end_to_end(tmp_path: Path) -> None:
+    """``scripts/reproduce.py all --quick``: every figure, finite values, valid PNGs."""
+    out = tmp_path / "quick"
+    proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "reproduce.py"), "all",
+                           "--quick", "--out", str(out), "--no-docs"],
+                          cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    data = json.loads((out / "results.json").read_text())
+    assert data["mode"] == "quick" and data["total_wall_s"] < 600
+    names = {r["figure"] for r in data["results"]}
+    assert names == {f"fig{i}" for i in range(1, 11)}
+    for res in data["results"]:
+        assert not res.get("skipped") and not res["failed"], res
+        assert is_png(res["png"])
+        assert res["rows"], res["figure"]
+        for row in res["rows"]:
+            assert np.isfinite([row["J_median"], row["J_p5"], row["J_p95"],
+                                row["J_star_median"], row["score_median"]]).all()
+    assert (out / "results.md").read_text().count("![fig") == len(data["results"])
