@@ -1,0 +1,167 @@
+"""The robust actor-critic algorithm (Alg. 4/6): construction, metrics, determinism, resume."""
+
+from __future__ import annotations
+
+import copy
+import math
+
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
+
+from robust_ac.algos import ALGORITHMS, RunContext
+from robust_ac.algos.actor_critic import RobustActorCritic
+from robust_ac.cli import CONFIG_DIR
+from robust_ac.config import ActorCriticConfig, ConfigError, register_configs, validate
+from robust_ac.critics import MLPCritic, TabularCritic
+from robust_ac.envs import make_tabular
+from robust_ac.evaluation import Evaluator
+from robust_ac.mdp import TabularMDP
+from robust_ac.policies import DirectPolicy, MLPPolicy
+
+torch.set_num_threads(1)
+register_configs()
+
+METRICS = {"losses/value_loss", "losses/critic_sup_error", "robust/B_norm", "robust/D_norm",
+           "charts/SPS", "losses/grad_norm"}
+
+
+def compose_cfg(*overrides: str):
+    with initialize_config_dir(config_dir=CONFIG_DIR, version_base="1.3"):
+        return compose("config", overrides=list(overrides))
+
+
+def build(algo: str, mdp: TabularMDP, seed: int = 0, *overrides: str) -> RobustActorCritic:
+    cfg = compose_cfg(f"algo={algo}", *overrides)
+    ctx = RunContext(mdp=mdp, R=float(cfg.R), sigma=float(cfg.sigma), seed=seed,
+                     iterations=10, device=torch.device("cpu"),
+                     generator=torch.Generator().manual_seed(seed))
+    return ALGORITHMS[cfg.algo.name](ctx, cfg.algo, cfg.model)
+
+
+SMALL = ("algo.critic_steps=5", "algo.td_batch=32", "algo.pairs=32")
+
+
+@pytest.fixture(scope="module")
+def garnet() -> TabularMDP:
+    return make_tabular("garnet", n_states=8, n_actions=3, seed=0)
+
+
+@pytest.mark.parametrize("name", ["robust_ac", "ac", "srac"])
+def test_configs_compose_and_validate(name: str) -> None:
+    cfg = compose_cfg(f"algo={name}", "R=0.2", "sigma=5")
+    validate(cfg)
+    assert isinstance(OmegaConf.to_object(cfg.algo), ActorCriticConfig)
+    assert cfg.algo.name == name
+    assert cfg.algo.train_R == (0.0 if name == "ac" else 0.2)
+    assert cfg.algo.train_sigma == (5.0 if name == "srac" else math.inf)
+
+
+def test_default_models(garnet: TabularMDP) -> None:
+    for name, policy, critic in [("robust_ac", MLPPolicy, MLPCritic),
+                                 ("ac", MLPPolicy, MLPCritic),
+                                 ("srac", DirectPolicy, TabularCritic)]:
+        algo = build(name, garnet, 0, *SMALL)
+        assert isinstance(algo.policy, policy) and isinstance(algo.critic, critic)
+    algo = build("robust_ac", garnet, 0, "model.policy=softmax", "model.critic=tabular")
+    assert type(algo.policy).__name__ == "SoftmaxPolicy"
+    assert isinstance(algo.critic, TabularCritic)
+    mlp = build("robust_ac", garnet, 0, "model.policy_hidden=[7]", "model.critic_hidden=[9,4]")
+    assert mlp.policy.net[0].out_features == 7
+    assert [m.out_features for m in mlp.critic.net if hasattr(m, "out_features")] == [9, 4, 3]
+
+
+def test_update_metrics(garnet: TabularMDP) -> None:
+    algo = build("robust_ac", garnet, 0, *SMALL)
+    metrics = algo.update(0)
+    assert METRICS <= set(metrics)
+    assert all(math.isfinite(v) for v in metrics.values())
+    assert metrics["charts/SPS"] > 0 and metrics["robust/D_norm"] > 0
+    assert abs(metrics["robust/kappa"] - 0.9 * 0.15 / 0.1) < 1e-12  # no termination
+    pi = algo.policy_matrix()
+    assert pi.shape == (8, 3) and pi.dtype == torch.float64
+    assert torch.allclose(pi.sum(-1), torch.ones(8, dtype=torch.float64))
+
+
+def test_vanilla_ac_has_no_d_term(garnet: TabularMDP) -> None:
+    metrics = build("ac", garnet, 0, *SMALL).update(0)
+    assert metrics["robust/D_norm"] == 0.0 and metrics["robust/kappa"] == 0.0
+
+
+def test_srac_stays_on_the_simplex(garnet: TabularMDP) -> None:
+    algo = build("srac", garnet, 0, "sigma=3", *SMALL)
+    assert algo.sigma == 3.0
+    for t in range(5):
+        algo.update(t)
+    pi = algo.policy_matrix()
+    assert (pi >= 0).all() and torch.allclose(pi.sum(-1), torch.ones(8, dtype=torch.float64))
+    assert not torch.allclose(pi, torch.full_like(pi, 1 / 3))  # it moved
+
+
+def test_same_seed_same_run_other_seed_other_run(garnet: TabularMDP) -> None:
+    runs = []
+    for seed in (0, 0, 1):
+        algo = build("robust_ac", garnet, seed, *SMALL)
+        for t in range(3):
+            algo.update(t)
+        runs.append(algo.policy_matrix())
+    assert torch.equal(runs[0], runs[1])
+    assert not torch.allclose(runs[0], runs[2])
+
+
+@pytest.mark.parametrize("name", ["robust_ac", "srac"])
+def test_resume_is_bit_for_bit(garnet: TabularMDP, name: str) -> None:
+    """state_dict (+ the trainer's generator state) continues a run exactly."""
+    mdp = make_tabular("FrozenLake-v1")  # terminating, so TD chains reset
+    algo = build(name, mdp, 3, *SMALL, "algo.td_restart=0.1")
+    for t in range(3):
+        algo.update(t)
+    state = copy.deepcopy(algo.state_dict())
+    gen_state = algo.generator.get_state()
+    for t in range(3, 6):
+        algo.update(t)
+    straight = algo.policy_matrix(), algo.critic.table().detach().clone()
+
+    resumed = build(name, mdp, 3, *SMALL, "algo.td_restart=0.1")
+    resumed.load_state_dict(state)
+    resumed.generator.set_state(gen_state)
+    for t in range(3, 6):
+        resumed.update(t)
+    assert torch.equal(resumed.policy_matrix(), straight[0])
+    assert torch.equal(resumed.critic.table().detach(), straight[1])
+
+
+def test_invalid_measure_is_a_config_error(garnet: TabularMDP) -> None:
+    with pytest.raises(ConfigError, match=r"algo\.mu"):
+        build("robust_ac", garnet, 0, "algo.mu=nominal")
+
+
+def test_learns_on_small_garnet() -> None:
+    """A short default-config run on G(12,6) improves the worst-case J well past uniform."""
+    mdp = make_tabular("garnet", n_states=12, n_actions=6, seed=0)
+    algo = build("robust_ac", mdp, 0, "algo.critic_steps=10", "algo.pairs=128")
+    ev = Evaluator(mdp, 0.15)
+    for t in range(60):
+        algo.update(t)
+    assert ev(algo.policy_matrix())["robust/normalized_score"] > 0.8
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("R", [0.15, 0.2])
+def test_robust_ac_solves_garnet_30_20(R: float) -> None:
+    """Paper Fig. 5 setting: G(30,20), MLP actor (15) and critic (20), default budget."""
+    mdp = make_tabular("garnet", n_states=30, n_actions=20, seed=0)
+    algo = build("robust_ac", mdp, 0, f"R={R}")
+    for t in range(algo.cfg.iterations):
+        algo.update(t)
+    assert Evaluator(mdp, R)(algo.policy_matrix())["robust/normalized_score"] > 0.95
+
+
+@pytest.mark.slow
+def test_srac_solves_taxi() -> None:
+    mdp = make_tabular("taxi")
+    algo = build("srac", mdp, 0, "R=0.1", "sigma=10")
+    for t in range(150):
+        algo.update(t)
+    assert Evaluator(mdp, 0.1)(algo.policy_matrix())["robust/normalized_score"] > 0.95
