@@ -107,7 +107,7 @@ class RobustTD:
         cum = action_table(pi)
         s = self.states
         a = sample_actions(cum, s, self.generator)
-        total = 0.0
+        total = torch.zeros((), dtype=torch.float64, device=s.device)
         for _ in range(steps):
             # ENV STEP: one nominal transition per chain, a' ~ π(.|s')
             s_next, r, terminated = self.simulator.step(s, a)
@@ -116,14 +116,15 @@ class RobustTD:
             # ALGO LOGIC: ζ ← ζ - β mean δ ∇Q(s,a) (semi-gradient)
             delta = self.critic.q(s).gather(1, a[:, None]).squeeze(1) - target
             self.optimizer.zero_grad(set_to_none=True)
-            (0.5 * (delta * delta).mean()).backward()
+            squared = (delta * delta).mean()
+            (0.5 * squared).backward()
             self.optimizer.step()
-            total += float((delta.detach() ** 2).mean())
+            total += squared.detach()
             if self.restart > 0.0:
                 s_next, a_next = self._restart(cum, s_next, a_next)
             s, a = s_next, a_next
         self.states = s
-        return {"losses/value_loss": total / max(steps, 1),
+        return {"losses/value_loss": float(total) / max(steps, 1),
                 "transitions": float(steps * self.batch)}
 
     def _restart(self, cum: Tensor, s: Tensor, a: Tensor) -> tuple[Tensor, Tensor]:
