@@ -51,7 +51,7 @@ from robust_ac.plotting import (  # noqa: E402
 GARNET = ("paper", "random")  # env.reward variants of every Garnet figure
 PG = {"rpg": "robust PG (Alg. 1)", "pg": "vanilla PG"}
 AC = {"robust_ac": "robust AC (Alg. 4)", "ac": "vanilla AC"}
-INSTANCES = {"seeds_note": "Garnet instances",
+INSTANCES = {"seeds_note": "Garnet instances", "xscale": "symlog",
              "seeds_caption": "env.seed = seed: PG is deterministic given the MDP"}
 
 FIGURES: dict[str, FigureSpec] = {s.name: s for s in [
@@ -60,7 +60,7 @@ FIGURES: dict[str, FigureSpec] = {s.name: s for s in [
     FigureSpec("fig2", "Fig. 2: robust vs vanilla PG on Garnet G(20,10)", (0.2, 0.25), PG,
                variants=GARNET, **INSTANCES),
     FigureSpec("fig3", "Fig. 3: robust vs vanilla PG on Taxi", (0.1, 0.15), PG,
-               kind="taxi_pg", seeds_note="seed",
+               kind="taxi_pg", seeds_note="seed", xscale="symlog",
                seeds_caption="PG is deterministic on the one Taxi MDP"),
     FigureSpec("fig4", "Fig. 4: smoothed robust PG (Alg. 2) on Garnet G(12,6)", (0.1, 0.15),
                {1.0: "σ = 1", 10.0: "σ = 10", 100.0: "σ = 100", math.inf: "σ = ∞ (rpg)"},

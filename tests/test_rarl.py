@@ -64,6 +64,15 @@ def test_registered_and_composes() -> None:
     assert node.train_R == 0.2 and node.critic_steps == 30
 
 
+def test_rarl_shares_every_actor_critic_option_with_robust_ac() -> None:
+    """A fair Fig. 6: RARL's AC machinery runs with robust_ac's settings."""
+    with initialize_config_dir(config_dir=CONFIG_DIR, version_base="1.3"):
+        rarl = OmegaConf.to_container(compose("config", overrides=["algo=rarl"]).algo)
+        rac = OmegaConf.to_container(compose("config", overrides=["algo=robust_ac"]).algo)
+    shared = set(rac) - {"name", "train_R", "train_sigma"}
+    assert {k: rarl[k] for k in shared} == {k: rac[k] for k in shared}
+
+
 def test_two_player_views_step_the_contaminated_kernel(make_mdp: Callable[..., TabularMDP],
                                                        chi2: Chi2) -> None:
     """Agent view: next state ~ (1-R) p(.|s,a) + R δ_b with b ~ ν(.|s); adversary view: the

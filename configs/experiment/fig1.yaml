@@ -12,7 +12,7 @@ env:
   reward: paper        # the paper's reward; scripts/reproduce.py also runs env.reward=random
   seed: ${seed}        # one Garnet instance per seed
 iterations: 1000
-log_every: 10
+log_every: 5
 save_policies: true    # policies.npz for the paper's Alg. 5 estimate of J
 progress: false
 threads: 1

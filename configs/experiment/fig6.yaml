@@ -7,7 +7,7 @@ defaults:
   - override /env: taxi
   - override /algo: robust_ac
   - override /model: mlp
-iterations: 200        # the paper does not state its budget; 200 fits a 2-core machine
+iterations: 300        # the paper does not state its budget; 300 fits a 2-core machine
 log_every: 10
 save_policies: true    # policies.npz for the paper's Alg. 5 estimate of J
 progress: false

@@ -73,6 +73,7 @@ class FigureSpec:
     seeds_note: str = "training seeds"  # what the seeds vary (PG: the Garnet instance)
     seeds_caption: str = ""  # a caption remark on the seeds
     overrides: Sequence[str] = field(default_factory=tuple)  # extra CLI overrides
+    xscale: str = "linear"  # linear | symlog (fast early transients, e.g. exact PG)
 
     @property
     def config_name(self) -> str:
@@ -265,7 +266,11 @@ def plot_figure(spec: FigureSpec, runs: Sequence[Run], out_png: str | Path,
                 ax.axhline(float(np.median(J_star)), color="k", ls="--", lw=0.8,
                            label="J* (robust optimum)")
             ax.set_title(f"R = {_fmt_R(R)}")
-            ax.set_xlabel("iteration")
+            ax.set_xlabel("iteration" + (" (symlog scale)" if spec.xscale == "symlog"
+                                         else ""))
+            if spec.xscale == "symlog":
+                ax.set_xscale("symlog", linthresh=10)
+                ax.set_xlim(left=0)
             ax.grid(alpha=0.3)
         axes[0][j].legend(fontsize=7, loc="lower right")
     ylabels = {"paper": f"Alg. 5 estimate of J\n({repeats} x {samples} samples, seed 0)",
@@ -310,12 +315,15 @@ def final_rows(spec: FigureSpec, runs: Sequence[Run],
             score = np.array([r.summary["normalized_score"] for r in group])
             wall = np.array([r.summary["wall_s"] for r in group])
             lo, med, hi = np.percentile(J, PERCENTILES)
+            it, _lo, early_med, _hi = seed_band(group)
+            k = int(np.argmin(np.abs(it - it[-1] / 10)))  # the log step nearest T/10
             est = (paper or {}).get(group[0].path)
             p_lo, p_med, p_hi = (np.percentile(est[1][-1], PERCENTILES) if est is not None
                                  else (math.nan,) * 3)
             rows.append({"paper_median": float(p_med), "paper_p5": float(p_lo),
                          "paper_p95": float(p_hi), "R": float(R), "series": label,
-                         "n": len(group), "J_median": med,
+                         "n": len(group), "J_median": med, "early_iteration": int(it[k]),
+                         "early_J_median": float(early_med[k]),
                          "J_p5": lo, "J_p95": hi, "nominal_J_median": float(np.median(nominal)),
                          "J_star_median": float(np.median(J_star)),
                          "score_median": float(np.median(score)),
@@ -327,9 +335,10 @@ def final_rows(spec: FigureSpec, runs: Sequence[Run],
 def markdown_table(rows: Sequence[dict[str, Any]]) -> str:
     """The rows of ``final_rows`` as a markdown table."""
     head = ("| R | algorithm | runs | final worst-case J (exact): median [5%, 95%] | "
-            "nominal J (median) | J* (median) | normalized score (median) | paper's Alg. 5 "
-            "estimate, seed 0: median [5%, 95%] | iterations | s/run |\n"
-            "|---|---|---|---|---|---|---|---|---|---|\n")
+            "nominal J (median) | J* (median) | normalized score (median) | worst-case J at "
+            "T/10 (median) | paper's Alg. 5 estimate, seed 0: median [5%, 95%] | "
+            "iterations T | s/run |\n"
+            "|---|---|---|---|---|---|---|---|---|---|---|\n")
 
     def paper(r: dict[str, Any]) -> str:
         if not math.isfinite(r.get("paper_median", math.nan)):
@@ -339,7 +348,8 @@ def markdown_table(rows: Sequence[dict[str, Any]]) -> str:
     body = "".join(
         f"| {_fmt_R(r['R'])} | {r['series']} | {r['n']} | {r['J_median']:.4f} "
         f"[{r['J_p5']:.4f}, {r['J_p95']:.4f}] | {r['nominal_J_median']:.4f} | "
-        f"{r['J_star_median']:.4f} | {r['score_median']:.3f} | {paper(r)} | "
+        f"{r['J_star_median']:.4f} | {r['score_median']:.3f} | "
+        f"{r['early_J_median']:.4f} (t={r['early_iteration']}) | {paper(r)} | "
         f"{r['iterations']} | {r['run_wall_s_median']:.1f} |\n" for r in rows)
     return head + body
 

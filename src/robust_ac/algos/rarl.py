@@ -29,6 +29,7 @@ from typing import Any
 import torch
 from torch import Tensor
 
+from robust_ac.algos.actor_critic import optimisation_measure
 from robust_ac.algos.base import Algorithm, RunContext, register
 from robust_ac.critics import Critic, make_critic
 from robust_ac.envs.simulator import BatchedSimulator
@@ -79,14 +80,18 @@ class TwoPlayerView:
 
 
 class Player:
-    """One player's vanilla actor-critic: its policy, critic, TD loop and actor optimiser."""
+    """One player's vanilla actor-critic: its policy, critic, TD loop and actor optimiser,
+    one ``step`` being ``RobustActorCritic.update`` at R = 0 on the player's view."""
 
     def __init__(self, policy: Policy, critic: Critic, view: TwoPlayerView, cfg: Any,
-                 actor_lr: float, critic_lr: float) -> None:
+                 actor_lr: float, critic_lr: float, measure: Tensor | None) -> None:
         self.policy, self.critic, self.view, self.cfg = policy, critic, view, cfg
-        # vanilla: robust TD at R = 0 (its γR V* term vanishes) on the two-player env
+        self.measure = measure  # s_0 of the B trajectories and TD restarts (None: ρ)
+        # vanilla: robust TD at R = 0 (its γR V* term vanishes) on the two-player env, with
+        # the same options as robust_ac's critic
         self.td = RobustTD(critic, view, 0.0, float("inf"), critic_lr, cfg.td_batch,
-                           cfg.worst_over, cfg.optimizer)
+                           cfg.worst_over, cfg.critic_optimizer or cfg.optimizer,
+                           restart=cfg.td_restart, restart_measure=measure)
         self.optimizer = make_optimizer(cfg.optimizer, policy.parameters(), actor_lr)
 
     def table(self) -> Tensor:
@@ -101,7 +106,7 @@ class Player:
             Q = self.critic.table().detach()
         sample = sample_robust_gradient(self.policy, Q, self.view, self.view.mdp.gamma, 0.0,
                                         float("inf"), self.cfg.pairs, self.view.generator,
-                                        self.cfg.max_horizon)
+                                        self.cfg.max_horizon, measure=self.measure)
         self.optimizer.zero_grad(set_to_none=True)
         params = [p for p in self.policy.parameters() if p.requires_grad]
         for p, g in zip(params, sample.grads, strict=True):
@@ -150,10 +155,11 @@ class RARL(Algorithm):
             else cfg.actor_lr
         adv_critic_lr = cfg.adversary_critic_lr if cfg.adversary_critic_lr is not None \
             else cfg.critic_lr
+        measure = optimisation_measure(cfg.mu, mdp, device)  # both players share S
         self.agent = Player(agent_pi, agent_q, self.agent_view, cfg, cfg.actor_lr,
-                            cfg.critic_lr)
+                            cfg.critic_lr, measure)
         self.adversary = Player(adv_pi, adv_q, self.adversary_view, cfg, adv_actor_lr,
-                                adv_critic_lr)
+                                adv_critic_lr, measure)
 
     def update(self, t: int) -> dict[str, float]:
         start = time.perf_counter()
