@@ -1,5 +1,8 @@
 # Vanilla actor-critic: Algorithm 4 at train_R = 0, where robust TD is plain TD
 # (target r + γQ(s',a')) and the D term vanishes. Everything else as robust_ac.yaml.
+# Default classes (model.policy/critic null): MLP actor [15] and MLP critic [20], the paper's
+# G(30,20) setup. On Taxi the MLP critic's generalisation keeps the actor at the "never pick
+# up or drop off" policy (score 0.899 at R=0.1): use model.critic=tabular there.
 defaults:
   - actor_critic_schema
   - _self_

@@ -1,7 +1,9 @@
 # Algorithm 4: robust actor-critic (batched robust TD critic, geometric-horizon actor),
-# model-free: only the nominal kernel is sampled. Defaults chosen by measurement (see
-# README/report); the paper's literal algorithm is: optimizer=sgd mu=rho td_restart=0
-# td_batch=1.
+# model-free: only the nominal kernel is sampled. Defaults chosen by measurement; the
+# paper's literal algorithm is: optimizer=sgd mu=rho td_restart=0 td_batch=1.
+# Default classes (model.policy/critic null): MLP actor [15] and MLP critic [20], the paper's
+# G(30,20) setup. On Taxi the MLP critic's generalisation keeps the actor at the "never pick
+# up or drop off" policy (score 0.899 at R=0.1): use model.critic=tabular there.
 defaults:
   - actor_critic_schema
   - _self_
