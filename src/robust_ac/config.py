@@ -188,6 +188,12 @@ def validate(cfg: Any) -> None:  # noqa: C901  (a flat list of checks)
                "sgd or adam")
         _check(cfg.algo.worst_over in ("all", "batch"), "algo.worst_over", cfg.algo.worst_over,
                "all or batch")
+        _check(cfg.algo.get("critic_optimizer") in (None, "sgd", "adam"),
+               "algo.critic_optimizer", cfg.algo.get("critic_optimizer"), "null, sgd or adam")
+        _check(0.0 <= cfg.algo.get("td_restart", 0.0) <= 1.0, "algo.td_restart",
+               cfg.algo.get("td_restart"), "a probability in [0, 1]")
+        _check(cfg.algo.get("mu", "uniform") in ("uniform", "rho"), "algo.mu",
+               cfg.algo.get("mu"), "uniform or rho")
     _check(cfg.model.policy in (None, "direct", "softmax", "mlp"), "model.policy",
            cfg.model.policy, "null, direct, softmax or mlp")
     _check(cfg.model.critic in (None, "tabular", "mlp"), "model.critic", cfg.model.critic,

@@ -34,9 +34,10 @@ class RobustPolicyGradient(Algorithm):
         mdp = ctx.mdp
         self.mdp, self.cfg = mdp, cfg
         self.R, self.sigma = float(cfg.train_R), float(cfg.train_sigma)
-        self.policy = make_policy(model.policy or "direct", mdp.n_states, mdp.n_actions,
-                                  tuple(model.policy_hidden), model.activation)
-        torch.manual_seed(ctx.seed)  # the MLP's initialisation
+        with torch.random.fork_rng(devices=[]):  # the MLP's initialisation from ctx.seed
+            torch.manual_seed(ctx.seed)
+            self.policy = make_policy(model.policy or "direct", mdp.n_states, mdp.n_actions,
+                                      tuple(model.policy_hidden), model.activation)
         if cfg.mu == "uniform":
             self.measure = torch.full((mdp.n_states,), 1.0 / mdp.n_states, dtype=torch.float64)
         else:
