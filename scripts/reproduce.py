@@ -155,13 +155,19 @@ def run_sweep(spec: FigureSpec, variant: str | None, sweep_dir: Path, budget: Bu
 
 
 def process(spec: FigureSpec, variant: str | None, sweep_dir: Path, out: Path,
-            paper_samples: int, paper_repeats: int, jobs: int) -> dict[str, Any]:
+            paper_samples: int, paper_repeats: int, jobs: int,
+            plot_only: bool = False) -> dict[str, Any]:
     """Collect one sweep: the paper's bands, the figure, the table rows."""
     runs = load_runs(sweep_dir)
     t0 = time.perf_counter()
     targets = paper_targets(spec, runs) if paper_repeats > 0 else []
     paper = compute_paper_bands(targets, paper_samples, paper_repeats, n_jobs=jobs)
     paper_wall = time.perf_counter() - t0
+    timing = sweep_dir / "paper_eval.json"  # the first (uncached) computation's wall-clock
+    if plot_only and timing.exists():
+        paper_wall = json.loads(timing.read_text())["wall_s"]
+    elif not plot_only:
+        timing.write_text(json.dumps({"wall_s": paper_wall}) + "\n")
     png = plot_figure(spec, runs, out / "figures" / _png_name(spec, variant), paper,
                       variant=variant, samples=paper_samples, repeats=paper_repeats)
     info_path = sweep_dir / "sweep.json"
@@ -288,7 +294,7 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"[{name}] no sweep in {sweep_dir}", flush=True)
                 continue
             results.append(process(spec, variant, sweep_dir, out, args.paper_samples,
-                                   args.paper_repeats, args.jobs))
+                                   args.paper_repeats, args.jobs, args.plot_only))
     total = time.perf_counter() - t0
     out.mkdir(parents=True, exist_ok=True)
     (out / "results.json").write_text(json.dumps(
