@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 
 import numpy as np
 import pytest
@@ -73,3 +73,12 @@ def chi_square(counts: np.ndarray, probs: np.ndarray, alpha: float = 1e-3) -> tu
 def chi2() -> Callable[..., tuple[float, float]]:
     """The ``chi_square(counts, probs, alpha=1e-3) -> (statistic, critical value)`` helper."""
     return chi_square
+
+
+@pytest.fixture
+def one_thread() -> Iterator[None]:
+    """Small tensors: one torch thread is several times faster than the default."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)

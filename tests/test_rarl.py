@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
-import pytest
 import torch
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
@@ -25,15 +24,6 @@ from robust_ac.trainer import train
 
 register_configs()
 Chi2 = Callable[..., tuple[float, float]]
-
-
-@pytest.fixture
-def one_thread() -> Iterator[None]:
-    """Small tensors: one torch thread is several times faster than the default."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
 
 
 def trap_mdp() -> TabularMDP:
