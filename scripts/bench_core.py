@@ -125,7 +125,8 @@ def bench_evaluation(mdp: TabularMDP, R: float, repeats: int, iter_repeats: int)
     err = float((block(policy) - V_exact).abs().max())
     print(f"  what-if: block solve over {block.idx.shape[0]} components of "
           f"{block.idx.shape[1]} states {t_block * 1e3:.2f} ms/eval "
-          f"(exact, max |diff| {err:.1e}; not the library path)")
+          f"(exact, max |diff| {err:.1e}; hand-written reference: the library path "
+          "above already solves by blocks)")
 
 
 def _burn_in(sim: BatchedSimulator, batch: int, gen: torch.Generator,
@@ -239,8 +240,9 @@ def main(argv: list[str] | None = None) -> None:
         print(f"  speed-up               {sim_rate / gym_rate:12.1f} x  (target >= 100x)  -> {ok}")
         only_done = bench_simulator_what_if(mdp, args.batch, args.sim_steps, False)
         both = bench_simulator_what_if(mdp, args.batch, args.sim_steps, True)
-        print(f"  what-if (not the library path): reset only the terminated copies "
-              f"{only_done:.3e}/s; and count-compare instead of searchsorted {both:.3e}/s")
+        print(f"  reference (hand-written tables; the library also resets only the terminated "
+              f"copies): {only_done:.3e}/s; and count-compare instead of searchsorted "
+              f"{both:.3e}/s")
 
 
 if __name__ == "__main__":
