@@ -10,7 +10,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor, nn
 
-from robust_ac.policies import mlp, one_hot
+from robust_ac.policies import mlp, mlp_over_states, one_hot
 
 CRITICS = ("tabular", "mlp")
 
@@ -58,13 +58,10 @@ class MLPCritic(Critic):
         self.net = mlp(n_states, n_actions, tuple(hidden), activation, dtype)
 
     def q(self, states: Tensor) -> Tensor:
-        # one_hot(s) @ W.T is column s of W: index it instead of multiplying by zeros
-        first = self.net[0]
-        return self.net[1:](first.weight.T[states] + first.bias)
+        return mlp_over_states(self.net, states)
 
     def table(self) -> Tensor:
-        first = self.net[0]
-        return self.net[1:](first.weight.T + first.bias)
+        return mlp_over_states(self.net)
 
     def q_one_hot(self, states: Tensor) -> Tensor:
         """``q`` computed literally as ``MLP(one_hot(s))`` (the reference for ``q``)."""

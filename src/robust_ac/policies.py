@@ -46,6 +46,17 @@ def mlp(n_in: int, n_out: int, hidden: tuple[int, ...], activation: str,
     return nn.Sequential(*layers)
 
 
+def mlp_over_states(net: nn.Sequential, states: Tensor | None = None) -> Tensor:
+    """``net(one_hot(s))`` for a batch of state indices (every state when ``None``).
+
+    ``one_hot(s) @ W.T`` is column ``s`` of the first layer's weight: index it instead of
+    multiplying by zeros.
+    """
+    first = net[0]
+    weight = first.weight.T if states is None else first.weight.T[states]
+    return net[1:](weight + first.bias)
+
+
 class Policy(nn.Module):
     """Base class: a stochastic policy ``π_θ(a|s)`` over ``n_states`` and ``n_actions``."""
 
@@ -113,7 +124,10 @@ class MLPPolicy(Policy):
         self.net = mlp(n_states, n_actions, tuple(hidden), activation, dtype)
 
     def probs(self, states: Tensor) -> Tensor:
-        return torch.softmax(self.net(one_hot(states, self.n_states, self.dtype)), dim=-1)
+        return torch.softmax(mlp_over_states(self.net, states), dim=-1)
+
+    def matrix(self) -> Tensor:
+        return torch.softmax(mlp_over_states(self.net), dim=-1)
 
 
 POLICIES = ("direct", "softmax", "mlp")

@@ -21,7 +21,7 @@ from robust_ac.config import ConfigError
 from robust_ac.critics import make_critic
 from robust_ac.envs.simulator import BatchedSimulator
 from robust_ac.mdp import TabularMDP, robust_q
-from robust_ac.policies import make_policy
+from robust_ac.policies import Policy, make_policy
 from robust_ac.robust_td import RobustTD, make_optimizer
 from robust_ac.sampler import GradientSample, sample_robust_gradient
 
@@ -41,6 +41,16 @@ def optimisation_measure(mu: str, mdp: TabularMDP, device: torch.device) -> Tens
         return torch.full((mdp.n_states,), 1.0 / mdp.n_states, dtype=torch.float64,
                           device=device)
     raise ConfigError(f"invalid config: algo.mu={mu!r}; allowed: uniform or rho")
+
+
+def ascent_step(policy: Policy, optimizer: torch.optim.Optimizer, grads: list[Tensor]) -> None:
+    """One optimiser step along the ascent direction ``grads``, then the projection."""
+    optimizer.zero_grad(set_to_none=True)
+    params = [p for p in policy.parameters() if p.requires_grad]
+    for p, g in zip(params, grads, strict=True):
+        p.grad = -g  # the optimisers minimise; g is an ascent direction
+    optimizer.step()
+    policy.project_()
 
 
 class RobustActorCritic(Algorithm):
@@ -83,12 +93,7 @@ class RobustActorCritic(Algorithm):
         sample = sample_robust_gradient(self.policy, Q, self.simulator, self.mdp.gamma, self.R,
                                         self.sigma, self.cfg.pairs, self.generator,
                                         self.cfg.max_horizon, measure=self.measure)
-        self.actor_optimizer.zero_grad(set_to_none=True)
-        params = [p for p in self.policy.parameters() if p.requires_grad]
-        for p, g in zip(params, sample.grads, strict=True):
-            p.grad = -g  # the optimisers minimise; g is an ascent direction
-        self.actor_optimizer.step()
-        self.policy.project_()
+        ascent_step(self.policy, self.actor_optimizer, sample.grads)
         elapsed = time.perf_counter() - start
         transitions = td["transitions"] + sample.transitions
         # DIAGNOSTICS (not timed): the critic against the exact robust Q of π_t

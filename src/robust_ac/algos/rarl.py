@@ -29,7 +29,7 @@ from typing import Any
 import torch
 from torch import Tensor
 
-from robust_ac.algos.actor_critic import optimisation_measure
+from robust_ac.algos.actor_critic import ascent_step, optimisation_measure
 from robust_ac.algos.base import Algorithm, RunContext, register
 from robust_ac.critics import Critic, make_critic
 from robust_ac.envs.simulator import BatchedSimulator
@@ -107,12 +107,7 @@ class Player:
         sample = sample_robust_gradient(self.policy, Q, self.view, self.view.mdp.gamma, 0.0,
                                         float("inf"), self.cfg.pairs, self.view.generator,
                                         self.cfg.max_horizon, measure=self.measure)
-        self.optimizer.zero_grad(set_to_none=True)
-        params = [p for p in self.policy.parameters() if p.requires_grad]
-        for p, g in zip(params, sample.grads, strict=True):
-            p.grad = -g  # the optimisers minimise; g is an ascent direction
-        self.optimizer.step()
-        self.policy.project_()
+        ascent_step(self.policy, self.optimizer, sample.grads)
         return {"value_loss": td["losses/value_loss"],
                 "grad_norm": GradientSample.norm(sample.grads),
                 "transitions": td["transitions"] + sample.transitions}
