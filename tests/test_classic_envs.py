@@ -484,6 +484,13 @@ def test_zero_gravity_and_force_are_allowed() -> None:
     tr = env.step(with_clock(torch.tensor([[-0.5, 0.01]], dtype=torch.float64)),
                   torch.tensor([2]))
     assert tr.final_states[0, 1] == 0.01
+    # a car parked on the goal has velocity exactly 0: that counts (gymnasium's >=)
+    parked = with_clock(torch.tensor([[0.55, 0.0]], dtype=torch.float64))
+    tr = env.step(parked, torch.tensor([1]))
+    ref = gym_env("MountainCar-v0")
+    ref.gravity, ref.force = 0.0, 0.0
+    _, _, terminated = gym_step(ref, parked[0, :-1].numpy(), torch.tensor(1))
+    assert terminated and bool(tr.terminated[0])
 
 
 def test_transition_type() -> None:

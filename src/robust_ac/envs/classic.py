@@ -17,6 +17,7 @@ one would reverse the physics rather than perturb it).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Any, ClassVar
 
 import gymnasium as gym
@@ -35,6 +36,29 @@ Param = float | Tensor
 _POSITIVE = "positive"
 _NONNEGATIVE = "nonnegative"
 _ALLOWED = {_POSITIVE: "a finite number > 0", _NONNEGATIVE: "a finite number >= 0"}
+
+
+def finish_step(final: Tensor, rewards: Tensor, terminated: Tensor,
+                max_episode_steps: int | None, reset: Callable[[int], Tensor],
+                truncated: Tensor | None = None) -> Transition:
+    """The ``Transition`` of successors ``final`` (clock already advanced, last column):
+    truncated where the clock reached ``max_episode_steps`` (or ``truncated`` says so) and
+    the episode did not terminate; the ended rows of ``next_states`` replaced by
+    ``reset(number of ended rows)``, so random numbers are drawn for those rows only."""
+    if max_episode_steps is not None:
+        at_limit = final[:, -1] >= max_episode_steps
+        truncated = at_limit if truncated is None else truncated | at_limit
+    if truncated is None:
+        truncated = torch.zeros_like(terminated)
+    else:
+        truncated = truncated & ~terminated
+    done = terminated | truncated
+    n_done = int(done.sum())
+    nxt = final
+    if n_done:
+        nxt = final.clone()
+        nxt[done] = reset(n_done)
+    return Transition(nxt, rewards, terminated, truncated, final)
 
 
 class _ClassicEnv:
@@ -143,20 +167,9 @@ class _ClassicEnv:
             raise ValueError(f"{self.name}: the per-copy parameters are set for "
                              f"{self._batch} copies, step got {states.shape[0]} states")
         columns, rewards, terminated = self._dynamics(states, actions)
-        clock = states[:, -1] + 1.0
-        columns.append(clock)
-        final = torch.stack(columns, dim=1)
-        if self.max_episode_steps is None:
-            truncated = torch.zeros_like(terminated)
-        else:
-            truncated = (clock >= self.max_episode_steps) & ~terminated
-        done = terminated | truncated
-        n_done = int(done.sum())
-        nxt = final
-        if n_done:
-            nxt = final.clone()
-            nxt[done] = self.reset(n_done)
-        return Transition(nxt, rewards, terminated, truncated, final)
+        columns.append(states[:, -1] + 1.0)
+        return finish_step(torch.stack(columns, dim=1), rewards, terminated,
+                           self.max_episode_steps, self.reset)
 
     def observe(self, states: Tensor) -> Tensor:
         """Gymnasium's observation of ``states``, float64 ``(B, obs_dim)``."""
@@ -437,4 +450,4 @@ CLASSIC: dict[str, type[_ClassicEnv]] = {
 }
 
 __all__ = ["CLASSIC", "BatchedAcrobot", "BatchedCartPole", "BatchedMountainCar",
-           "BatchedPendulum", "angle_normalize"]
+           "BatchedPendulum", "angle_normalize", "finish_step"]
