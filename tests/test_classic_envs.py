@@ -493,6 +493,16 @@ def test_zero_gravity_and_force_are_allowed() -> None:
     assert terminated and bool(tr.terminated[0])
 
 
+@pytest.mark.parametrize(("env_id", "actions"), [
+    ("CartPole-v1", torch.tensor([0, 2])), ("Acrobot-v1", torch.tensor([-1, 0])),
+    ("MountainCar-v0", torch.tensor([0.0, 1.0])), ("CartPole-v1", torch.tensor([1])),
+    ("Pendulum-v1", torch.zeros(1, 1, dtype=torch.float64))])
+def test_bad_actions_raise(env_id: str, actions: Tensor) -> None:
+    env = make(env_id)
+    with pytest.raises(ValueError, match="actions"):
+        env.step(env.reset(2), actions)
+
+
 def test_transition_type() -> None:
     env = make("MountainCar-v0")
     tr = env.step(env.reset(2), torch.tensor([0, 2]))

@@ -166,10 +166,24 @@ class _ClassicEnv:
         if self._batch is not None and states.shape[0] != self._batch:
             raise ValueError(f"{self.name}: the per-copy parameters are set for "
                              f"{self._batch} copies, step got {states.shape[0]} states")
+        self._check_actions(states, actions)
         columns, rewards, terminated = self._dynamics(states, actions)
         columns.append(states[:, -1] + 1.0)
         return finish_step(torch.stack(columns, dim=1), rewards, terminated,
                            self.max_episode_steps, self.reset)
+
+    def _check_actions(self, states: Tensor, actions: Tensor) -> None:
+        """Raise ValueError unless there is one valid action per state (an index in
+        ``range(n)`` for a Discrete space: gymnasium asserts it, and an index out of range
+        would silently scale the force here)."""
+        if actions.shape[0] != states.shape[0]:
+            raise ValueError(f"{self.name}: {actions.shape[0]} actions for "
+                             f"{states.shape[0]} states")
+        if isinstance(self.action_space, gym.spaces.Discrete):
+            n = int(self.action_space.n)
+            if actions.dtype.is_floating_point or bool(((actions < 0) | (actions >= n)).any()):
+                raise ValueError(f"{self.name}: actions must be integer indices in "
+                                 f"0..{n - 1}, got {actions.unique()[:8].tolist()}")
 
     def observe(self, states: Tensor) -> Tensor:
         """Gymnasium's observation of ``states``, float64 ``(B, obs_dim)``."""
