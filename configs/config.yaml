@@ -1,23 +1,33 @@
-# Top-level config: python train.py env=garnet R=0.15  (see README "Configuration")
+# Top-level config: python train.py env=garnet R=0.15  (see README "Configuration").
+# Every value lives in these YAML files (src/robust_ac/config.py holds only the key types).
+# The model group (policy and critic classes) is chosen by each algo file; env files state
+# the discount and the network sizes; override any of them on the command line.
 defaults:
-  - config_schema
   - env: garnet
   - algo: robust_ac
-  - model: default
   - _self_
 
 seed: 0
-R: 0.15             # uncertainty radius the policy is EVALUATED at (exact worst-case J)
+R: 0.15             # uncertainty radius the policy is EVALUATED at (worst-case J)
 sigma: inf          # soft-min temperature of the smoothed methods (srpg, srac); inf = hard min
-gamma: 0.9          # the paper does not state its discount; 0.9 is this project's choice
+gamma: ${env.gamma} # the env's discount (garnet/toy-text 0.9: the paper does not state one; classic control 0.99)
 iterations: null    # null: the algorithm's default budget (algo.iterations)
 log_every: 10
 checkpoint_every: 0 # 0: checkpoint only at the end and on SIGINT/SIGTERM
-threads: 1          # torch CPU threads; 1 is fastest for small tabular solves
+threads: 1          # torch CPU threads
 device: cpu
 resume: null        # a run directory to continue: python train.py resume=outputs/...
 progress: true
 save_policies: false # true: policies.npz, the policy at every log step (scripts/reproduce.py)
+
+eval:
+  method: auto      # auto: exact where a tabular model exists, else mc | exact | mc
+  episodes: 100     # nominal episodes for the undiscounted return (mc; also on tabular envs)
+  rollouts: 16      # mc: discounted rollouts per start or candidate state
+  starts: 256       # mc: start states s0 ~ rho
+  candidates: 256   # mc: sampled candidate states for nature, besides the worst-state memory
+  max_steps: 2000   # mc: rollouts stop here ((γ(1-R))^max_steps is negligible)
+  level: 0.95       # confidence level of the interval
 
 hydra:
   run:

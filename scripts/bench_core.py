@@ -135,7 +135,7 @@ def _burn_in(sim: BatchedSimulator, batch: int, gen: torch.Generator,
     then on (steady state), which the first steps from ``reset`` do not show."""
     s = sim.reset(batch)
     for _ in range(steps):
-        s, _, _ = sim.step(s, torch.randint(sim.n_actions, (batch,), generator=gen))
+        s, _, _, *_ = sim.step(s, torch.randint(sim.n_actions, (batch,), generator=gen))
     return s
 
 
@@ -149,7 +149,7 @@ def bench_simulator(mdp: TabularMDP, batch: int, steps: int) -> float:
         s = states
         for _ in range(steps):
             actions = torch.randint(mdp.n_actions, (batch,), generator=gen)
-            s, _, _ = sim.step(s, actions)
+            s, _, _, *_ = sim.step(s, actions)
 
     rate = batch * steps / _timed(run, repeats=5, warmup=1, key="sim")
     MEDIANS["sim"] = batch * steps / MEDIANS["sim"]

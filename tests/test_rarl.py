@@ -73,7 +73,7 @@ def test_two_player_views_step_the_contaminated_kernel(make_mdp: Callable[..., T
     agent = TwoPlayerView(sim, R, "agent")
     agent.hold(torch.eye(5, dtype=torch.float64)[[b] * 5])  # ν(.|s) = δ_b everywhere
     N = 40_000
-    nxt, rew, _ = agent.step(torch.full((N,), s), torch.full((N,), a))
+    nxt, rew, _, *_ = agent.step(torch.full((N,), s), torch.full((N,), a))
     expected = (1 - R) * mdp.P[s, a].numpy()
     expected[b] += R
     stat, crit = chi2(np.bincount(nxt.numpy(), minlength=5), expected)
@@ -82,7 +82,7 @@ def test_two_player_views_step_the_contaminated_kernel(make_mdp: Callable[..., T
 
     adversary = TwoPlayerView(sim, R, "adversary")
     adversary.hold(torch.eye(3, dtype=torch.float64)[[a] * 5])  # π(.|s) = δ_a everywhere
-    nxt, rew, _ = adversary.step(torch.full((N,), s), torch.full((N,), b))
+    nxt, rew, _, *_ = adversary.step(torch.full((N,), s), torch.full((N,), b))
     stat, crit = chi2(np.bincount(nxt.numpy(), minlength=5), expected)
     assert stat < crit
     assert torch.allclose(rew, torch.full((N,), -float(mdp.r[s, a]), dtype=rew.dtype))

@@ -17,8 +17,9 @@ from conftest import random_mdp, random_policy
 from robust_ac.critics import MLPCritic, TabularCritic, make_critic
 from robust_ac.envs import BatchedSimulator, make_tabular
 from robust_ac.mdp import TabularMDP, robust_q
-from robust_ac.robust_td import RobustTD, make_optimizer
-from robust_ac.sampler import action_table, sample_actions
+from robust_ac.actions import cdf_table, sample_actions
+from robust_ac.optim import make_optimizer
+from robust_ac.robust_td import RobustTD
 
 torch.set_num_threads(1)
 
@@ -118,12 +119,12 @@ def paper_td(mdp: TabularMDP, pi: torch.Tensor, R: float, beta: float, steps: in
     """
     gen = torch.Generator().manual_seed(seed)
     sim = BatchedSimulator(mdp, gen)
-    cum = action_table(pi)
+    cum = cdf_table(pi)
     Q = torch.zeros(mdp.n_states, mdp.n_actions, dtype=torch.float64)
     s = sim.reset(1)
     a = sample_actions(cum, s, gen)
     for _ in range(steps):
-        s_next, r, term = sim.step(s, a)
+        s_next, r, term, *_ = sim.step(s, a)
         a_next = sample_actions(cum, s_next, gen)
         i, j, i2, j2 = int(s), int(a), int(s_next), int(a_next)
         q_next = 0.0 if bool(term) else float(Q[i2, j2])

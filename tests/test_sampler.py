@@ -19,12 +19,11 @@ from robust_ac.envs import BatchedSimulator, make_tabular
 from robust_ac.gradients import robust_gradient_table, robust_policy_gradient
 from robust_ac.mdp import TabularMDP, robust_q, robust_value, visitation
 from robust_ac.policies import DirectPolicy, MLPPolicy, SoftmaxPolicy
+from robust_ac.actions import FrozenPolicy, cdf_table, sample_actions
 from robust_ac.sampler import (
     GradientSample,
-    action_table,
     geometric_horizons,
     rollout,
-    sample_actions,
     sample_robust_gradient,
 )
 from robust_ac.uncertainty import min_weights
@@ -83,7 +82,7 @@ def test_action_sampling_matches_policy() -> None:
     pi = random_policy(4, 5, seed=3)
     pi[1] = torch.tensor([0.0, 0.5, 0.0, 0.5, 0.0], dtype=torch.float64)  # zero-prob actions
     states = torch.arange(4).repeat_interleave(50_000)
-    a = sample_actions(action_table(pi), states, torch.Generator().manual_seed(0))
+    a = sample_actions(cdf_table(pi), states, torch.Generator().manual_seed(0))
     counts = np.zeros((4, 5))
     np.add.at(counts, (states.numpy(), a.numpy()), 1)
     stat, crit = chi_square(counts, pi.numpy())
@@ -100,7 +99,7 @@ def test_end_state_is_distributed_as_visitation(terminate: bool) -> None:
         gen = torch.Generator().manual_seed(5)
         sim = BatchedSimulator(mdp, gen)
         T = geometric_horizons(size, p_geom, gen)
-        end, alive, _ = rollout(sim, action_table(pi), torch.full((size,), start), T, gen)
+        end, alive, _ = rollout(sim, FrozenPolicy(None, sim, table=pi), torch.full((size,), start), T, gen)
         counts = np.bincount(end[alive].numpy(), minlength=7).astype(float)
         return np.append(counts, float((~alive).sum()))
 

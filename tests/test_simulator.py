@@ -47,7 +47,7 @@ def test_next_state_frequencies_match_P(make_mdp: Callable[..., TabularMDP], chi
     mdp = make_mdp(n=6, A=3, terminate=terminate, seed=1)
     sim = _sim(mdp)
     states, actions = _all_pairs(mdp, 3000)
-    nxt, rewards, terminated = sim.step(states, actions)
+    nxt, rewards, terminated, *_ = sim.step(states, actions)
     assert nxt.shape == rewards.shape == terminated.shape == states.shape
     counts = _tally(mdp, states, actions, nxt, terminated)
     probs = _outcome_probs(mdp)
@@ -74,7 +74,7 @@ def test_sparse_models(name: str, chi2: Chi2) -> None:
     sim = _sim(mdp, 1)
     copies = 50 if name == "taxi" else 1000
     states, actions = _all_pairs(mdp, copies)
-    nxt, _, terminated = sim.step(states, actions)
+    nxt, _, terminated, *_ = sim.step(states, actions)
     counts = _tally(mdp, states, actions, nxt, terminated)
     stat, crit = chi2(counts, _outcome_probs(mdp))
     assert stat <= crit
@@ -112,7 +112,7 @@ def test_rarl_adversary_jumps_with_the_right_frequency(make_mdp: Callable[..., T
     states, actions = _all_pairs(mdp, 4000)
     target = 2
     adversary = torch.full_like(states, target)
-    nxt, _, terminated = sim.step(states, actions, adversary_states=adversary, adversary_prob=p)
+    nxt, _, terminated, *_ = sim.step(states, actions, adversary_states=adversary, adversary_prob=p)
     counts = _tally(mdp, states, actions, nxt, terminated)
     expected = (1 - p) * _outcome_probs(mdp)
     expected[:, target] += p
@@ -147,7 +147,7 @@ def test_step_has_no_python_loop_over_copies(make_mdp: Callable[..., TabularMDP]
         actions = torch.randint(3, (B,), generator=torch.Generator().manual_seed(0))
         adversary = sim.reset(B)
         with _CountOps() as mode:
-            _, _, terminated = sim.step(states, actions, adversary, 0.1)
+            _, _, terminated, *_ = sim.step(states, actions, adversary, 0.1)
         assert bool(terminated.any()) == terminate
         counts.append(mode.calls)
     assert counts[0] == counts[1] and 5 < counts[0] < 60, counts

@@ -1,5 +1,8 @@
-defaults:
-  - env_schema
-  - _self_
+# gymnasium's CliffWalking-v1, its exact model.
+kind: toy_text
 name: CliffWalking-v1
-kwargs: {}
+gamma: 0.9        # the paper does not state its discount; 0.9 is this project's choice
+policy_hidden: [15]   # the paper's actor sizes
+critic_hidden: [20]
+observation: index    # index: the state (one-hot in the networks) | features: the env's own
+kwargs: {}            # keyword arguments of gymnasium.make

@@ -1,8 +1,9 @@
 # Garnet G(n_states, n_actions) (paper §7). env.seed picks the MDP; the run's seed is separate.
-defaults:
-  - env_schema
-  - _self_
+kind: garnet
 name: garnet
+gamma: 0.9        # the paper does not state its discount; 0.9 is this project's choice
+policy_hidden: [15]   # the paper's actor: one hidden layer of 15
+critic_hidden: [20]   # the paper's critic: one hidden layer of 20
 n_states: 12
 n_actions: 6
 branching: null   # null: dense kernels, as the paper; k: k random successors per (s, a)

@@ -1,5 +1,6 @@
-defaults:
-  - model_schema
-  - _self_
+# Direct parameterisation (π = θ in the product of simplices, projected) and a Q table.
 policy: direct
 critic: tabular
+policy_hidden: ${env.policy_hidden}   # unused by these classes
+critic_hidden: ${env.critic_hidden}
+activation: tanh

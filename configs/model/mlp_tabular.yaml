@@ -1,9 +1,6 @@
-# The paper's MLP actor (15 hidden) with a Q-table critic: what robust_ac needs on Taxi, where
-# the MLP critic leaves the actor on the "never pick up" plateau (score ~0.899 at R=0.1).
-defaults:
-  - model_schema
-  - _self_
+# The MLP actor with a Q-table critic.
 policy: mlp
 critic: tabular
-policy_hidden: [15]
+policy_hidden: ${env.policy_hidden}
+critic_hidden: ${env.critic_hidden}   # unused by the Q table
 activation: tanh

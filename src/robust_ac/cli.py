@@ -23,7 +23,7 @@ from hydra.types import RunMode
 from omegaconf import DictConfig
 
 from robust_ac.checkpoint import CHECKPOINT
-from robust_ac.config import ConfigError, register_configs
+from robust_ac.config import ConfigError
 from robust_ac.trainer import SUMMARY, NonFiniteError, TrainingInterrupted, load_run_config
 from robust_ac.trainer import train as run_training
 
@@ -31,7 +31,6 @@ log = logging.getLogger("robust_ac")
 CONFIG_DIR = str(Path(__file__).resolve().parents[2] / "configs")
 ERROR_FILE = "error.txt"
 
-register_configs()
 
 
 def _verbose() -> bool:

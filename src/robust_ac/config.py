@@ -1,8 +1,11 @@
-"""Typed config schemas (registered in Hydra's ConfigStore) and their validation.
+"""Typed config schemas and their range checks. The values live only in the YAML files.
 
-Each YAML file under ``configs/`` extends one of these dataclasses, so a mistyped key or a
-wrongly typed value fails when the config is composed. ``validate`` checks ranges before any
-work starts and raises ``ConfigError`` naming the key, the value and what is allowed.
+``configs/`` holds every value (one source of truth); these dataclasses say which keys each
+node has and of what type (every field is ``MISSING`` here). ``robust_ac.build.validate``
+merges a composed config into its schemas (the env's by ``env.kind``, the algorithm's by
+``algo.name``), so an unknown key or a wrongly typed value is rejected, then calls each
+schema's ``check``, which raises ``ConfigError`` naming the key, the value and what is
+allowed.
 """
 
 from __future__ import annotations
@@ -11,7 +14,6 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING
 
 
@@ -19,32 +21,143 @@ class ConfigError(ValueError):
     """An invalid configuration value; the message names the key and the allowed range."""
 
 
+def fail(key: str, value: object, allowed: str) -> None:
+    raise ConfigError(f"invalid config: {key}={value!r}; allowed: {allowed}")
+
+
+def check(ok: bool, key: str, value: object, allowed: str) -> None:
+    if not ok:
+        fail(key, value, allowed)
+
+
+def _number(v: object) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool) and not math.isnan(v)
+
+
+def check_unit(key: str, v: float) -> None:
+    check(_number(v) and 0.0 <= v < 1.0, key, v, "a number in [0, 1)")
+
+
+def check_sigma(key: str, v: float) -> None:
+    check(_number(v) and v > 0, key, v, "a number > 0, or inf (the hard min)")
+
+
+def check_positive(key: str, v: object) -> None:
+    check(_number(v) and v > 0 and math.isfinite(v), key, v, "a positive number")  # type: ignore[operator,arg-type]
+
+
+def check_seed(key: str, v: object) -> None:
+    check(isinstance(v, int) and not isinstance(v, bool) and 0 <= v < 2**32, key, v,
+          "an integer in [0, 2**32)")
+
+
+def check_choice(key: str, v: object, choices: tuple[Any, ...]) -> None:
+    check(v in choices, key, v, " | ".join("null" if c is None else str(c) for c in choices))
+
+
+# ----------------------------------------------------------------------------- environments
 @dataclass
 class EnvConfig:
-    """A tabular environment: ``name`` is ``garnet`` or a gymnasium toy-text id."""
+    """Fields every env has. ``kind`` picks the schema: garnet | toy_text | classic | gym."""
 
+    kind: str = MISSING
     name: str = MISSING
-    # Garnet only (ignored by toy-text envs)
-    n_states: int = 12
-    n_actions: int = 6
-    branching: int | None = None
-    reward: str = "paper"
-    seed: int = 0
-    # gymnasium toy-text only: keyword arguments of gymnasium.make
-    kwargs: dict[str, Any] = field(default_factory=dict)
+    gamma: float = MISSING  # the env's discount (the top-level ``gamma`` defaults to it)
+    policy_hidden: list[int] = MISSING  # network sizes for this env (model/mlp.yaml reads them)
+    critic_hidden: list[int] = MISSING
+
+    def check(self) -> None:
+        check_unit("env.gamma", self.gamma)
+        for key in ("policy_hidden", "critic_hidden"):
+            sizes = list(getattr(self, key))
+            check(all(isinstance(h, int) and h > 0 for h in sizes), f"env.{key}", sizes,
+                  "a list of positive layer sizes")
 
 
 @dataclass
+class GarnetConfig(EnvConfig):
+    """Garnet G(n_states, n_actions) (paper §7)."""
+
+    n_states: int = MISSING
+    n_actions: int = MISSING
+    branching: int | None = MISSING
+    reward: str = MISSING
+    seed: int = MISSING
+
+    def check(self) -> None:
+        super().check()
+        check(self.name == "garnet", "env.name", self.name,
+              "garnet with env=garnet; any gymnasium id with env=gym env.name=<id>")
+        check_seed("env.seed", self.seed)
+        check_positive("env.n_states", self.n_states)
+        check_positive("env.n_actions", self.n_actions)
+        check(self.branching is None or 1 <= self.branching <= self.n_states, "env.branching",
+              self.branching, f"null (dense) or 1..{self.n_states}")
+        check_choice("env.reward", self.reward, ("paper", "random"))
+        check(self.reward != "paper" or self.n_actions >= 2, "env.n_actions", self.n_actions,
+              "at least 2 with env.reward=paper")
+
+
+@dataclass
+class ToyTextConfig(EnvConfig):
+    """A gymnasium env with a tabular model (``unwrapped.P``): Taxi, FrozenLake, ..."""
+
+    kwargs: dict[str, Any] = field(default_factory=dict)  # keyword arguments of gymnasium.make
+    observation: str = MISSING  # index (one-hot in the networks) | features (the env's own)
+
+    def check(self) -> None:
+        super().check()
+        check_choice("env.observation", self.observation, ("index", "features"))
+
+
+@dataclass
+class ClassicConfig(EnvConfig):
+    """A classic-control env, batched in torch (CartPole, Acrobot, MountainCar, Pendulum)."""
+
+    max_episode_steps: int | None = MISSING  # null: gymnasium's time limit
+    params: dict[str, float] = field(default_factory=dict)  # physical parameters (nominal: {})
+
+    def check(self) -> None:
+        super().check()
+        check(self.max_episode_steps is None or self.max_episode_steps > 0,
+              "env.max_episode_steps", self.max_episode_steps, "a positive integer or null")
+
+
+@dataclass
+class GymConfig(EnvConfig):
+    """Any registered gymnasium id (``module:EnvId`` included): a tabular model where the env
+    has one (``unwrapped.P``), else a batch of single envs restored through ``state``."""
+
+    kwargs: dict[str, Any] = field(default_factory=dict)
+    observation: str = MISSING  # tabular envs: index | features
+
+
+ENV_SCHEMAS: dict[str, type[EnvConfig]] = {"garnet": GarnetConfig, "toy_text": ToyTextConfig,
+                                           "classic": ClassicConfig, "gym": GymConfig}
+
+
+# ----------------------------------------------------------------------------------- models
+@dataclass
 class ModelConfig:
-    """Policy and critic classes; ``None`` lets the algorithm pick its own default class."""
+    """Policy and critic classes and sizes."""
 
-    policy: str | None = None  # direct | softmax | mlp
-    policy_hidden: list[int] = field(default_factory=lambda: [15])
-    critic: str | None = None  # tabular | mlp
-    critic_hidden: list[int] = field(default_factory=lambda: [20])
-    activation: str = "tanh"
+    policy: str = MISSING  # direct | softmax | mlp
+    critic: str = MISSING  # tabular | mlp
+    policy_hidden: list[int] = MISSING
+    critic_hidden: list[int] = MISSING
+    activation: str = MISSING
+
+    def check(self) -> None:
+        check_choice("model.policy", self.policy, ("direct", "softmax", "mlp"))
+        check_choice("model.critic", self.critic, ("tabular", "mlp"))
+        for key in ("policy_hidden", "critic_hidden"):
+            sizes = list(getattr(self, key))
+            check(all(isinstance(h, int) and h > 0 for h in sizes), f"model.{key}", sizes,
+                  "a list of positive layer sizes")
+        check_choice("model.activation", self.activation, ("tanh", "relu", "elu", "sigmoid"))
 
 
+# ------------------------------------------------------------------------------- algorithms
 @dataclass
 class AlgoConfig:
     """Fields every algorithm has. ``train_R``/``train_sigma`` say what it trains against;
@@ -52,35 +165,62 @@ class AlgoConfig:
 
     name: str = MISSING
     train_R: float = MISSING
-    train_sigma: float = math.inf
-    iterations: int = 1000  # the default budget when the top-level ``iterations`` is null
+    train_sigma: float = MISSING
+    iterations: int = MISSING  # the default budget when the top-level ``iterations`` is null
+
+    def check(self) -> None:
+        check_unit("algo.train_R", self.train_R)
+        check_sigma("algo.train_sigma", self.train_sigma)
+        check_positive("algo.iterations", self.iterations)
 
 
 @dataclass
 class RPGConfig(AlgoConfig):
     """Algorithms 1 and 2: exact (smoothed) robust policy (sub)gradient ascent."""
 
-    lr: float = 0.1
-    schedule: str = "constant"  # constant | robbins_monro
-    kappa: float = 0.75  # robbins_monro: lr_t = lr / (t + 1) ** kappa, kappa in (1/2, 1]
-    mu: str = "uniform"  # optimisation measure: uniform | rho
+    lr: float = MISSING
+    schedule: str = MISSING  # constant | robbins_monro
+    rm_exponent: float = MISSING  # robbins_monro: lr_t = lr / (t + 1) ** rm_exponent
+    mu: str = MISSING  # optimisation measure: uniform | rho
+
+    def check(self) -> None:
+        super().check()
+        check_positive("algo.lr", self.lr)
+        check_choice("algo.schedule", self.schedule, ("constant", "robbins_monro"))
+        check(0.5 < self.rm_exponent <= 1.0, "algo.rm_exponent", self.rm_exponent,
+              "a number in (1/2, 1]")
+        check_choice("algo.mu", self.mu, ("uniform", "rho"))
 
 
 @dataclass
 class ActorCriticConfig(AlgoConfig):
     """Algorithms 3, 4 and 6: robust TD critic and geometric-horizon actor."""
 
-    actor_lr: float = 0.05
-    critic_lr: float = 0.05
-    optimizer: str = "sgd"  # sgd | adam
-    critic_optimizer: str | None = None  # sgd | adam; None: the same as optimizer
-    critic_steps: int = 30  # T_c: robust TD updates per iteration
-    td_batch: int = 256  # transitions per TD update; 1 is the paper's sequential algorithm
-    pairs: int = 64  # M: trajectory pairs per actor step
-    worst_over: str = "all"  # V* over "all" states, or over the states in the "batch"
-    max_horizon: int = 10_000  # cap on the geometric horizon T (a safety net)
-    mu: str = "uniform"  # optimisation measure s_0 ~ mu of the B trajectories: uniform | rho
-    td_restart: float = 0.0  # per-step probability that a TD chain restarts from mu (0: Alg. 3)
+    actor_lr: float = MISSING
+    critic_lr: float = MISSING
+    optimizer: str = MISSING  # sgd | adam
+    critic_optimizer: str | None = MISSING  # sgd | adam; None: the same as optimizer
+    critic_steps: int = MISSING  # T_c: robust TD updates per iteration
+    td_batch: int = MISSING  # transitions per TD update; 1 is the paper's sequential algorithm
+    pairs: int = MISSING  # M: trajectory pairs per actor step
+    worst_over: str = MISSING  # auto | all | batch | memory: where V* and x_0 are taken
+    memory_size: int = MISSING  # capacity of the worst-state memory (worst_over=memory)
+    max_horizon: int = MISSING  # cap on the geometric horizon T (a safety net)
+    mu: str = MISSING  # optimisation measure s_0 ~ mu of the B trajectories: uniform | rho
+    td_restart: float = MISSING  # per-step probability that a TD chain restarts (0: Alg. 3)
+
+    def check(self) -> None:
+        super().check()
+        for key in ("actor_lr", "critic_lr", "critic_steps", "td_batch", "pairs",
+                    "max_horizon", "memory_size"):
+            check_positive(f"algo.{key}", getattr(self, key))
+        check(self.memory_size >= 2, "algo.memory_size", self.memory_size, "an integer >= 2")
+        check_choice("algo.optimizer", self.optimizer, ("sgd", "adam"))
+        check_choice("algo.critic_optimizer", self.critic_optimizer, (None, "sgd", "adam"))
+        check_choice("algo.worst_over", self.worst_over, ("auto", "all", "batch", "memory"))
+        check_choice("algo.mu", self.mu, ("uniform", "rho"))
+        check(_number(self.td_restart) and 0.0 <= self.td_restart <= 1.0, "algo.td_restart",
+              self.td_restart, "a probability in [0, 1]")
 
 
 @dataclass
@@ -88,10 +228,39 @@ class RARLConfig(ActorCriticConfig):
     """RARL (Pinto et al. 2017, as paper §7.4 adapts it): agent and adversary (whose action
     is the next state, taken with probability ``train_R``) alternate vanilla AC steps."""
 
-    agent_steps: int = 1  # agent AC iterations per alternation (adversary fixed)
-    adversary_steps: int = 1  # adversary AC iterations per alternation (agent fixed)
-    adversary_actor_lr: float | None = None  # None: actor_lr
-    adversary_critic_lr: float | None = None  # None: critic_lr
+    agent_steps: int = MISSING  # agent AC iterations per alternation (adversary fixed)
+    adversary_steps: int = MISSING  # adversary AC iterations per alternation (agent fixed)
+    adversary_actor_lr: float | None = MISSING  # None: actor_lr
+    adversary_critic_lr: float | None = MISSING  # None: critic_lr
+
+    def check(self) -> None:
+        super().check()
+        check_positive("algo.agent_steps", self.agent_steps)
+        check_positive("algo.adversary_steps", self.adversary_steps)
+        for key in ("adversary_actor_lr", "adversary_critic_lr"):  # null means the agent's
+            if getattr(self, key) is not None:
+                check_positive(f"algo.{key}", getattr(self, key))
+
+
+# -------------------------------------------------------------------------------- top level
+@dataclass
+class EvalConfig:
+    """How runs are scored: exactly (tabular envs) or by Monte Carlo (any env)."""
+
+    method: str = MISSING  # auto (exact where a tabular model exists) | exact | mc
+    episodes: int = MISSING  # nominal episodes for the undiscounted return
+    rollouts: int = MISSING  # mc: rollouts per start state for a(s), b(s)
+    starts: int = MISSING  # mc: start states drawn from rho
+    candidates: int = MISSING  # mc: sampled candidate states besides the worst-state memory
+    max_steps: int = MISSING  # mc: truncation of the discounted rollouts
+    level: float = MISSING  # confidence level of the interval
+
+    def check(self) -> None:
+        check_choice("eval.method", self.method, ("auto", "exact", "mc"))
+        for key in ("episodes", "rollouts", "starts", "candidates", "max_steps"):
+            check_positive(f"eval.{key}", getattr(self, key))
+        check(_number(self.level) and 0.0 < self.level < 1.0, "eval.level", self.level,
+              "a number in (0, 1)")
 
 
 @dataclass
@@ -100,125 +269,31 @@ class Config:
 
     env: EnvConfig = MISSING
     algo: AlgoConfig = MISSING
-    model: ModelConfig = field(default_factory=ModelConfig)
-    seed: int = 0
-    R: float = 0.15  # uncertainty radius the policy is evaluated at
-    sigma: float = math.inf  # soft-min temperature of the smoothed methods (inf: hard min)
-    gamma: float = 0.9  # the paper does not state its discount: 0.9 is ours
-    iterations: int | None = None  # None: the algorithm's default budget
-    log_every: int = 10
-    checkpoint_every: int = 0  # 0: only at the end (and on SIGINT/SIGTERM)
-    threads: int = 1  # torch CPU threads: 1 is fastest for small tabular solves
-    device: str = "cpu"
-    resume: str | None = None  # a run directory to continue
-    progress: bool = True
-    save_policies: bool = False  # policies.npz: the policy at every log step (Alg. 5 plots)
+    model: ModelConfig = MISSING
+    eval: EvalConfig = MISSING
+    seed: int = MISSING
+    R: float = MISSING  # uncertainty radius the policy is evaluated at
+    sigma: float = MISSING  # soft-min temperature of the smoothed methods (inf: hard min)
+    gamma: float = MISSING  # discount (defaults to the env's ``env.gamma``)
+    iterations: int | None = MISSING  # None: the algorithm's default budget
+    log_every: int = MISSING
+    checkpoint_every: int = MISSING  # 0: only at the end (and on SIGINT/SIGTERM)
+    threads: int = MISSING
+    device: str = MISSING
+    resume: str | None = MISSING  # a run directory to continue
+    progress: bool = MISSING
+    save_policies: bool = MISSING  # policies.npz: the policy at every log step (Alg. 5 plots)
 
-
-def register_configs() -> None:
-    """Register the schemas under ``schema`` names that the YAML files extend."""
-    cs = ConfigStore.instance()
-    cs.store(name="config_schema", node=Config)
-    cs.store(group="env", name="env_schema", node=EnvConfig)
-    cs.store(group="algo", name="rpg_schema", node=RPGConfig)
-    cs.store(group="algo", name="actor_critic_schema", node=ActorCriticConfig)
-    cs.store(group="algo", name="rarl_schema", node=RARLConfig)
-    cs.store(group="model", name="model_schema", node=ModelConfig)
-
-
-def _fail(key: str, value: object, allowed: str) -> None:
-    raise ConfigError(f"invalid config: {key}={value!r}; allowed: {allowed}")
-
-
-def _check(ok: bool, key: str, value: object, allowed: str) -> None:
-    if not ok:
-        _fail(key, value, allowed)
-
-
-def validate(cfg: Any) -> None:  # noqa: C901  (a flat list of checks)
-    """Check every value's range; raise ``ConfigError`` naming the first bad key."""
-    from robust_ac.algos import ALGORITHMS  # the registry, imported late (it imports us)
-
-    def unit(key: str, v: float) -> None:
-        _check(isinstance(v, int | float) and 0.0 <= v < 1.0, key, v, "a number in [0, 1)")
-
-    def sig(key: str, v: float) -> None:
-        _check(isinstance(v, int | float) and (v > 0 or math.isinf(v)) and not math.isnan(v),
-               key, v, "a number > 0, or inf (the hard min)")
-
-    def pos(key: str, v: object) -> None:
-        _check(isinstance(v, int | float) and not isinstance(v, bool) and v > 0
-               and math.isfinite(v), key, v, "a positive number")
-
-    def seed(key: str, v: object) -> None:
-        _check(isinstance(v, int) and not isinstance(v, bool) and 0 <= v < 2**32, key, v,
-               "an integer in [0, 2**32)")
-
-    seed("seed", cfg.seed)
-    unit("R", cfg.R)
-    unit("gamma", cfg.gamma)
-    sig("sigma", cfg.sigma)
-    _check(cfg.iterations is None or cfg.iterations > 0, "iterations", cfg.iterations,
-           "a positive integer (or null: the algorithm's default)")
-    pos("log_every", cfg.log_every)
-    _check(cfg.checkpoint_every >= 0, "checkpoint_every", cfg.checkpoint_every,
-           "an integer >= 0 (0: only at the end)")
-    pos("threads", cfg.threads)
-    _check(cfg.device == "cpu" or str(cfg.device).startswith("cuda"), "device", cfg.device,
-           "cpu or cuda[:N]")
-    _check(cfg.algo.name in ALGORITHMS, "algo.name", cfg.algo.name,
-           f"one of {sorted(ALGORITHMS)}")
-    unit("algo.train_R", cfg.algo.train_R)
-    sig("algo.train_sigma", cfg.algo.train_sigma)
-    pos("algo.iterations", cfg.algo.iterations)
-    for key in ("lr", "actor_lr", "critic_lr", "critic_steps", "td_batch", "pairs",
-                "max_horizon", "agent_steps", "adversary_steps"):
-        if key in cfg.algo:
-            pos(f"algo.{key}", cfg.algo[key])
-    for key in ("adversary_actor_lr", "adversary_critic_lr"):  # rarl: null means the agent's
-        if cfg.algo.get(key) is not None:
-            pos(f"algo.{key}", cfg.algo[key])
-    if "schedule" in cfg.algo:
-        _check(cfg.algo.schedule in ("constant", "robbins_monro"), "algo.schedule",
-               cfg.algo.schedule, "constant or robbins_monro")
-        _check(0.5 < cfg.algo.kappa <= 1.0, "algo.kappa", cfg.algo.kappa, "a number in (1/2, 1]")
-        _check(cfg.algo.mu in ("uniform", "rho"), "algo.mu", cfg.algo.mu, "uniform or rho")
-    if "optimizer" in cfg.algo:
-        _check(cfg.algo.optimizer in ("sgd", "adam"), "algo.optimizer", cfg.algo.optimizer,
-               "sgd or adam")
-        _check(cfg.algo.worst_over in ("all", "batch"), "algo.worst_over", cfg.algo.worst_over,
-               "all or batch")
-        _check(cfg.algo.get("critic_optimizer") in (None, "sgd", "adam"),
-               "algo.critic_optimizer", cfg.algo.get("critic_optimizer"), "null, sgd or adam")
-        _check(0.0 <= cfg.algo.get("td_restart", 0.0) <= 1.0, "algo.td_restart",
-               cfg.algo.get("td_restart"), "a probability in [0, 1]")
-        _check(cfg.algo.get("mu", "uniform") in ("uniform", "rho"), "algo.mu",
-               cfg.algo.get("mu"), "uniform or rho")
-    _check(cfg.model.policy in (None, "direct", "softmax", "mlp"), "model.policy",
-           cfg.model.policy, "null, direct, softmax or mlp")
-    _check(cfg.model.critic in (None, "tabular", "mlp"), "model.critic", cfg.model.critic,
-           "null, tabular or mlp")
-    for key in ("policy_hidden", "critic_hidden"):
-        sizes = list(cfg.model[key])
-        _check(all(isinstance(h, int) and h > 0 for h in sizes), f"model.{key}", sizes,
-               "a list of positive layer sizes")
-    _check(cfg.model.activation in ("tanh", "relu", "elu", "sigmoid"), "model.activation",
-           cfg.model.activation, "tanh, relu, elu or sigmoid")
-    if cfg.env.name == "garnet":
-        seed("env.seed", cfg.env.seed)
-        pos("env.n_states", cfg.env.n_states)
-        pos("env.n_actions", cfg.env.n_actions)
-        _check(cfg.env.branching is None or 1 <= cfg.env.branching <= cfg.env.n_states,
-               "env.branching", cfg.env.branching, f"null (dense) or 1..{cfg.env.n_states}")
-        _check(cfg.env.reward in ("paper", "random"), "env.reward", cfg.env.reward,
-               "paper or random")
-        _check(cfg.env.reward != "paper" or cfg.env.n_actions >= 2, "env.n_actions",
-               cfg.env.n_actions, "at least 2 with env.reward=paper")
-    else:
-        import gymnasium as gym
-
-        from robust_ac.envs import ALIASES
-
-        env_id = ALIASES.get(cfg.env.name.lower(), cfg.env.name)
-        _check(env_id in gym.registry, "env.name", cfg.env.name,
-               "garnet, taxi, frozenlake, cliffwalking, or a registered gymnasium toy-text id")
+    def check(self) -> None:
+        check_seed("seed", self.seed)
+        check_unit("R", self.R)
+        check_unit("gamma", self.gamma)
+        check_sigma("sigma", self.sigma)
+        check(self.iterations is None or self.iterations > 0, "iterations", self.iterations,
+              "a positive integer (or null: the algorithm's default)")
+        check_positive("log_every", self.log_every)
+        check(self.checkpoint_every >= 0, "checkpoint_every", self.checkpoint_every,
+              "an integer >= 0 (0: only at the end)")
+        check_positive("threads", self.threads)
+        check(self.device == "cpu" or str(self.device).startswith("cuda"), "device",
+              self.device, "cpu or cuda[:N]")

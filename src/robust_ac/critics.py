@@ -1,8 +1,8 @@
-"""Critics ``Q_ζ(s, ·)`` over a finite state space: a Q table and an MLP over one-hot states.
+"""Critics ``Q_ζ(o, ·)`` over observations: a Q table (index observations) and an MLP.
 
-Every critic maps a batch of state indices (B,) to one value per action (B, A) (``q``) and
-gives its full (n, A) table (``table``), which robust TD needs for the worst value ``V*``
-(paper Alg. 3) and the actor for ``V_t`` (Alg. 4).
+Every critic maps a batch of observations to one value per action (B, A) (``q``). Over
+index observations it also gives its full (n, A) table (``table``), from which robust TD
+takes the worst value ``V*`` over all states (paper Alg. 3) and the actor ``V_t`` (Alg. 4).
 """
 
 from __future__ import annotations
@@ -10,27 +10,32 @@ from __future__ import annotations
 import torch
 from torch import Tensor, nn
 
-from robust_ac.policies import mlp, mlp_over_states, one_hot
+from robust_ac.nets import ObsMLP
 
 CRITICS = ("tabular", "mlp")
 
 
 class Critic(nn.Module):
-    """Base class: an action-value function ``Q_ζ(s, a)`` over ``n_states`` and ``n_actions``."""
+    """Base class: an action-value function ``Q_ζ(o, a)`` over ``n_inputs`` observation
+    features (the number of states for index observations) and ``n_actions``."""
 
-    def __init__(self, n_states: int, n_actions: int, dtype: torch.dtype = torch.float64):
+    index_input: bool = True
+
+    def __init__(self, n_inputs: int, n_actions: int, dtype: torch.dtype = torch.float64):
         super().__init__()
-        self.n_states, self.n_actions, self.dtype = n_states, n_actions, dtype
+        self.n_states, self.n_actions, self.dtype = n_inputs, n_actions, dtype
 
-    def q(self, states: Tensor) -> Tensor:
-        """``Q_ζ(s, ·)`` for each state in ``states`` (B,), shape (B, A)."""
+    def q(self, obs: Tensor) -> Tensor:
+        """``Q_ζ(o, ·)`` for each observation in ``obs`` (B,) or (B, n_inputs), shape (B, A)."""
         raise NotImplementedError
 
-    def forward(self, states: Tensor) -> Tensor:
-        return self.q(states)
+    def forward(self, obs: Tensor) -> Tensor:
+        return self.q(obs)
 
     def table(self) -> Tensor:
-        """The full table ``Q_ζ(s, a)``, shape (n, A)."""
+        """The full table ``Q_ζ(s, a)``, shape (n, A) (index observations only)."""
+        if not self.index_input:
+            raise ValueError("a critic over feature observations has no state table")
         device = next(self.parameters()).device
         return self.q(torch.arange(self.n_states, device=device))
 
@@ -50,29 +55,39 @@ class TabularCritic(Critic):
 
 
 class MLPCritic(Critic):
-    """``Q_ζ(s, ·) = MLP(one_hot(s))``; the paper's critic has one hidden layer of 20 (§7.3)."""
+    """``Q_ζ(o, ·) = MLP(o)``, ``o`` one-hot for index observations; the paper's critic has
+    one hidden layer of 20 (§7.3)."""
 
-    def __init__(self, n_states: int, n_actions: int, hidden: tuple[int, ...] = (20,),
-                 activation: str = "tanh", dtype: torch.dtype = torch.float64):
-        super().__init__(n_states, n_actions, dtype)
-        self.net = mlp(n_states, n_actions, tuple(hidden), activation, dtype)
+    def __init__(self, n_inputs: int, n_actions: int, hidden: tuple[int, ...] = (20,),
+                 activation: str = "tanh", dtype: torch.dtype = torch.float64,
+                 index_input: bool = True):
+        super().__init__(n_inputs, n_actions, dtype)
+        self.index_input = index_input
+        self.net = ObsMLP(n_inputs, n_actions, tuple(hidden), activation, dtype, index_input)
 
-    def q(self, states: Tensor) -> Tensor:
-        return mlp_over_states(self.net, states)
+    def q(self, obs: Tensor) -> Tensor:
+        return self.net(obs)
 
     def table(self) -> Tensor:
-        return mlp_over_states(self.net)
+        if not self.index_input:
+            return super().table()
+        return self.net()
 
     def q_one_hot(self, states: Tensor) -> Tensor:
         """``q`` computed literally as ``MLP(one_hot(s))`` (the reference for ``q``)."""
-        return self.net(one_hot(states, self.n_states, self.dtype))
+        return self.net.one_hot_forward(states)
 
 
-def make_critic(kind: str, n_states: int, n_actions: int, hidden: tuple[int, ...] = (20,),
-                activation: str = "tanh", dtype: torch.dtype = torch.float64) -> Critic:
-    """A critic of class ``kind`` in ``CRITICS`` (``hidden``/``activation``: the MLP only)."""
+def make_critic(kind: str, n_inputs: int, n_actions: int, hidden: tuple[int, ...] = (20,),
+                activation: str = "tanh", dtype: torch.dtype = torch.float64,
+                index_input: bool = True) -> Critic:
+    """A critic of class ``kind`` in ``CRITICS`` (``hidden``/``activation``: the MLP only;
+    the Q table needs index observations)."""
+    if kind == "tabular" and not index_input:
+        raise ValueError("critic 'tabular' is a table over states; this env's observations "
+                         "are features: use the mlp critic")
     if kind == "tabular":
-        return TabularCritic(n_states, n_actions, dtype)
+        return TabularCritic(n_inputs, n_actions, dtype)
     if kind == "mlp":
-        return MLPCritic(n_states, n_actions, tuple(hidden), activation, dtype)
+        return MLPCritic(n_inputs, n_actions, tuple(hidden), activation, dtype, index_input)
     raise ValueError(f"critic must be one of {CRITICS}, got {kind!r}")

@@ -21,7 +21,6 @@ from hydra.errors import HydraException
 from omegaconf import DictConfig
 from omegaconf.errors import OmegaConfBaseException
 
-from robust_ac.config import register_configs
 from robust_ac.mdp import TabularMDP, robust_value, robust_value_iteration
 from robust_ac.uncertainty import RContamination
 
@@ -113,7 +112,6 @@ def compose(overrides: list[str]) -> DictConfig:
     """The project's config with ``overrides``; the ``algo`` group is dropped unless named."""
     from robust_ac.cli import CONFIG_DIR
 
-    register_configs()
     names_algo = any(o.lstrip("+~").split("=")[0].split(".")[0] == "algo" for o in overrides)
     extra = [] if names_algo else ["~algo"]
     with hydra.initialize_config_dir(config_dir=CONFIG_DIR, version_base="1.3"):
@@ -122,13 +120,15 @@ def compose(overrides: list[str]) -> DictConfig:
 
 def main(argv: list[str] | None = None) -> None:
     """Console entry point: Hydra-style ``key=value`` overrides; prints the report."""
-    from robust_ac.trainer import build_mdp
+    from robust_ac.envs import make
 
     overrides = list(sys.argv[1:] if argv is None else argv)
     try:
         cfg = compose(overrides)
         torch.set_num_threads(int(cfg.threads))
-        mdp = build_mdp(cfg)
+        mdp = make(cfg.env, float(cfg.gamma), torch.Generator()).mdp
+        if mdp is None:
+            raise ValueError(f"env={cfg.env.name} has no tabular model: diagnose needs one")
         report = format_report(diagnose(mdp, float(cfg.R)), str(cfg.env.name))
     except (ValueError, HydraException, OmegaConfBaseException) as err:
         raise SystemExit(f"robust-ac diagnose: {err}") from err

@@ -19,13 +19,7 @@ import torch
 from torch import Tensor, nn
 
 from robust_ac.mdp import TabularMDP, check_policy, evaluate_policy, visitation
-from robust_ac.uncertainty import min_weights
-
-
-def d_term_coefficient(gamma: float, R: float, mass_rho: Tensor | float,
-                       mass_worst: Tensor | float) -> Tensor | float:
-    """``κ = γR |d_ρ| / (1-γ+γR - γR |d_w|)``; ``γR/(1-γ)`` when neither visitation leaks."""
-    return gamma * R * mass_rho / (1.0 - gamma + gamma * R - gamma * R * mass_worst)
+from robust_ac.uncertainty import d_term_coefficient, min_weights
 
 
 def robust_gradient_table(mdp: TabularMDP, policy: Tensor, R: float, sigma: float = math.inf,

@@ -59,7 +59,7 @@ def _estimate_chunk(mdp: TabularMDP, policies: Tensor, R: float, sigma: float, s
     for _ in range(samples):
         u = torch.rand(B, 1, generator=generator, dtype=torch.float64)
         a = torch.searchsorted(cum[chain, s], u, right=True).squeeze(1).clamp_(max=A - 1)
-        s_next, r, terminated = sim.step(s, a)
+        s_next, r, terminated, *_ = sim.step(s, a)
         V = (pol * Q).sum(-1).view(B, n)  # V_t(s) for every state of every chain
         worst = soft_min(V, sigma, term)
         v_next = V[chain, s_next].masked_fill(terminated, 0.0)

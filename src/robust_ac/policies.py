@@ -1,19 +1,20 @@
-"""Policy classes as ``nn.Module``s over a finite state space: direct, softmax and MLP.
+"""Policy classes as ``nn.Module``s over observations: direct, softmax and MLP.
 
-Every policy maps a batch of state indices to action probabilities (``probs``) and gives
-its full (n, A) table (``matrix``) for exact evaluation. Only the direct class is
+Every policy maps a batch of observations to action probabilities (``probs``). Over a
+``Discrete`` observation space (state indices) it also gives its full (n, A) table
+(``matrix``) for exact evaluation; the direct and softmax classes exist only there, the MLP
+takes indices (one-hot, ``robust_ac.nets``) or float features. Only the direct class is
 constrained (each row in the simplex); ``project_`` restores that after a gradient step.
 """
 
 from __future__ import annotations
 
-import itertools
+from typing import Any
 
 import torch
 from torch import Tensor, nn
 
-ACTIVATIONS: dict[str, type[nn.Module]] = {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU,
-                                           "sigmoid": nn.Sigmoid}
+from robust_ac.nets import ObsMLP
 
 
 def project_simplex(x: Tensor) -> Tensor:
@@ -28,60 +29,34 @@ def project_simplex(x: Tensor) -> Tensor:
     return torch.clamp(x - theta, min=0.0)
 
 
-def one_hot(states: Tensor, n_states: int, dtype: torch.dtype) -> Tensor:
-    """One-hot state features (B, n)."""
-    return nn.functional.one_hot(states, n_states).to(dtype)
-
-
-def mlp(n_in: int, n_out: int, hidden: tuple[int, ...], activation: str,
-        dtype: torch.dtype) -> nn.Sequential:
-    """A multilayer perceptron ``n_in -> hidden... -> n_out``."""
-    if activation not in ACTIVATIONS:
-        raise ValueError(f"activation must be one of {sorted(ACTIVATIONS)}, got {activation!r}")
-    layers: list[nn.Module] = []
-    sizes = (n_in, *hidden)
-    for a, b in itertools.pairwise(sizes):
-        layers += [nn.Linear(a, b, dtype=dtype), ACTIVATIONS[activation]()]
-    layers.append(nn.Linear(sizes[-1], n_out, dtype=dtype))
-    return nn.Sequential(*layers)
-
-
-def mlp_over_states(net: nn.Sequential, states: Tensor | None = None) -> Tensor:
-    """``net(one_hot(s))`` for a batch of state indices (every state when ``None``).
-
-    ``one_hot(s) @ W.T`` is column ``s`` of the first layer's weight: index it instead of
-    multiplying by zeros.
-    """
-    first = net[0]
-    weight = first.weight.T if states is None else first.weight.T[states]
-    return net[1:](weight + first.bias)
-
-
 class Policy(nn.Module):
-    """Base class: a stochastic policy ``π_θ(a|s)`` over ``n_states`` and ``n_actions``."""
+    """Base class: a stochastic policy ``π_θ(a|o)`` over ``n_inputs`` observation features
+    (the number of states for index observations) and ``n_actions`` discrete actions."""
 
     constrained: bool = False
+    index_input: bool = True  # observations are state indices (a Discrete space)
+    spec: dict[str, Any]  # make_policy's arguments, set by make_policy
 
-    def __init__(self, n_states: int, n_actions: int, dtype: torch.dtype = torch.float64):
+    def __init__(self, n_inputs: int, n_actions: int, dtype: torch.dtype = torch.float64):
         super().__init__()
-        self.n_states, self.n_actions, self.dtype = n_states, n_actions, dtype
+        self.n_states, self.n_actions, self.dtype = n_inputs, n_actions, dtype
 
-    def probs(self, states: Tensor) -> Tensor:
-        """``π(.|s)`` for each state in ``states`` (B,), shape (B, A)."""
+    def probs(self, obs: Tensor) -> Tensor:
+        """``π(.|o)`` for each observation in ``obs`` (B,) or (B, n_inputs), shape (B, A)."""
         raise NotImplementedError
 
+    def forward(self, obs: Tensor) -> Tensor:
+        return self.probs(obs)
+
     def matrix(self) -> Tensor:
-        """The full table ``π(a|s)``, shape (n, A)."""
+        """The full table ``π(a|s)``, shape (n, A) (index observations only)."""
+        if not self.index_input:
+            raise ValueError("a policy over feature observations has no state table")
         device = next(self.parameters()).device
         return self.probs(torch.arange(self.n_states, device=device))
 
     def project_(self) -> None:
         """Map the parameters back onto their constraint set (a no-op when unconstrained)."""
-
-    def sample(self, states: Tensor, generator: torch.Generator | None = None) -> Tensor:
-        """One action per state, ``a ~ π(.|s)``."""
-        with torch.no_grad():
-            return torch.multinomial(self.probs(states), 1, generator=generator).squeeze(1)
 
 
 class DirectPolicy(Policy):
@@ -116,30 +91,45 @@ class SoftmaxPolicy(Policy):
 
 
 class MLPPolicy(Policy):
-    """``π(.|s) = softmax(MLP(one_hot(s)))``; the paper's actor has one hidden layer of 15."""
+    """``π(.|o) = softmax(MLP(o))``, ``o`` one-hot for index observations; the paper's actor
+    has one hidden layer of 15."""
 
-    def __init__(self, n_states: int, n_actions: int, hidden: tuple[int, ...] = (15,),
-                 activation: str = "tanh", dtype: torch.dtype = torch.float64):
-        super().__init__(n_states, n_actions, dtype)
-        self.net = mlp(n_states, n_actions, tuple(hidden), activation, dtype)
+    def __init__(self, n_inputs: int, n_actions: int, hidden: tuple[int, ...] = (15,),
+                 activation: str = "tanh", dtype: torch.dtype = torch.float64,
+                 index_input: bool = True):
+        super().__init__(n_inputs, n_actions, dtype)
+        self.index_input = index_input
+        self.net = ObsMLP(n_inputs, n_actions, tuple(hidden), activation, dtype, index_input)
 
-    def probs(self, states: Tensor) -> Tensor:
-        return torch.softmax(mlp_over_states(self.net, states), dim=-1)
+    def probs(self, obs: Tensor) -> Tensor:
+        return torch.softmax(self.net(obs), dim=-1)
 
     def matrix(self) -> Tensor:
-        return torch.softmax(mlp_over_states(self.net), dim=-1)
+        if not self.index_input:
+            return super().matrix()
+        return torch.softmax(self.net(), dim=-1)
 
 
 POLICIES = ("direct", "softmax", "mlp")
 
 
-def make_policy(kind: str, n_states: int, n_actions: int, hidden: tuple[int, ...] = (15,),
-                activation: str = "tanh", dtype: torch.dtype = torch.float64) -> Policy:
-    """A policy of class ``kind`` in ``POLICIES``."""
+def make_policy(kind: str, n_inputs: int, n_actions: int, hidden: tuple[int, ...] = (15,),
+                activation: str = "tanh", dtype: torch.dtype = torch.float64,
+                index_input: bool = True) -> Policy:
+    """A policy of class ``kind`` in ``POLICIES`` (direct and softmax: index input only)."""
+    if kind in ("direct", "softmax") and not index_input:
+        raise ValueError(f"policy {kind!r} is a table over states; this env's observations "
+                         "are features: use the mlp policy")
+    policy: Policy
     if kind == "direct":
-        return DirectPolicy(n_states, n_actions, dtype)
-    if kind == "softmax":
-        return SoftmaxPolicy(n_states, n_actions, dtype)
-    if kind == "mlp":
-        return MLPPolicy(n_states, n_actions, tuple(hidden), activation, dtype)
-    raise ValueError(f"policy must be one of {POLICIES}, got {kind!r}")
+        policy = DirectPolicy(n_inputs, n_actions, dtype)
+    elif kind == "softmax":
+        policy = SoftmaxPolicy(n_inputs, n_actions, dtype)
+    elif kind == "mlp":
+        policy = MLPPolicy(n_inputs, n_actions, tuple(hidden), activation, dtype, index_input)
+    else:
+        raise ValueError(f"policy must be one of {POLICIES}, got {kind!r}")
+    # what make_policy needs to build it again (robust_ac.policy_io)
+    policy.spec = {"kind": kind, "n_inputs": n_inputs, "n_actions": n_actions,
+                   "hidden": list(hidden), "activation": activation, "index_input": index_input}
+    return policy

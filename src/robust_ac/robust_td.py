@@ -16,119 +16,170 @@ the paper's sequential algorithm.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable
 from typing import Any
 
 import torch
-from torch import Tensor, nn
+from torch import Tensor
 
+from robust_ac.actions import FrozenPolicy, is_tabular
 from robust_ac.critics import Critic
-from robust_ac.envs.simulator import BatchedSimulator
-from robust_ac.sampler import action_table, sample_actions
+from robust_ac.envs.protocol import BatchedEnv, Enumerable
+from robust_ac.optim import make_optimizer
 from robust_ac.uncertainty import RContamination, check_sigma, soft_min
+from robust_ac.worst_states import WorstStateMemory
 
-WORST_OVER = ("all", "batch")
-OPTIMIZERS = ("sgd", "adam")
-
-
-def make_optimizer(kind: str, params: Iterable[nn.Parameter], lr: float) -> torch.optim.Optimizer:
-    """Plain SGD (the paper's step ``θ ← θ - α g``) or Adam."""
-    if kind == "sgd":
-        return torch.optim.SGD(params, lr=lr)
-    if kind == "adam":
-        return torch.optim.Adam(params, lr=lr)
-    raise ValueError(f"optimizer must be one of {OPTIMIZERS}, got {kind!r}")
+WORST_OVER = ("all", "batch", "memory")
 
 
 class RobustTD:
-    """Batched (smoothed) robust TD on persistent chains of a ``BatchedSimulator``.
+    """Batched (smoothed) robust TD on persistent chains of a ``BatchedEnv``.
 
-    ``worst_over="all"`` takes ``V*`` over every state (exact for tabular envs);
-    ``"batch"`` only over the states ``s`` and ``s'`` of the current batch, an approximation
-    for state spaces too large to enumerate (it over-estimates the worst value).
+    Where ``V*`` is taken (``worst_over``): ``"all"`` every state (a tabular env: exact
+    Alg. 3); ``"batch"`` only the states ``s`` and ``s'`` of the current batch (tabular, an
+    approximation that over-estimates the worst value); ``"memory"`` the states of a
+    ``WorstStateMemory`` (any env; an optimistic adversary, DESIGN.md §5). The chains'
+    visited states are offered to the memory.
     """
 
-    def __init__(self, critic: Critic, simulator: BatchedSimulator, R: float,
+    def __init__(self, critic: Critic, env: BatchedEnv, R: float,
                  sigma: float = math.inf, lr: float = 0.05, batch: int = 1,
                  worst_over: str = "all", optimizer: str = "sgd",
                  can_terminate: bool | None = None, restart: float = 0.0,
-                 restart_measure: Tensor | None = None) -> None:
+                 restart_measure: Tensor | None = None,
+                 memory: WorstStateMemory | None = None) -> None:
         if worst_over not in WORST_OVER:
             raise ValueError(f"worst_over must be one of {WORST_OVER}, got {worst_over!r}")
+        if worst_over in ("all", "batch") and not is_tabular(env):
+            raise ValueError(f"worst_over={worst_over!r} needs a tabular env; use 'memory'")
+        if worst_over == "memory" and memory is None:
+            raise ValueError("worst_over='memory' needs a WorstStateMemory")
         if batch < 1:
             raise ValueError(f"batch must be >= 1, got {batch}")
         if not 0.0 <= restart <= 1.0:
             raise ValueError(f"restart must lie in [0, 1], got {restart}")
-        self.critic, self.simulator = critic, simulator
+        self.critic, self.env = critic, env
         self.R, self.sigma = RContamination(R).R, check_sigma(sigma)
-        self.gamma = simulator.mdp.gamma
+        self.gamma = env.gamma
         self.worst_over, self.batch = worst_over, int(batch)
-        self.can_terminate = (simulator.mdp.can_terminate if can_terminate is None
-                              else bool(can_terminate))
+        self.memory = memory
+        self.can_terminate = env.can_terminate if can_terminate is None else bool(can_terminate)
         self.optimizer = make_optimizer(optimizer, critic.parameters(), lr)
-        self.generator = simulator.generator
+        self.generator = env.generator
         self.restart = float(restart)
-        self.restart_measure = (simulator.mdp.rho if restart_measure is None
-                                else restart_measure)
-        self.states = simulator.reset(self.batch)  # the chains' current states s_t
+        self.restart_measure = restart_measure
+        self.states = env.reset(self.batch)  # the chains' current states s_t
+        self._return = torch.zeros(self.batch, dtype=torch.float64, device=self.states.device)
+        self._length = torch.zeros(self.batch, dtype=torch.long, device=self.states.device)
+        if memory is not None:
+            memory.add(self.states)
 
-    def worst_value(self, pi: Tensor, visited: Tensor | None = None) -> Tensor:
-        """``V* = smin_σ(Σ_a π(a|s) Q(s,a))`` over all states, or over ``visited`` ones."""
+    def _q(self, states: Tensor) -> Tensor:
+        return self.critic.q(self.env.observe(states))
+
+    def worst_value(self, policy: FrozenPolicy, visited: Tensor | None = None) -> Tensor:
+        """``V* = smin_σ(Σ_a π(a|s) Q(s,a))`` over all states, the ``visited`` ones, or W."""
         with torch.no_grad():
-            if visited is None:
-                V = (pi * self.critic.table()).sum(-1)
-            else:
+            if visited is not None:
                 states = torch.unique(visited)
-                V = (pi[states] * self.critic.q(states)).sum(-1)
+                V = (policy.probs(states) * self._q(states)).sum(-1)
+            elif self.worst_over == "memory":
+                assert self.memory is not None
+                W = self.memory.states
+                V = (policy.probs(W) * self._q(W)).sum(-1)
+            else:
+                assert policy.table is not None
+                V = (policy.table * self.critic.table()).sum(-1)
             return soft_min(V, self.sigma, self.can_terminate)
 
-    def targets(self, pi: Tensor, rewards: Tensor, next_states: Tensor, next_actions: Tensor,
-                terminated: Tensor, states: Tensor) -> Tensor:
+    def targets(self, policy: FrozenPolicy, rewards: Tensor, next_states: Tensor,
+                next_actions: Tensor, terminated: Tensor, states: Tensor,
+                pi_worst: Tensor | None = None, obs_worst: Tensor | None = None) -> Tensor:
         """``r + γ(1-R) Q(s',a') (1-terminated) + γR V*`` (no gradient)."""
         with torch.no_grad():
             if self.worst_over == "all":
+                assert policy.table is not None
                 table = self.critic.table()
-                v_star = soft_min((pi * table).sum(-1), self.sigma, self.can_terminate)
+                v_star = soft_min((policy.table * table).sum(-1), self.sigma, self.can_terminate)
                 q_next = table[next_states, next_actions]
             else:
-                v_star = self.worst_value(pi, torch.cat([states, next_states]))
-                q_next = self.critic.q(next_states).gather(1, next_actions[:, None]).squeeze(1)
+                if self.worst_over == "batch":
+                    v_star = self.worst_value(policy, torch.cat([states, next_states]))
+                else:
+                    assert pi_worst is not None and obs_worst is not None
+                    V = (pi_worst * self.critic.q(obs_worst)).sum(-1)
+                    v_star = soft_min(V, self.sigma, self.can_terminate)
+                q_next = self._q(next_states).gather(1, next_actions[:, None]).squeeze(1)
             q_next = torch.where(terminated, torch.zeros_like(q_next), q_next)
             return rewards + self.gamma * (1.0 - self.R) * q_next + self.gamma * self.R * v_star
 
-    def run(self, policy_table: Tensor, steps: int) -> dict[str, float]:
-        """``steps`` robust TD updates (``T_c`` of Alg. 4) for the fixed policy ``policy_table``.
+    def run(self, policy: Tensor | FrozenPolicy, steps: int) -> dict[str, float]:
+        """``steps`` robust TD updates (``T_c`` of Alg. 4) for the fixed ``policy`` (a
+        ``FrozenPolicy``, or its (n, A) table on a tabular env).
 
-        Like Alg. 3, each call draws ``a_0 ~ π(.|s_0)`` at the chains' current states.
-        Returns ``losses/value_loss`` (mean squared TD error over the updates) and
-        ``transitions`` (simulated transitions).
+        Like Alg. 3, each call draws ``a_0 ~ π(.|s_0)`` at the chains' current states. A
+        truncated transition (time limit) bootstraps from the state before the reset.
+        Returns ``losses/value_loss`` (mean squared TD error over the updates),
+        ``transitions`` (simulated transitions) and, where episodes ended, their mean
+        undiscounted return and length (``charts/episodic_return``, ``.../episodic_length``;
+        episodes cut by a TD restart are not counted).
         """
-        pi = policy_table.detach()
-        cum = action_table(pi)
+        if isinstance(policy, Tensor):
+            policy = FrozenPolicy(None, self.env, table=policy.detach())
+        pi_worst = obs_worst = None
+        if self.worst_over == "memory":
+            assert self.memory is not None
+            W = self.memory.states
+            pi_worst, obs_worst = policy.probs(W), self.env.observe(W)
         s = self.states
-        a = sample_actions(cum, s, self.generator)
+        a = policy.sample(s, self.generator)
         total = torch.zeros((), dtype=torch.float64, device=s.device)
+        returns: list[Tensor] = []
+        lengths: list[Tensor] = []
         for _ in range(steps):
             # ENV STEP: one nominal transition per chain, a' ~ π(.|s')
-            s_next, r, terminated = self.simulator.step(s, a)
-            a_next = sample_actions(cum, s_next, self.generator)
-            target = self.targets(pi, r, s_next, a_next, terminated, s)
+            step = self.env.step(s, a)
+            s_next = step.next_states
+            a_next = policy.sample(s_next, self.generator)
+            boot_s, boot_a = s_next, a_next
+            if bool(step.truncated.any()):  # bootstrap from the pre-reset successor
+                cut = step.truncated
+                boot_s = torch.where(_rows(cut, s_next), step.final_states, s_next)
+                boot_a = torch.where(cut, policy.sample(boot_s, self.generator), a_next)
+            target = self.targets(policy, step.rewards, boot_s, boot_a, step.terminated, s,
+                                  pi_worst, obs_worst)
             # ALGO LOGIC: ζ ← ζ - β mean δ ∇Q(s,a) (semi-gradient)
-            delta = self.critic.q(s).gather(1, a[:, None]).squeeze(1) - target
+            delta = self._q(s).gather(1, a[:, None]).squeeze(1) - target
             self.optimizer.zero_grad(set_to_none=True)
             squared = (delta * delta).mean()
             (0.5 * squared).backward()
             self.optimizer.step()
             total += squared.detach()
+            # EPISODE STATISTICS: undiscounted return and length of the episodes that ended
+            self._return += step.rewards
+            self._length += 1
+            done = step.terminated | step.truncated
+            if bool(done.any()):
+                returns.append(self._return[done])
+                lengths.append(self._length[done])
+                self._return = self._return.masked_fill(done, 0.0)
+                self._length = self._length.masked_fill(done, 0)
             if self.restart > 0.0:
-                s_next, a_next = self._restart(cum, s_next, a_next)
+                s_next, a_next = self._restart(policy, s_next, a_next)
+            if self.memory is not None:
+                self.memory.add(s_next)
             s, a = s_next, a_next
         self.states = s
-        return {"losses/value_loss": float(total) / max(steps, 1),
-                "transitions": float(steps * self.batch)}
+        out = {"losses/value_loss": float(total) / max(steps, 1),
+               "transitions": float(steps * self.batch)}
+        if returns:
+            out["charts/episodic_return"] = float(torch.cat(returns).mean())
+            out["charts/episodic_length"] = float(torch.cat(lengths).double().mean())
+        return out
 
-    def _restart(self, cum: Tensor, s: Tensor, a: Tensor) -> tuple[Tensor, Tensor]:
-        """Move each chain, with probability ``restart``, to a fresh ``s ~ restart_measure``.
+    def _restart(self, policy: FrozenPolicy, s: Tensor, a: Tensor) -> tuple[Tensor, Tensor]:
+        """Move each chain, with probability ``restart``, to a fresh state: ``s ~ μ``
+        (``restart_measure``, ρ when ``None``) on a tabular env, a uniform draw from the
+        worst-state memory W elsewhere.
 
         Truncation, not termination: the transition just learned from bootstrapped as
         usual; only the next one starts elsewhere (exploring starts for the critic).
@@ -136,18 +187,35 @@ class RobustTD:
         u = torch.rand(s.shape[0], generator=self.generator, device=s.device,
                        dtype=torch.float64)
         jump = u < self.restart
-        fresh = self.simulator.sample_states(self.restart_measure, s.shape[0])
-        fresh_a = sample_actions(cum, fresh, self.generator)
-        return torch.where(jump, fresh, s), torch.where(jump, fresh_a, a)
+        if isinstance(self.env, Enumerable):
+            measure = self.env.rho if self.restart_measure is None else self.restart_measure
+            fresh = self.env.sample_states(measure, s.shape[0])
+        else:
+            assert self.memory is not None
+            W = self.memory.states
+            fresh = W[torch.randint(W.shape[0], (s.shape[0],), generator=self.generator,
+                                    device=s.device)]
+        fresh_a = policy.sample(fresh, self.generator)
+        self._return = self._return.masked_fill(jump, 0.0)
+        self._length = self._length.masked_fill(jump, 0)
+        return torch.where(_rows(jump, s), fresh, s), torch.where(jump, fresh_a, a)
 
     def state_dict(self) -> dict[str, Any]:
         """The chains' states and the critic optimiser (the critic is saved by its owner)."""
-        return {"states": self.states.clone(), "optimizer": self.optimizer.state_dict()}
+        return {"states": self.states.clone(), "optimizer": self.optimizer.state_dict(),
+                "episode": (self._return.clone(), self._length.clone())}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         states = state["states"].to(self.states.device)
-        if states.shape != (self.batch,):
+        if states.shape != self.states.shape:
             raise ValueError(f"saved TD chains have shape {tuple(states.shape)}, "
-                             f"expected ({self.batch},)")
+                             f"expected {tuple(self.states.shape)}")
         self.states = states
         self.optimizer.load_state_dict(state["optimizer"])
+        if "episode" in state:
+            self._return, self._length = (t.to(states.device) for t in state["episode"])
+
+
+def _rows(mask: Tensor, like: Tensor) -> Tensor:
+    """``mask`` (B,) broadcast over the trailing dimensions of a state batch ``like``."""
+    return mask.view(-1, *([1] * (like.ndim - 1)))

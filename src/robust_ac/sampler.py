@@ -18,29 +18,16 @@ the fractions of trajectories still alive at ``T``. All M trajectory pairs advan
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import torch
 from torch import Tensor
 
-from robust_ac.envs.simulator import BatchedSimulator
-from robust_ac.gradients import d_term_coefficient
+from robust_ac.actions import FrozenPolicy
+from robust_ac.envs.protocol import BatchedEnv, Enumerable
 from robust_ac.policies import Policy
-from robust_ac.uncertainty import check_sigma, min_weights
-
-
-def action_table(policy_table: Tensor) -> Tensor:
-    """Row-wise cumulative action probabilities (n, A), the last column exactly 1."""
-    cum = torch.cumsum(policy_table.detach().clamp(min=0.0), dim=-1)
-    return cum / cum[:, -1:]
-
-
-def sample_actions(cum: Tensor, states: Tensor, generator: torch.Generator) -> Tensor:
-    """``a ~ π(.|s)`` for each state, by inverse CDF on the rows of ``action_table``."""
-    u = torch.rand(states.shape[0], 1, generator=generator, device=cum.device,
-                   dtype=cum.dtype)
-    a = torch.searchsorted(cum[states], u, right=True).squeeze(1)
-    return a.clamp_(max=cum.shape[1] - 1)
+from robust_ac.uncertainty import check_sigma, d_term_coefficient, min_weights
 
 
 def geometric_horizons(size: int, p: float, generator: torch.Generator,
@@ -59,16 +46,18 @@ def geometric_horizons(size: int, p: float, generator: torch.Generator,
     return T if max_horizon is None else T.clamp_(max=max_horizon)
 
 
-def rollout(simulator: BatchedSimulator, cum: Tensor, starts: Tensor, horizons: Tensor,
+def rollout(env: BatchedEnv, policy: FrozenPolicy, starts: Tensor, horizons: Tensor,
             generator: torch.Generator) -> tuple[Tensor, Tensor, int]:
     """Run trajectory ``i`` from ``starts[i]`` for ``horizons[i]`` nominal steps under π.
 
     Returns ``(S_T, alive, transitions)``: the final states, whether each trajectory is still
     alive at its T (not terminated), and the number of simulated transitions. One loop over
-    time steps up to ``max T``; the live trajectories of a step advance as one batch.
+    time steps up to ``max T``; the live trajectories of a step advance as one batch. A time
+    limit does not stop a trajectory (its horizon is the discount's): it goes on from the
+    successor (``Transition.final_states``).
     """
     state = starts.clone()
-    alive = torch.ones_like(starts, dtype=torch.bool)
+    alive = torch.ones(starts.shape[0], dtype=torch.bool, device=starts.device)
     transitions = 0
     t_max = int(horizons.max()) if horizons.numel() else 0
     for t in range(t_max):
@@ -76,9 +65,9 @@ def rollout(simulator: BatchedSimulator, cum: Tensor, starts: Tensor, horizons: 
         if idx.numel() == 0:
             break
         s = state[idx]
-        nxt, _, terminated = simulator.step(s, sample_actions(cum, s, generator))
-        state[idx] = nxt
-        alive[idx] = ~terminated
+        step = env.step(s, policy.sample(s, generator))
+        state[idx] = step.final_states
+        alive[idx] = ~step.terminated
         transitions += idx.numel()
     return state, alive, transitions
 
@@ -102,49 +91,73 @@ class GradientSample:
         return math.sqrt(sum(float((g * g).sum()) for g in grads))
 
 
-def sample_robust_gradient(policy: Policy, Q: Tensor, simulator: BatchedSimulator,
+QFunction = Callable[[Tensor], Tensor]
+
+
+def sample_robust_gradient(policy: Policy, Q: Tensor | QFunction, env: BatchedEnv,
                            gamma: float, R: float, sigma: float, pairs: int,
                            generator: torch.Generator, max_horizon: int | None = None,
                            can_terminate: bool | None = None,
-                           measure: Tensor | None = None) -> GradientSample:
+                           measure: Tensor | None = None,
+                           worst: tuple[Tensor, Tensor] | None = None,
+                           frozen: FrozenPolicy | None = None) -> GradientSample:
     """Estimate ``∇J_μ`` from ``pairs`` trajectory pairs (paper Alg. 4 lines 5-15; Alg. 6).
 
-    ``Q`` (n, A) is the critic's table (treated as a constant). ``measure`` is the
-    optimisation measure μ that ``s_0`` is drawn from (paper §3; ``None``: ``ρ``, as Alg. 4).
+    ``Q`` is the critic, treated as a constant: its (n, A) table on a tabular env, or a
+    function ``states -> Q(s, ·)``. ``worst = (W, V_W)``: nature's candidate states and their
+    values ``V(s) = Σ_a π(a|s) Q(s,a)`` (the worst-state memory); ``None`` on a tabular env
+    means every state. ``measure`` is the optimisation measure μ over the states of a
+    tabular env that ``s_0`` is drawn from (paper §3; ``None``: ``ρ``, as Alg. 4).
     Pair ``j`` shares its horizon ``T^j`` between the trajectory from ``s_0`` and the one
-    from ``x_0`` (hard:
-    ``argmin_s V``; smoothed: ``x_0 ~ softmin(σ, V)`` normalised, the D term multiplied by the
-    weights' mass). ``g`` is the autograd of the all-actions surrogate
+    from ``x_0`` (hard: ``argmin_W V``; smoothed: ``x_0 ~ softmin(σ, V)`` normalised, the D
+    term multiplied by the weights' mass). ``g`` is the autograd of the all-actions surrogate
     ``Σ_a π(a|S_T) Q(S_T, a)`` weighted by the alive masks. With R = 0 this is the vanilla
     actor-critic gradient (no D trajectories are run).
     """
     sigma = check_sigma(sigma)
     if can_terminate is None:
-        can_terminate = simulator.mdp.can_terminate
-    Q = Q.detach()
+        can_terminate = env.can_terminate
+    if frozen is None:
+        frozen = FrozenPolicy(policy, env)
+    if isinstance(Q, Tensor):
+        table = Q.detach()
+
+        def q_of(states: Tensor) -> Tensor:
+            return table[states]
+    else:
+        q_of = Q
     c = 1.0 - gamma + gamma * R
     with torch.no_grad():
-        pi = policy.matrix().detach()
-        V = (pi * Q).sum(-1)
+        if worst is None:
+            if not isinstance(Q, Tensor) or frozen.table is None:
+                raise ValueError("worst=(states, values) is needed unless Q is a table of a "
+                                 "tabular env")
+            assert isinstance(env, Enumerable)
+            W, V = env.all_states(), (frozen.table * table).sum(-1)
+        else:
+            W, V = worst
         w = min_weights(V, sigma, can_terminate) if R > 0 else torch.zeros_like(V)
         mass = float(w.sum())
-    cum = action_table(pi)
-    horizons = geometric_horizons(pairs, c, generator, Q.device, max_horizon)
+    horizons = geometric_horizons(pairs, c, generator, V.device, max_horizon)
     if measure is None:
-        starts = simulator.reset(pairs)
+        starts = env.reset(pairs)
     else:
-        starts = simulator.sample_states(measure, pairs)
+        if not isinstance(env, Enumerable):
+            raise ValueError("an optimisation measure needs a tabular env")
+        starts = env.sample_states(measure, pairs)
     with_d = mass > 0.0
     if with_d:
         if math.isinf(sigma):
-            x0 = torch.full_like(starts, int(w.argmax()))
+            x0 = W[int(w.argmax())].unsqueeze(0).expand(pairs, *W.shape[1:]).clone()
         else:
-            x0 = simulator.sample_states(w / mass, pairs)
+            x0 = W[_draw(w / mass, pairs, generator)]
         starts, horizons = torch.cat([starts, x0]), torch.cat([horizons, horizons])
-    end, alive, transitions = rollout(simulator, cum, starts, horizons, generator)
+    end, alive, transitions = rollout(env, frozen, starts, horizons, generator)
     # ALGO LOGIC: the surrogate Σ_a π(a|S_T) Q(S_T, a) of the live trajectories
-    live = alive.to(Q.dtype)
-    per_traj = (policy.probs(end) * Q[end]).sum(-1) * live / (c * pairs)
+    with torch.no_grad():
+        q_end = q_of(end).detach()
+    live = alive.to(q_end.dtype)
+    per_traj = (policy.probs(env.observe(end)) * q_end).sum(-1) * live / (c * pairs)
     params = [p for p in policy.parameters() if p.requires_grad]
     B = list(torch.autograd.grad(per_traj[:pairs].sum(), params, retain_graph=with_d))
     alive_rho = float(live[:pairs].mean())
@@ -157,3 +170,11 @@ def sample_robust_gradient(policy: Policy, Q: Tensor, simulator: BatchedSimulato
         alive_worst, kappa = math.nan, 0.0
     grads = [b + kappa * d for b, d in zip(B, D, strict=True)]
     return GradientSample(grads, B, D, kappa, mass, alive_rho, alive_worst, transitions)
+
+
+def _draw(weights: Tensor, size: int, generator: torch.Generator) -> Tensor:
+    """``size`` i.i.d. indices from the normalised ``weights`` (inverse CDF)."""
+    cum = torch.cumsum(weights.to(torch.float64), 0)
+    cum = cum / cum[-1]
+    u = torch.rand(size, generator=generator, device=weights.device, dtype=torch.float64)
+    return torch.searchsorted(cum, u, right=True).clamp_(max=weights.shape[0] - 1)

@@ -8,7 +8,6 @@ and, last of all, ``summary.json`` (a run without it did not finish).
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 import random
@@ -25,7 +24,8 @@ from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 from tqdm import tqdm
 
-from robust_ac.algos import ALGORITHMS, Algorithm, RunContext
+from robust_ac.algos import Algorithm
+from robust_ac.build import Run, build, validate
 from robust_ac.checkpoint import (
     CHECKPOINT,
     load_checkpoint,
@@ -33,12 +33,10 @@ from robust_ac.checkpoint import (
     save_checkpoint,
     set_rng_state,
 )
-from robust_ac.config import AlgoConfig, Config, ConfigError, validate
-from robust_ac.envs import make_tabular
-from robust_ac.evaluation import Evaluator
+from robust_ac.config import ConfigError
 from robust_ac.logging import RunLogger
-from robust_ac.mdp import TabularMDP
 from robust_ac.paper_eval import PolicyLog
+from robust_ac.policy_io import POLICY_FILE, save_policy
 
 SUMMARY = "summary.json"
 
@@ -49,22 +47,6 @@ class TrainingInterrupted(RuntimeError):
 
 class NonFiniteError(RuntimeError):
     """A loss, gradient or value became NaN or inf; the last good checkpoint is kept."""
-
-
-def build_mdp(cfg: Any) -> TabularMDP:
-    """The tabular model named by ``cfg.env`` at discount ``cfg.gamma``."""
-    env = cfg.env
-    if env.name == "garnet":
-        return make_tabular("garnet", gamma=cfg.gamma, n_states=env.n_states,
-                            n_actions=env.n_actions, branching=env.branching,
-                            reward=env.reward, seed=env.seed)
-    try:
-        return make_tabular(env.name, gamma=cfg.gamma, **dict(env.kwargs))
-    except (TypeError, ValueError) as err:  # gymnasium.make rejected the id or its kwargs
-        kwargs = dict(env.kwargs)
-        raise ConfigError(f"invalid config: env.name={env.name!r}, env.kwargs={kwargs!r}; "
-                          "allowed: a gymnasium toy-text id with a tabular model (unwrapped.P) "
-                          f"and keyword arguments gymnasium.make accepts ({err})") from err
 
 
 def seed_everything(seed: int) -> None:
@@ -132,65 +114,67 @@ def load_run_config(run_dir: Path) -> DictConfig:
     if not path.exists():
         raise ConfigError(f"invalid config: resume={str(run_dir)!r}; allowed: a run directory "
                           f"holding config.yaml and {CHECKPOINT}")
-    saved = OmegaConf.load(path)
-    schema = OmegaConf.structured(Config)
-    # the algo node takes the schema its keys came from (RPGConfig, ActorCriticConfig, ...)
-    keys = set(saved.get("algo") or {})
-    for cls in _subclasses(AlgoConfig):
-        if {f.name for f in dataclasses.fields(cls)} == keys:
-            schema.algo = OmegaConf.structured(cls)
-            break
     try:
-        return OmegaConf.merge(schema, saved)
-    except OmegaConfBaseException as err:
+        saved = OmegaConf.load(path)
+        assert isinstance(saved, DictConfig)
+        return validate(saved)
+    except (ConfigError, OmegaConfBaseException, AssertionError) as err:
         raise ConfigError(f"invalid config: resume={str(run_dir)!r}; allowed: a run directory "
                           f"whose config.yaml fits the config schemas ({err})") from err
 
 
-def _subclasses(cls: type) -> list[type]:
-    return [cls] + [c for sub in cls.__subclasses__() for c in _subclasses(sub)]
-
-
-def _finish(out_dir: Path, mdp: TabularMDP, algo: Algorithm, summary: dict[str, Any]) -> None:
-    np.save(out_dir / "policy.npy", algo.policy_matrix().numpy())
-    np.savez(out_dir / "mdp.npz", **mdp.to_numpy())
+def _finish(out_dir: Path, run: Run, cfg: Any, summary: dict[str, Any]) -> None:
+    """The final policy (``policy.pt``; ``policy.npy`` and ``mdp.npz`` on tabular envs) and,
+    last of all, ``summary.json``."""
+    env = run.env
+    features = getattr(env, "features", None)
+    save_policy(out_dir / POLICY_FILE, run.algorithm.policy, str(cfg.env.name), features)
+    tables = run.algorithm.tables()
+    if "policy" in tables:
+        np.save(out_dir / "policy.npy", tables["policy"].numpy())
+    if run.mdp is not None:
+        np.savez(out_dir / "mdp.npz", **run.mdp.to_numpy())
     tmp = out_dir / f".{SUMMARY}.tmp"
     tmp.write_text(json.dumps(summary, indent=2) + "\n")
     tmp.replace(out_dir / SUMMARY)
 
 
-def train(cfg: Any, out_dir: str | Path) -> dict[str, Any]:  # noqa: C901
-    """Train ``cfg.algo`` on ``cfg.env``, evaluating exactly at ``cfg.R``; return the summary.
+def _prepare(cfg: Any, out_dir: Path) -> tuple[DictConfig, Run]:
+    """Validate, check the run dir and the device, seed, build."""
+    if not isinstance(cfg, DictConfig):
+        cfg = OmegaConf.structured(cfg)
+    cfg = validate(cfg)
+    if cfg.resume is not None and not (out_dir / CHECKPOINT).exists():
+        raise ConfigError(f"invalid config: resume={cfg.resume!r}; allowed: a run directory "
+                          f"holding {CHECKPOINT}")
+    device = torch.device(cfg.device)
+    if device.type == "cuda" and not torch.cuda.is_available():
+        raise ConfigError(f"invalid config: device={cfg.device!r}; allowed: cpu (no CUDA "
+                          "device is available here)")
+    torch.set_num_threads(int(cfg.threads))
+    seed_everything(int(cfg.seed))
+    run = build(cfg)
+    if cfg.save_policies and "policy" not in run.algorithm.tables():
+        raise ConfigError("invalid config: save_policies=true; allowed: false on an env "
+                          "without a state table (policies.npz stores policy tables)")
+    return cfg, run
+
+
+def train(cfg: Any, out_dir: str | Path) -> dict[str, Any]:
+    """Train ``cfg.algo`` on ``cfg.env``, evaluating at ``cfg.R``; return the summary.
 
     Continues from ``out_dir/checkpoint.pt`` when ``cfg.resume`` is set (``out_dir`` is then
     the run being resumed). Raises ``ConfigError`` before any work for invalid values,
     ``TrainingInterrupted`` after checkpointing on SIGINT/SIGTERM and ``NonFiniteError`` when
     a metric or parameter stops being finite.
     """
-    if not isinstance(cfg, DictConfig):
-        cfg = OmegaConf.structured(cfg)
-    validate(cfg)
     out_dir = Path(out_dir)
-    resuming = cfg.resume is not None
-    ckpt_path = out_dir / CHECKPOINT
-    if resuming and not ckpt_path.exists():
-        raise ConfigError(f"invalid config: resume={cfg.resume!r}; allowed: a run directory "
-                          f"holding {CHECKPOINT}")
-    out_dir.mkdir(parents=True, exist_ok=True)
-    torch.set_num_threads(int(cfg.threads))
-    device = torch.device(cfg.device)
-    if device.type == "cuda" and not torch.cuda.is_available():
-        raise ConfigError(f"invalid config: device={cfg.device!r}; allowed: cpu (no CUDA "
-                          "device is available here)")
-    seed_everything(int(cfg.seed))
-    mdp = build_mdp(cfg)
+    cfg, run = _prepare(cfg, out_dir)
+    algo, evaluator, generator = run.algorithm, run.evaluator, run.generator
     iterations = int(cfg.iterations if cfg.iterations is not None else cfg.algo.iterations)
-    generator = torch.Generator(device).manual_seed(int(cfg.seed))
-    ctx = RunContext(mdp=mdp, R=float(cfg.R), sigma=float(cfg.sigma), seed=int(cfg.seed),
-                     iterations=iterations, device=device, generator=generator)
-    algo = ALGORITHMS[cfg.algo.name](ctx, cfg.algo, cfg.model)
-    evaluator = Evaluator(mdp, float(cfg.R))
-
+    resuming = cfg.resume is not None
+    out_dir.mkdir(parents=True, exist_ok=True)
+    ckpt_path = out_dir / CHECKPOINT
     start, wall_before = 0, 0.0
     if resuming:
         state = load_checkpoint(ckpt_path)
@@ -202,12 +186,11 @@ def train(cfg: Any, out_dir: str | Path) -> dict[str, Any]:  # noqa: C901
         (out_dir / "config.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))
     logger = RunLogger(out_dir, resume_from=start if resuming else None)
     if not resuming:
-        flat = {k: v for k, v in _flatten(OmegaConf.to_container(cfg, resolve=True)).items()}
-        logger.hparams(flat)
+        logger.hparams(_flatten(OmegaConf.to_container(cfg, resolve=True)))
     # save_policies: the policy at every log step, for the paper's Alg. 5 estimate of J
     policy_log = PolicyLog(out_dir, start if resuming else None) if cfg.save_policies else None
     if start == 0:
-        logger.log(0, evaluator(algo.policy_matrix()))
+        logger.log(0, evaluator(algo))
         if policy_log is not None:
             policy_log.add(0, algo.policy_matrix())
 
@@ -235,7 +218,7 @@ def train(cfg: Any, out_dir: str | Path) -> dict[str, Any]:  # noqa: C901
                     metrics["charts/iterations_per_s"] = (done - it_last_log) / max(
                         now - t_last_log, 1e-9)
                     t_last_log, it_last_log = now, done
-                    last_eval = evaluator(algo.policy_matrix())
+                    last_eval = evaluator(algo)
                     _check_finite(last_eval, algo, t)
                     logger.log(done, {**last_eval, **metrics})
                     if policy_log is not None:
@@ -253,14 +236,12 @@ def train(cfg: Any, out_dir: str | Path) -> dict[str, Any]:  # noqa: C901
         logger.close()
     wall = wall_before + time.perf_counter() - t0
     checkpoint(iterations, wall)
-    final = last_eval or evaluator(algo.policy_matrix())
+    final = last_eval or evaluator(algo)
     summary: dict[str, Any] = {
-        "worst_case_J": final["robust/worst_case_J"], "nominal_J": final["robust/nominal_J"],
-        "J_star": evaluator.J_star, "J_uniform": evaluator.J_uniform,
-        "normalized_score": final["robust/normalized_score"], "iterations": iterations,
-        "wall_s": wall, "algo": cfg.algo.name, "env": cfg.env.name, "R": float(cfg.R),
+        **evaluator.summary(final), "iterations": iterations, "wall_s": wall,
+        "algo": cfg.algo.name, "env": cfg.env.name, "R": float(cfg.R),
         "train_R": float(cfg.algo.train_R), "seed": int(cfg.seed)}
-    _finish(out_dir, mdp, algo, summary)
+    _finish(out_dir, run, cfg, summary)
     return summary
 
 

@@ -56,6 +56,12 @@ def min_weights(V: Tensor, sigma: float, can_terminate: bool = False) -> Tensor:
     return w[..., : V.shape[-1]]
 
 
+def d_term_coefficient(gamma: float, R: float, mass_rho: Tensor | float,
+                       mass_worst: Tensor | float) -> Tensor | float:
+    """``κ = γR |d_ρ| / (1-γ+γR - γR |d_w|)``; ``γR/(1-γ)`` when neither visitation leaks."""
+    return gamma * R * mass_rho / (1.0 - gamma + gamma * R - gamma * R * mass_worst)
+
+
 @dataclass(frozen=True)
 class RContamination:
     """R-contamination set ``{(1-R) p + R q : q ∈ Δ(S ∪ {⊥})}`` with ``0 <= R < 1``."""

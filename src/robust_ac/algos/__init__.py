@@ -1,10 +1,47 @@
-"""Training methods. Importing this package registers every algorithm in ``ALGORITHMS``."""
+"""Training methods and their registry: ``ALGORITHMS[name] = AlgorithmSpec(config, cls, needs)``.
 
-from robust_ac.algos import (
-    actor_critic,  # noqa: F401  (registers robust_ac, ac, srac)
-    rarl,  # noqa: F401  (registers rarl)
-    rpg,  # noqa: F401  (registers rpg, srpg, pg)
-)
-from robust_ac.algos.base import ALGORITHMS, Algorithm, RunContext, register
+``needs`` says what a method gets from the trainer: ``"model"`` the ``TabularMDP`` itself
+(the exact-gradient methods, which are defined on the model), ``"tabular"`` a tabular
+``BatchedEnv`` (the direct-policy srac and RARL's state-choosing adversary), ``"env"`` any
+``BatchedEnv`` (the model-free robust and vanilla actor-critic).
+"""
 
-__all__ = ["ALGORITHMS", "Algorithm", "RunContext", "register"]
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from robust_ac.algos.actor_critic import ActorCriticLearner, RobustActorCritic
+from robust_ac.algos.base import Algorithm
+from robust_ac.algos.rarl import RARL
+from robust_ac.algos.rpg import RobustPolicyGradient
+from robust_ac.config import ActorCriticConfig, AlgoConfig, RARLConfig, RPGConfig
+
+
+@dataclass(frozen=True)
+class AlgorithmSpec:
+    """A registered method: its config schema, its class and what it needs (see above)."""
+
+    config: type[AlgoConfig]
+    cls: type[Algorithm]
+    needs: str
+
+
+ALGORITHMS: dict[str, AlgorithmSpec] = {
+    "rpg": AlgorithmSpec(RPGConfig, RobustPolicyGradient, "model"),  # Alg. 1
+    "srpg": AlgorithmSpec(RPGConfig, RobustPolicyGradient, "model"),  # Alg. 2
+    "pg": AlgorithmSpec(RPGConfig, RobustPolicyGradient, "model"),  # vanilla
+    "robust_ac": AlgorithmSpec(ActorCriticConfig, RobustActorCritic, "env"),  # Alg. 4
+    "ac": AlgorithmSpec(ActorCriticConfig, RobustActorCritic, "env"),  # vanilla
+    "srac": AlgorithmSpec(ActorCriticConfig, RobustActorCritic, "tabular"),  # Alg. 6
+    "rarl": AlgorithmSpec(RARLConfig, RARL, "tabular"),  # paper §7.4 baseline
+}
+
+__all__ = [
+    "ALGORITHMS",
+    "RARL",
+    "ActorCriticLearner",
+    "Algorithm",
+    "AlgorithmSpec",
+    "RobustActorCritic",
+    "RobustPolicyGradient",
+]

@@ -5,7 +5,8 @@ Each iteration: ``T_c`` batched robust TD updates of the critic for the current 
 along ``g = B + κ D`` from M geometric-horizon trajectory pairs (``robust_ac.sampler``),
 projected for the direct class. Only the nominal kernel is sampled. ``ac`` is the same code
 trained against ``train_R = 0`` (vanilla actor-critic), ``srac`` the smoothed tabular
-variant (direct policy, Q table, ``train_sigma``).
+variant (direct policy, Q table, ``train_sigma``). ``ActorCriticLearner`` is that iteration,
+written once; RARL runs one per player.
 """
 
 from __future__ import annotations
@@ -16,31 +17,36 @@ from typing import Any
 import torch
 from torch import Tensor
 
-from robust_ac.algos.base import Algorithm, RunContext, register
-from robust_ac.config import ConfigError
-from robust_ac.critics import make_critic
-from robust_ac.envs.simulator import BatchedSimulator
-from robust_ac.mdp import TabularMDP, robust_q
+from robust_ac.actions import FrozenPolicy, is_tabular
+from robust_ac.algos.base import Algorithm
+from robust_ac.critics import Critic, make_critic
+from robust_ac.envs.protocol import BatchedEnv, Enumerable, obs_dim
+from robust_ac.optim import make_optimizer
 from robust_ac.policies import Policy, make_policy
-from robust_ac.robust_td import RobustTD, make_optimizer
+from robust_ac.robust_td import RobustTD
 from robust_ac.sampler import GradientSample, sample_robust_gradient
-
-# (policy, critic) classes an algorithm uses when ``model.policy``/``model.critic`` are null
-DEFAULT_MODELS: dict[str, tuple[str, str]] = {"robust_ac": ("mlp", "mlp"), "ac": ("mlp", "mlp"),
-                                              "srac": ("direct", "tabular")}
+from robust_ac.worst_states import WorstStateMemory
 
 
-def optimisation_measure(mu: str, mdp: TabularMDP, device: torch.device) -> Tensor | None:
-    """The start distribution of the B trajectories: ``None`` for ``ρ`` (Alg. 4), or uniform.
+def optimisation_measure(mu: str, env: BatchedEnv) -> Tensor | None:
+    """The start distribution of the B trajectories: ``None`` for ``ρ`` (Alg. 4), or uniform
+    over the states of a tabular env (on other envs ``uniform`` also means ``ρ``).
 
     The paper (§3) optimises ``J_μ`` for a measure μ with full support and reports ``J_ρ``.
     """
-    if mu == "rho":
+    if mu not in ("uniform", "rho"):
+        raise ValueError(f"mu must be uniform or rho, got {mu!r}")
+    if mu == "rho" or not isinstance(env, Enumerable):
         return None
-    if mu == "uniform":
-        return torch.full((mdp.n_states,), 1.0 / mdp.n_states, dtype=torch.float64,
-                          device=device)
-    raise ConfigError(f"invalid config: algo.mu={mu!r}; allowed: uniform or rho")
+    return torch.full((env.n_states,), 1.0 / env.n_states, dtype=torch.float64,
+                      device=env.device)
+
+
+def worst_over(choice: str, env: BatchedEnv) -> str:
+    """Resolve ``algo.worst_over``: ``auto`` is ``all`` on a tabular env, ``memory`` elsewhere."""
+    if choice == "auto":
+        return "all" if is_tabular(env) else "memory"
+    return choice
 
 
 def ascent_step(policy: Policy, optimizer: torch.optim.Optimizer, grads: list[Tensor]) -> None:
@@ -53,75 +59,156 @@ def ascent_step(policy: Policy, optimizer: torch.optim.Optimizer, grads: list[Te
     policy.project_()
 
 
-class RobustActorCritic(Algorithm):
-    """Robust actor-critic: the critic at ``(train_R, train_sigma)``, ascent on the policy."""
+def build_modules(env: BatchedEnv, model: Any, seed: int,
+                  n_actions: int | None = None) -> tuple[Policy, Critic]:
+    """The policy and critic of ``model`` for ``env`` (``n_actions`` outputs; default: the
+    env's), initialised from ``seed`` only."""
+    import gymnasium as gym
 
-    def __init__(self, ctx: RunContext, cfg: Any, model: Any) -> None:
-        mdp = ctx.mdp
-        self.mdp, self.cfg, self.device = mdp, cfg, torch.device(ctx.device)
-        self.R, self.sigma = float(cfg.train_R), float(cfg.train_sigma)
-        self.generator = ctx.generator
-        default_policy, default_critic = DEFAULT_MODELS.get(cfg.name, ("mlp", "mlp"))
-        with torch.random.fork_rng(devices=[]):  # module initialisation from ctx.seed only
-            torch.manual_seed(ctx.seed)
-            self.policy = make_policy(model.policy or default_policy, mdp.n_states,
-                                      mdp.n_actions, tuple(model.policy_hidden),
-                                      model.activation).to(self.device)
-            self.critic = make_critic(model.critic or default_critic, mdp.n_states,
-                                      mdp.n_actions, tuple(model.critic_hidden),
-                                      model.activation).to(self.device)
-        self.simulator = BatchedSimulator(mdp, ctx.generator, self.device)
-        self.measure = optimisation_measure(cfg.mu, mdp, self.device)
-        self.td = RobustTD(self.critic, self.simulator, self.R, self.sigma, cfg.critic_lr,
-                           cfg.td_batch, cfg.worst_over, cfg.critic_optimizer or cfg.optimizer,
-                           restart=cfg.td_restart, restart_measure=self.measure)
-        self.actor_optimizer = make_optimizer(cfg.optimizer, self.policy.parameters(),
-                                              cfg.actor_lr)
+    index_input = isinstance(env.observation_space, gym.spaces.Discrete)
+    n_in = obs_dim(env.observation_space)
+    if n_actions is None:
+        assert isinstance(env.action_space, gym.spaces.Discrete)
+        n_actions = int(env.action_space.n)
+    with torch.random.fork_rng(devices=[]):  # module initialisation from the seed only
+        torch.manual_seed(seed)
+        policy = make_policy(model.policy, n_in, n_actions,
+                             tuple(model.policy_hidden), model.activation,
+                             index_input=index_input).to(env.device)
+        critic = make_critic(model.critic, n_in, n_actions,
+                             tuple(model.critic_hidden), model.activation,
+                             index_input=index_input).to(env.device)
+    return policy, critic
 
-    def _policy_table(self) -> Tensor:
-        with torch.no_grad():
-            return self.policy.matrix().detach()
 
-    def update(self, t: int) -> dict[str, float]:
-        start = time.perf_counter()
-        pi = self._policy_table()
+class ActorCriticLearner:
+    """One iteration of Alg. 4 for one policy on one env: ``T_c`` robust TD updates of the
+    critic for π_t, then one actor ascent step along ``g = B + κ D``."""
+
+    def __init__(self, policy: Policy, critic: Critic, env: BatchedEnv, cfg: Any, R: float,
+                 sigma: float, actor_lr: float, critic_lr: float) -> None:
+        self.policy, self.critic, self.env, self.cfg = policy, critic, env, cfg
+        self.R, self.sigma = float(R), float(sigma)
+        self.measure = optimisation_measure(cfg.mu, env)
+        mode = worst_over(cfg.worst_over, env)
+        self.memory: WorstStateMemory | None = None
+        if mode == "memory":
+            self.memory = WorstStateMemory(env, int(cfg.memory_size), env.generator)
+        self.td = RobustTD(critic, env, self.R, self.sigma, critic_lr, cfg.td_batch, mode,
+                           cfg.critic_optimizer or cfg.optimizer, restart=cfg.td_restart,
+                           restart_measure=self.measure, memory=self.memory)
+        self.optimizer = make_optimizer(cfg.optimizer, policy.parameters(), actor_lr)
+        self.fitted: dict[str, Tensor] = {}  # the last iteration's π_t and Q_t (tabular)
+
+    def _value(self, states: Tensor) -> Tensor:
+        obs = self.env.observe(states)
+        return (self.policy.probs(obs) * self.critic.q(obs)).sum(-1)
+
+    def iteration(self) -> tuple[dict[str, float], GradientSample]:
+        """Critic, then actor; returns the TD statistics and the gradient sample."""
+        frozen = FrozenPolicy(self.policy, self.env)
         # CRITIC: T_c robust TD updates for π_t (Alg. 4 line 2)
-        td = self.td.run(pi, self.cfg.critic_steps)
-        with torch.no_grad():
-            Q = self.critic.table().detach()
+        td = self.td.run(frozen, self.cfg.critic_steps)
         # ACTOR: g = B + κ D from M pairs, ascent, projection (Alg. 4 lines 3-17)
-        sample = sample_robust_gradient(self.policy, Q, self.simulator, self.mdp.gamma, self.R,
-                                        self.sigma, self.cfg.pairs, self.generator,
-                                        self.cfg.max_horizon, measure=self.measure)
-        ascent_step(self.policy, self.actor_optimizer, sample.grads)
-        elapsed = time.perf_counter() - start
-        transitions = td["transitions"] + sample.transitions
-        # DIAGNOSTICS (not timed): the critic against the exact robust Q of π_t
-        exact = robust_q(self.mdp, pi.to("cpu", torch.float64), self.R, self.sigma)
-        sup_error = float((Q.to("cpu", torch.float64) - exact).abs().max())
-        return {"losses/value_loss": td["losses/value_loss"],
-                "losses/critic_sup_error": sup_error,
-                "losses/grad_norm": GradientSample.norm(sample.grads),
-                "robust/B_norm": GradientSample.norm(sample.B),
-                "robust/D_norm": GradientSample.norm(sample.D),
-                "robust/kappa": sample.kappa,
-                "charts/SPS": transitions / max(elapsed, 1e-9)}
+        worst: tuple[Tensor, Tensor] | None = None
+        Q: Any
+        if frozen.table is not None and self.memory is None:
+            with torch.no_grad():
+                Q = self.critic.table().detach()
+            self.fitted = {"critic": Q, "critic_policy": frozen.table}
+        else:
+            assert self.memory is not None
+            self.memory.refresh(self._value)
+            W = self.memory.states
+            with torch.no_grad():
+                worst = (W, self._value(W))
 
-    def policy_matrix(self) -> Tensor:
-        return self._policy_table().to("cpu", torch.float64).clone()
+            def Q(states: Tensor) -> Tensor:
+                return self.critic.q(self.env.observe(states))
+        sample = sample_robust_gradient(self.policy, Q, self.env, self.env.gamma, self.R,
+                                        self.sigma, self.cfg.pairs, self.env.generator,
+                                        self.cfg.max_horizon, measure=self.measure,
+                                        worst=worst, frozen=frozen)
+        ascent_step(self.policy, self.optimizer, sample.grads)
+        return td, sample
+
+    def worst_state(self) -> tuple[Tensor, float] | None:
+        """The worst member of W and its value (memory mode only)."""
+        if self.memory is None:
+            return None
+        W = self.memory.states
+        with torch.no_grad():
+            V = self._value(W)
+        i = int(V.argmin())
+        return W[i], float(V[i])
 
     def state_dict(self) -> dict[str, Any]:
-        return {"policy": self.policy.state_dict(), "critic": self.critic.state_dict(),
-                "actor_optimizer": self.actor_optimizer.state_dict(), "td": self.td.state_dict()}
+        state = {"policy": self.policy.state_dict(), "critic": self.critic.state_dict(),
+                 "optimizer": self.optimizer.state_dict(), "td": self.td.state_dict()}
+        if self.memory is not None:
+            state["memory"] = self.memory.state_dict()
+        return state
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.policy.load_state_dict(state["policy"])
         self.critic.load_state_dict(state["critic"])
-        self.actor_optimizer.load_state_dict(state["actor_optimizer"])
+        self.optimizer.load_state_dict(state["optimizer"])
         self.td.load_state_dict(state["td"])
+        if self.memory is not None and "memory" in state:
+            self.memory.load_state_dict(state["memory"])
 
 
-@register("robust_ac", "ac", "srac")
-def make_actor_critic(ctx: RunContext, cfg: Any, model: Any) -> RobustActorCritic:
-    """``robust_ac`` (Alg. 4), ``ac`` (``train_R = 0``) and ``srac`` (Alg. 6)."""
-    return RobustActorCritic(ctx, cfg, model)
+class RobustActorCritic(Algorithm):
+    """Robust actor-critic: the critic at ``(train_R, train_sigma)``, ascent on the policy."""
+
+    def __init__(self, env: BatchedEnv, cfg: Any, model: Any, seed: int) -> None:
+        self.env, self.cfg = env, cfg
+        self.R, self.sigma = float(cfg.train_R), float(cfg.train_sigma)
+        self.policy, self.critic = build_modules(env, model, seed)
+        self.learner = ActorCriticLearner(self.policy, self.critic, env, cfg, self.R,
+                                          self.sigma, cfg.actor_lr, cfg.critic_lr)
+        self.td = self.learner.td
+        self.actor_optimizer = self.learner.optimizer
+
+    def update(self, t: int) -> dict[str, float]:
+        start = time.perf_counter()
+        td, sample = self.learner.iteration()
+        elapsed = time.perf_counter() - start
+        transitions = td["transitions"] + sample.transitions
+        metrics = {"losses/value_loss": td["losses/value_loss"],
+                   "losses/grad_norm": GradientSample.norm(sample.grads),
+                   "robust/B_norm": GradientSample.norm(sample.B),
+                   "robust/D_norm": GradientSample.norm(sample.D),
+                   "robust/kappa": sample.kappa,
+                   "charts/SPS": transitions / max(elapsed, 1e-9),
+                   "charts/env_steps": transitions}
+        metrics.update({k: v for k, v in td.items() if k.startswith("charts/")})
+        worst = self.learner.worst_state()
+        if worst is not None:
+            assert self.learner.memory is not None
+            metrics["robust/V_star"] = worst[1]
+            metrics["robust/memory_size"] = float(len(self.learner.memory))
+        return metrics
+
+    def tables(self) -> dict[str, Tensor]:
+        if not is_tabular(self.env):
+            return {}
+        with torch.no_grad():
+            out = {"policy": self.policy.matrix().detach().to("cpu", torch.float64).clone()}
+        out.update({k: v.to("cpu", torch.float64) for k, v in self.learner.fitted.items()})
+        return out
+
+    def worst_observation(self) -> Tensor | None:
+        """The observation of the worst state in W (memory mode), for the logs."""
+        worst = self.learner.worst_state()
+        return None if worst is None else self.env.observe(worst[0][None])[0]
+
+    def state_dict(self) -> dict[str, Any]:
+        # keys as before the learner existed, so older checkpoints still load
+        state = self.learner.state_dict()
+        return {"policy": state["policy"], "critic": state["critic"],
+                "actor_optimizer": state["optimizer"], "td": state["td"],
+                **({"memory": state["memory"]} if "memory" in state else {})}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.learner.load_state_dict({**state, "optimizer": state["actor_optimizer"]})

@@ -1,45 +1,42 @@
-"""The interface every training method implements, and the registry the trainer reads."""
+"""The interface every training method implements.
+
+An algorithm receives a ``BatchedEnv`` (the model-free methods) or a ``TabularMDP`` (the
+exact methods, rpg/srpg/pg, which need the model by definition), its own config and the
+model config. It never sees the evaluator: every exact quantity (J, J*, the critic's error
+against the true robust Q) is computed by ``robust_ac.evaluation`` from what ``tables``
+returns.
+"""
 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Any
 
-import torch
 from torch import Tensor
 
-from robust_ac.mdp import TabularMDP
-
-
-@dataclass
-class RunContext:
-    """What the trainer hands every algorithm besides its own config."""
-
-    mdp: TabularMDP
-    R: float  # evaluation radius (the algorithm's config says what it trains against)
-    sigma: float
-    seed: int
-    iterations: int
-    device: torch.device
-    generator: torch.Generator  # the only source of randomness for sampling
+from robust_ac.policies import Policy
 
 
 class Algorithm(ABC):
     """One training method: ``update`` performs iteration ``t`` and returns its metrics.
 
-    The trainer owns the loop, the exact evaluation, logging and checkpoints; an algorithm
-    owns its modules and optimisers and exposes them through ``state_dict``.
+    The trainer owns the loop, the evaluation, logging and checkpoints; an algorithm owns
+    its modules and optimisers and exposes them through ``state_dict``. ``policy`` is the
+    trained policy, a module over the env's observations.
     """
+
+    policy: Policy
 
     @abstractmethod
     def update(self, t: int) -> dict[str, float]:
         """Run iteration ``t``; return scalar metrics keyed by TensorBoard tag."""
 
-    @abstractmethod
-    def policy_matrix(self) -> Tensor:
-        """The current policy's full table ``π(a|s)`` (n, A), float64 on the CPU."""
+    def tables(self) -> dict[str, Tensor]:
+        """Tables over the states of a tabular env, for the exact evaluator (optional):
+        ``policy`` π (n, A); where the method has them, ``critic`` Q_t with
+        ``critic_policy`` the π_t it was fitted for, ``adversary`` ν (n, n). All float64 on
+        the CPU; empty where the env has no state table."""
+        return {}
 
     @abstractmethod
     def state_dict(self) -> dict[str, Any]:
@@ -49,17 +46,9 @@ class Algorithm(ABC):
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Restore what ``state_dict`` returned."""
 
-
-AlgorithmFactory = Callable[[RunContext, Any, Any], Algorithm]
-ALGORITHMS: dict[str, AlgorithmFactory] = {}
-
-
-def register(*names: str) -> Callable[[AlgorithmFactory], AlgorithmFactory]:
-    """Register a factory ``(ctx, algo_cfg, model_cfg) -> Algorithm`` under ``names``."""
-
-    def deco(factory: AlgorithmFactory) -> AlgorithmFactory:
-        for name in names:
-            ALGORITHMS[name] = factory
-        return factory
-
-    return deco
+    def policy_matrix(self) -> Tensor:
+        """The current policy's table ``π(a|s)`` (n, A), float64 on the CPU (tabular envs)."""
+        table = self.tables().get("policy")
+        if table is None:
+            raise ValueError("this run's env has no state table: there is no policy matrix")
+        return table

@@ -9,17 +9,18 @@ from typing import Any
 import torch
 from torch import Tensor
 
-from robust_ac.algos.base import Algorithm, RunContext, register
+from robust_ac.algos.base import Algorithm
 from robust_ac.gradients import robust_policy_gradient
+from robust_ac.mdp import TabularMDP
 from robust_ac.policies import make_policy
 
 
-def step_size(lr: float, schedule: str, kappa: float, t: int) -> float:
-    """``α_t``: constant, or Robbins-Monro ``α_0 / (t+1)^κ`` (κ in (1/2, 1])."""
+def step_size(lr: float, schedule: str, exponent: float, t: int) -> float:
+    """``α_t``: constant, or Robbins-Monro ``α_0 / (t+1)^e`` (e in (1/2, 1])."""
     if schedule == "constant":
         return lr
     if schedule == "robbins_monro":
-        return lr / (t + 1) ** kappa
+        return lr / (t + 1) ** exponent
     raise ValueError(f"schedule must be constant or robbins_monro, got {schedule!r}")
 
 
@@ -30,13 +31,12 @@ class RobustPolicyGradient(Algorithm):
     performance measure ρ by the trainer (paper §3).
     """
 
-    def __init__(self, ctx: RunContext, cfg: Any, model: Any) -> None:
-        mdp = ctx.mdp
+    def __init__(self, mdp: TabularMDP, cfg: Any, model: Any, seed: int) -> None:
         self.mdp, self.cfg = mdp, cfg
         self.R, self.sigma = float(cfg.train_R), float(cfg.train_sigma)
-        with torch.random.fork_rng(devices=[]):  # the MLP's initialisation from ctx.seed
-            torch.manual_seed(ctx.seed)
-            self.policy = make_policy(model.policy or "direct", mdp.n_states, mdp.n_actions,
+        with torch.random.fork_rng(devices=[]):  # the MLP's initialisation from the seed
+            torch.manual_seed(seed)
+            self.policy = make_policy(model.policy, mdp.n_states, mdp.n_actions,
                                       tuple(model.policy_hidden), model.activation)
         if cfg.mu == "uniform":
             self.measure = torch.full((mdp.n_states,), 1.0 / mdp.n_states, dtype=torch.float64)
@@ -44,7 +44,7 @@ class RobustPolicyGradient(Algorithm):
             self.measure = mdp.rho
 
     def update(self, t: int) -> dict[str, float]:
-        lr = step_size(self.cfg.lr, self.cfg.schedule, self.cfg.kappa, t)
+        lr = step_size(self.cfg.lr, self.cfg.schedule, self.cfg.rm_exponent, t)
         grads = robust_policy_gradient(self.mdp, self.policy, self.R, self.sigma, self.measure)
         with torch.no_grad():
             for p, g in zip(self.policy.parameters(), grads, strict=True):
@@ -53,18 +53,12 @@ class RobustPolicyGradient(Algorithm):
         grad_norm = math.sqrt(sum(float((g * g).sum()) for g in grads))
         return {"losses/grad_norm": grad_norm, "charts/learning_rate": lr}
 
-    def policy_matrix(self) -> Tensor:
+    def tables(self) -> dict[str, Tensor]:
         with torch.no_grad():
-            return self.policy.matrix().detach().to("cpu", torch.float64).clone()
+            return {"policy": self.policy.matrix().detach().to("cpu", torch.float64).clone()}
 
     def state_dict(self) -> dict[str, Any]:
         return {"policy": self.policy.state_dict()}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.policy.load_state_dict(state["policy"])
-
-
-@register("rpg", "srpg", "pg")
-def make_rpg(ctx: RunContext, cfg: Any, model: Any) -> RobustPolicyGradient:
-    """``rpg`` (Alg. 1), ``srpg`` (Alg. 2, ``train_sigma``) and ``pg`` (``train_R = 0``)."""
-    return RobustPolicyGradient(ctx, cfg, model)

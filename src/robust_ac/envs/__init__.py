@@ -1,16 +1,30 @@
-"""Environments: Garnet, gymnasium toy-text models, their gymnasium envs, the batched simulator."""
+"""Environments: the batched protocol and its implementations, and ``make`` from a config.
+
+Tabular models (Garnet, gymnasium toy-text envs through ``unwrapped.P``) run on the batched
+``BatchedSimulator``; gymnasium's classic-control envs on their torch ports
+(``robust_ac.envs.classic``); any other gymnasium id whose state can be restored on a batch
+of single envs (``robust_ac.envs.gym_adapter``, the slow path).
+"""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
+import gymnasium as gym
+import torch
+
+from robust_ac.config import ConfigError
 from robust_ac.envs.garnet import garnet
+from robust_ac.envs.protocol import BatchedEnv, Enumerable, Transition, TwoPlayerEnv
 from robust_ac.envs.simulator import BatchedSimulator
 from robust_ac.envs.tabular_env import TabularEnv
-from robust_ac.envs.toy_text import from_gymnasium
+from robust_ac.envs.toy_text import from_gymnasium, state_features
 from robust_ac.mdp import TabularMDP
 
-ALIASES = {"taxi": "Taxi-v4", "frozenlake": "FrozenLake-v1", "cliffwalking": "CliffWalking-v1"}
+ALIASES = {"taxi": "Taxi-v4", "frozenlake": "FrozenLake-v1", "cliffwalking": "CliffWalking-v1",
+           "cartpole": "CartPole-v1", "acrobot": "Acrobot-v1", "mountaincar": "MountainCar-v0",
+           "pendulum": "Pendulum-v1"}
 
 
 def make_tabular(name: str, gamma: float = 0.9, **kwargs: Any) -> TabularMDP:
@@ -30,5 +44,87 @@ def make_env(name: str, gamma: float = 0.9, max_episode_steps: int | None = None
     return TabularEnv(make_tabular(name, gamma, **kwargs), max_episode_steps=max_episode_steps)
 
 
-__all__ = ["ALIASES", "BatchedSimulator", "TabularEnv", "from_gymnasium", "garnet",
-           "make_env", "make_tabular"]
+@dataclass
+class Built:
+    """What ``make`` returns: the batched env and, for a tabular env, its model."""
+
+    env: BatchedEnv
+    mdp: TabularMDP | None
+
+
+def _has_model(env_id: str, kwargs: dict[str, Any]) -> bool:
+    try:
+        env = gym.make(env_id, **kwargs)
+    except Exception as err:  # gymnasium raises many types for a bad id or bad kwargs
+        raise ConfigError(f"invalid config: env.name={env_id!r}, env.kwargs={kwargs!r}; "
+                          f"allowed: a registered gymnasium id and keyword arguments "
+                          f"gymnasium.make accepts ({type(err).__name__}: {err})") from err
+    model = getattr(env.unwrapped, "P", None) is not None and isinstance(
+        env.observation_space, gym.spaces.Discrete)
+    env.close()
+    return model
+
+
+def _tabular(env_cfg: Any, gamma: float, generator: torch.Generator,
+             device: torch.device) -> Built:
+    kwargs = dict(env_cfg.get("kwargs") or {})
+    if env_cfg.kind == "garnet":
+        mdp = garnet(n_states=env_cfg.n_states, n_actions=env_cfg.n_actions,
+                     branching=env_cfg.branching, reward=env_cfg.reward, seed=env_cfg.seed,
+                     gamma=gamma)
+        if env_cfg.get("observation", "index") != "index":
+            raise ConfigError("invalid config: a Garnet has no features; allowed: index")
+        return Built(BatchedSimulator(mdp, generator, device), mdp)
+    env_id = ALIASES.get(env_cfg.name.lower(), env_cfg.name)
+    try:
+        mdp = from_gymnasium(env_id, gamma=gamma, **kwargs)
+        features = (state_features(env_id, **kwargs) if env_cfg.observation == "features"
+                    else None)
+    except (TypeError, ValueError, KeyError) as err:
+        raise ConfigError(f"invalid config: env.name={env_cfg.name!r}, env.kwargs={kwargs!r}; "
+                          "allowed: a gymnasium toy-text id with a tabular model (unwrapped.P) "
+                          f"and keyword arguments gymnasium.make accepts ({err})") from err
+    feats = None if features is None else torch.as_tensor(features)
+    return Built(BatchedSimulator(mdp, generator, device, features=feats), mdp)
+
+
+def make(env_cfg: Any, gamma: float, generator: torch.Generator,
+         device: torch.device | str = "cpu") -> Built:
+    """The batched env of an env config (``configs/env/*.yaml``) at discount ``gamma``."""
+    device = torch.device(device)
+    kind = env_cfg.kind
+    if kind in ("garnet", "toy_text"):
+        return _tabular(env_cfg, gamma, generator, device)
+    env_id = ALIASES.get(str(env_cfg.name).lower(), str(env_cfg.name))
+    if kind == "classic":
+        from robust_ac.envs.classic import CLASSIC
+
+        if env_id not in CLASSIC:
+            raise ConfigError(f"invalid config: env.name={env_cfg.name!r}; allowed with "
+                              f"env kind classic: {', '.join(sorted(CLASSIC))}")
+        try:
+            env = CLASSIC[env_id](gamma=gamma, generator=generator, device=device,
+                                  max_episode_steps=env_cfg.max_episode_steps,
+                                  **dict(env_cfg.params))
+        except (TypeError, ValueError) as err:
+            raise ConfigError(f"invalid config: env.params={dict(env_cfg.params)!r}; {err}") \
+                from err
+        return Built(env, None)
+    if kind == "gym":
+        kwargs = dict(env_cfg.kwargs)
+        if _has_model(env_id, kwargs):
+            return _tabular(env_cfg, gamma, generator, device)
+        from robust_ac.envs.gym_adapter import GymBatchedEnv, RestoreError
+
+        try:
+            return Built(GymBatchedEnv(env_id, gamma=gamma, generator=generator,
+                                       device=device, **kwargs), None)
+        except RestoreError as err:
+            raise ConfigError(f"invalid config: env.name={env_cfg.name!r}; {err}") from err
+    raise ConfigError(f"invalid config: env.kind={kind!r}; allowed: garnet | toy_text | "
+                      "classic | gym")
+
+
+__all__ = ["ALIASES", "BatchedEnv", "BatchedSimulator", "Built", "Enumerable", "TabularEnv",
+           "Transition", "TwoPlayerEnv", "from_gymnasium", "garnet", "make", "make_env",
+           "make_tabular", "state_features"]

@@ -1,16 +1,27 @@
-"""A batched tabular simulator: steps B copies of a ``TabularMDP`` at once, in torch."""
+"""A batched tabular simulator: steps B copies of a ``TabularMDP`` at once, in torch.
+
+It is the tabular implementation of the ``BatchedEnv`` protocol (``robust_ac.envs.protocol``):
+states are indices, observations the indices themselves (networks one-hot encode them) or,
+given a feature table, the rows of that table (e.g. Taxi's decoded row, column, passenger
+and destination).
+"""
 
 from __future__ import annotations
 
+import gymnasium as gym
 import numpy as np
 import torch
 from torch import Tensor
 
+from robust_ac.envs.protocol import Transition
 from robust_ac.mdp import TabularMDP
 
 
 class BatchedSimulator:
     """Samples transitions of many copies of one tabular MDP with tensor ops only.
+
+    ``features`` (n, k), if given, is what ``observe`` returns for each state (a ``Box``
+    observation space); without it the observations are the state indices (``Discrete(n)``).
 
     Each ``(s, a)`` row keeps only its non-zero outcomes (the terminal outcome, index ``n``,
     included) as a compact cumulative table, so a step costs a gather and a ``searchsorted``
@@ -19,9 +30,24 @@ class BatchedSimulator:
     """
 
     def __init__(self, mdp: TabularMDP, generator: torch.Generator | None = None,
-                 device: str | torch.device = "cpu") -> None:
+                 device: str | torch.device = "cpu", features: Tensor | None = None) -> None:
         self.mdp = mdp
+        self.gamma = mdp.gamma
+        self.can_terminate = mdp.can_terminate
         self.device = torch.device(device)
+        self.n_states = mdp.n_states
+        self.rho = mdp.rho.to(self.device)
+        self.action_space: gym.Space = gym.spaces.Discrete(mdp.n_actions)
+        self.features: Tensor | None = None
+        self.observation_space: gym.Space = gym.spaces.Discrete(mdp.n_states)
+        if features is not None:
+            features = torch.as_tensor(features, dtype=torch.float64)
+            if features.ndim != 2 or features.shape[0] != mdp.n_states:
+                raise ValueError(f"features must have shape ({mdp.n_states}, k), got "
+                                 f"{tuple(features.shape)}")
+            self.features = features.to(self.device)
+            self.observation_space = gym.spaces.Box(float(features.min()), float(features.max()),
+                                                    (features.shape[1],), np.float64)
         self.generator = generator if generator is not None else torch.Generator(self.device)
         n, A = mdp.n_states, mdp.n_actions
         P = mdp.P.numpy()
@@ -55,17 +81,26 @@ class BatchedSimulator:
         idx = torch.searchsorted(cum, self._uniform(size), right=True)
         return idx.clamp_(max=self.n_states - 1)
 
+    def all_states(self) -> Tensor:
+        """Every state index, in order."""
+        return torch.arange(self.n_states, device=self.device)
+
+    def observe(self, states: Tensor) -> Tensor:
+        """The indices themselves, or their rows of the feature table."""
+        return states if self.features is None else self.features[states]
+
     def reset(self, size: int) -> Tensor:
         """``size`` initial states ``s0 ~ rho``."""
         idx = torch.searchsorted(self._rho_cum, self._uniform(size), right=True)
         return idx.clamp_(max=self.n_states - 1)
 
     def step(self, states: Tensor, actions: Tensor, adversary_states: Tensor | None = None,
-             adversary_prob: float = 0.0) -> tuple[Tensor, Tensor, Tensor]:
-        """One transition of every copy: ``(next_states, rewards, terminated)``.
+             adversary_prob: float = 0.0) -> Transition:
+        """One transition of every copy (a ``Transition``; a tabular MDP never truncates).
 
         A terminated copy reports ``terminated=True`` and its next state is a fresh
-        ``s0 ~ rho`` (auto-reset), so the batch always holds live states. With
+        ``s0 ~ rho`` (auto-reset), so the batch always holds live states (``final_states``
+        is that same valid index, meaningless for a terminated copy). With
         ``adversary_states`` (the RARL two-player mode), each copy instead moves to its
         adversary's chosen state with probability ``adversary_prob``.
         """
@@ -80,4 +115,4 @@ class BatchedSimulator:
         done = terminated.nonzero().squeeze(1)
         if done.numel():  # fresh s0 ~ rho for the terminated copies only
             nxt = nxt.index_put((done,), self.reset(done.numel()))
-        return nxt, self._reward[row], terminated
+        return Transition(nxt, self._reward[row], terminated, torch.zeros_like(terminated), nxt)

@@ -39,3 +39,31 @@ def from_gymnasium(env_id: str, gamma: float = 0.9, **env_kwargs: object) -> Tab
     rho = np.asarray(getattr(raw, "initial_state_distrib", np.full(n, 1.0 / n)), dtype=float)
     env.close()
     return TabularMDP(P, r, gamma, rho / rho.sum())
+
+
+def state_features(env_id: str, **env_kwargs: object) -> np.ndarray:
+    """The env's own features of each state (n, k), each factor one-hot encoded.
+
+    Envs with ``unwrapped.decode`` (Taxi: taxi row, column, passenger location, destination:
+    5 + 5 + 5 + 4 = 19 inputs) are decoded into their factors; grid worlds (``nrow``/``ncol``
+    as FrozenLake, or ``shape`` as CliffWalking) into row and column. Raises ``ValueError``
+    for an env with neither.
+    """
+    env = gym.make(env_id, **env_kwargs)
+    raw = env.unwrapped
+    n = int(env.observation_space.n)  # type: ignore[attr-defined]
+    if hasattr(raw, "decode"):
+        factors = np.array([list(raw.decode(s)) for s in range(n)], dtype=np.int64)
+    elif hasattr(raw, "ncol") or hasattr(raw, "shape"):
+        ncol = int(raw.ncol) if hasattr(raw, "ncol") else int(raw.shape[1])
+        factors = np.stack([np.arange(n) // ncol, np.arange(n) % ncol], axis=1)
+    else:
+        env.close()
+        raise ValueError(f"{env_id!r} has no state features (no unwrapped.decode, nor a grid "
+                         "shape): use env.observation=index")
+    env.close()
+    sizes = factors.max(axis=0) + 1
+    offsets = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+    features = np.zeros((n, int(sizes.sum())))
+    features[np.arange(n)[:, None], factors + offsets] = 1.0
+    return features

@@ -1,13 +1,22 @@
-"""Exact evaluation of a policy: worst-case J at the run's R, nominal J, J* and the score."""
+"""Exact evaluation on a tabular model: worst-case J at the run's R, nominal J, J* and the
+scores, and the diagnostics that need the model (the critic's error against the true
+robust Q, RARL's adversary against the true worst state)."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import torch
 from torch import Tensor
 
-from robust_ac.mdp import TabularMDP, robust_objective, robust_value_iteration
+from robust_ac.mdp import (
+    TabularMDP,
+    robust_objective,
+    robust_q,
+    robust_value,
+    robust_value_iteration,
+)
 
 
 @dataclass
@@ -15,11 +24,14 @@ class Evaluator:
     """Scores policies of ``mdp`` exactly at radius ``R`` (hard min: the real robust objective).
 
     ``normalized_score = (J - J_uniform) / (J* - J_uniform)``: 0 is the uniform policy, 1 the
-    robust optimum. ``J_star`` comes from robust value iteration.
+    robust optimum; ``relative_gap = (J* - J) / |J*|``. ``J_star`` comes from robust value
+    iteration. ``train_R``/``train_sigma`` are what the algorithm's critic estimates.
     """
 
     mdp: TabularMDP
     R: float
+    train_R: float = 0.0
+    train_sigma: float = math.inf
     J_star: float = field(init=False)
     J_uniform: float = field(init=False)
 
@@ -35,10 +47,30 @@ class Evaluator:
         gap = self.J_star - self.J_uniform
         return 1.0 if abs(gap) < 1e-12 else (J - self.J_uniform) / gap
 
+    def relative_gap(self, J: float) -> float:
+        """``(J* - J) / |J*|`` (the absolute gap when ``J* = 0``)."""
+        gap = self.J_star - J
+        return gap if abs(self.J_star) < 1e-12 else gap / abs(self.J_star)
+
     def __call__(self, policy: Tensor) -> dict[str, float]:
         """Metrics of ``policy`` (n, A), keyed by TensorBoard tag."""
         with torch.no_grad():
             J = float(robust_objective(self.mdp, policy, self.R))
             nominal = float(robust_objective(self.mdp, policy, 0.0))
         return {"robust/worst_case_J": J, "robust/nominal_J": nominal,
-                "robust/J_star": self.J_star, "robust/normalized_score": self.score(J)}
+                "robust/J_star": self.J_star, "robust/normalized_score": self.score(J),
+                "robust/relative_gap": self.relative_gap(J)}
+
+    def tables(self, tables: dict[str, Tensor]) -> dict[str, float]:
+        """Metrics of an algorithm's ``tables()``: the policy's scores and, where present,
+        ``losses/critic_sup_error`` (``max |Q_t - Q^{π_t}|`` at the training radius) and
+        ``rarl/adversary_on_worst`` (mean over states of ν(s_worst|s), 1 when the adversary
+        plays the R-contamination worst case of π at the training radius)."""
+        out = self(tables["policy"])
+        if "critic" in tables:
+            exact = robust_q(self.mdp, tables["critic_policy"], self.train_R, self.train_sigma)
+            out["losses/critic_sup_error"] = float((tables["critic"] - exact).abs().max())
+        if "adversary" in tables:
+            worst = int(robust_value(self.mdp, tables["policy"], self.train_R).argmin())
+            out["rarl/adversary_on_worst"] = float(tables["adversary"][:, worst].mean())
+        return out

@@ -1,0 +1,8 @@
+# gymnasium's Pendulum-v1, batched in torch with gymnasium's exact dynamics (robust_ac.envs.classic).
+kind: classic
+name: Pendulum-v1
+gamma: 0.99           # the usual discount of classic control
+policy_hidden: [64, 64]   # the SB3 and CleanRL defaults for classic control
+critic_hidden: [64, 64]
+max_episode_steps: null   # null: gymnasium's time limit (truncation, which bootstraps)
+params: {}                # physical parameters, e.g. {length: 0.75} (nominal: empty)

@@ -1,0 +1,77 @@
+"""Action sampling: ``a ~ π(.|s)`` for a batch of env states, by inverse CDF.
+
+A policy is frozen for a phase (a TD run, a batch of rollouts). On an env whose states can
+be enumerated and whose observations are the indices (the tabular case), ``FrozenPolicy``
+computes the table ``π(a|s)`` once and each draw is a lookup in its row-wise CDF; otherwise
+it evaluates the policy on ``env.observe(states)`` at each call. Both use one uniform per
+copy, so the two paths draw the same actions from the same generator state.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor
+
+from robust_ac.envs.protocol import BatchedEnv, Enumerable
+from robust_ac.policies import Policy
+
+
+def cdf_table(probs: Tensor) -> Tensor:
+    """Row-wise cumulative action probabilities, the last column exactly 1."""
+    cum = torch.cumsum(probs.detach().clamp(min=0.0), dim=-1)
+    return cum / cum[..., -1:]
+
+
+def sample_from_cdf(cum: Tensor, generator: torch.Generator) -> Tensor:
+    """One index per row of ``cum`` (B, A): ``a ~ π`` by inverse CDF."""
+    u = torch.rand(cum.shape[0], 1, generator=generator, device=cum.device, dtype=cum.dtype)
+    return torch.searchsorted(cum, u, right=True).squeeze(1).clamp_(max=cum.shape[1] - 1)
+
+
+def sample_actions(cum: Tensor, states: Tensor, generator: torch.Generator) -> Tensor:
+    """``a ~ π(.|s)`` for each state index, from the CDF table ``cum`` (n, A) of ``cdf_table``."""
+    u = torch.rand(states.shape[0], 1, generator=generator, device=cum.device,
+                   dtype=cum.dtype)
+    a = torch.searchsorted(cum[states], u, right=True).squeeze(1)
+    return a.clamp_(max=cum.shape[1] - 1)
+
+
+def is_tabular(env: BatchedEnv) -> bool:
+    """Whether ``env`` enumerates its states and observes them as indices (the fast path)."""
+    import gymnasium as gym
+
+    return isinstance(env, Enumerable) and isinstance(env.observation_space, gym.spaces.Discrete)
+
+
+class FrozenPolicy:
+    """``π`` held fixed: ``probs(states)`` and ``sample(states)`` for states of ``env``.
+
+    ``table`` (n, A), if given, is π over all states of a tabular env (else it is computed
+    there); on other envs the policy is evaluated on observations, without gradient.
+    """
+
+    def __init__(self, policy: Policy | None, env: BatchedEnv,
+                 table: Tensor | None = None) -> None:
+        self.policy, self.env = policy, env
+        self.table: Tensor | None = None
+        self.cdf: Tensor | None = None
+        if table is not None or is_tabular(env):
+            if table is None:
+                assert policy is not None
+                with torch.no_grad():
+                    table = policy.matrix().detach()
+            self.table, self.cdf = table, cdf_table(table)
+
+    def probs(self, states: Tensor) -> Tensor:
+        """``π(.|s)`` (B, A), no gradient."""
+        if self.table is not None:
+            return self.table[states]
+        assert self.policy is not None
+        with torch.no_grad():
+            return self.policy.probs(self.env.observe(states)).detach()
+
+    def sample(self, states: Tensor, generator: torch.Generator) -> Tensor:
+        """``a ~ π(.|s)`` for each state."""
+        if self.cdf is not None:
+            return sample_actions(self.cdf, states, generator)
+        return sample_from_cdf(cdf_table(self.probs(states)), generator)

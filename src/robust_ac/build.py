@@ -1,0 +1,217 @@
+"""From a composed config to a run: ``validate(cfg)`` then ``build(cfg) -> Run``.
+
+``validate`` merges the config into its schemas (``robust_ac.config``): the env's by
+``env.kind``, the algorithm's by ``algo.name`` (the registry ``robust_ac.algos.ALGORITHMS``),
+so a key that does nothing or a value of the wrong type is a ``ConfigError``; then each
+schema checks its ranges. ``build`` makes the env (``robust_ac.envs.make``), the algorithm
+(the exact methods get the tabular model, the others the env) and the evaluator (exact where
+a tabular model exists, Monte Carlo otherwise). Scripts and tests use it as the trainer does.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any
+
+import torch
+from omegaconf import DictConfig, OmegaConf
+from omegaconf.errors import (
+    ConfigAttributeError,
+    ConfigKeyError,
+    MissingMandatoryValue,
+    OmegaConfBaseException,
+)
+
+from robust_ac.actions import is_tabular
+from robust_ac.algos import ALGORITHMS, Algorithm
+from robust_ac.config import (
+    ENV_SCHEMAS,
+    Config,
+    ConfigError,
+    EvalConfig,
+    ModelConfig,
+)
+from robust_ac.envs import BatchedEnv, make
+from robust_ac.evaluation import Evaluator
+from robust_ac.mdp import TabularMDP
+
+
+def _fields(cls: type) -> list[str]:
+    return [f.name for f in dataclasses.fields(cls)]
+
+
+def _schema(cfg: Any) -> DictConfig:
+    """The typed schema this config must fit (chosen by ``env.kind`` and ``algo.name``)."""
+    for key in ("env", "algo"):
+        if not isinstance(cfg.get(key), DictConfig):
+            raise ConfigError(f"invalid config: {key} is missing; allowed: a config group "
+                              f"choice, e.g. {key}=garnet" if key == "env" else
+                              f"invalid config: {key} is missing; allowed: algo=<name>")
+    kind, name = cfg.env.get("kind"), cfg.algo.get("name")
+    if kind not in ENV_SCHEMAS:
+        raise ConfigError(f"invalid config: env.kind={kind!r}; allowed: "
+                          f"{' | '.join(ENV_SCHEMAS)}")
+    if name not in ALGORITHMS:
+        raise ConfigError(f"invalid config: algo.name={name!r}; allowed: "
+                          f"{' | '.join(ALGORITHMS)}")
+    schema = OmegaConf.structured(Config)
+    schema.env = OmegaConf.structured(ENV_SCHEMAS[kind])
+    schema.algo = OmegaConf.structured(ALGORITHMS[name].config)
+    schema.model = OmegaConf.structured(ModelConfig)
+    schema.eval = OmegaConf.structured(EvalConfig)
+    return schema
+
+
+def _unknown(node: Any, cls: type, prefix: str) -> list[str]:
+    keys = set(node) if isinstance(node, DictConfig) else set()
+    return sorted(f"{prefix}{k}" for k in keys - set(_fields(cls)))
+
+
+def validate(cfg: Any) -> DictConfig:
+    """``cfg`` merged into its schemas, every range checked; raises ``ConfigError`` (one
+    line naming the key, the value and what is allowed) on the first problem."""
+    if not isinstance(cfg, DictConfig):
+        cfg = OmegaConf.structured(cfg)
+    schema = _schema(cfg)
+    name = cfg.algo.name
+    spec = ALGORITHMS[name]
+    unknown = _unknown(cfg.algo, spec.config, "algo.")
+    if unknown:
+        fits = [n for n, s in ALGORITHMS.items() if not _unknown(cfg.algo, s.config, "")]
+        hint = (f"this is the config of {' / '.join(fits)}: choose the algorithm with "
+                f"algo=<name>, not algo.name" if fits else
+                f"the keys of algo={name}: {', '.join(_fields(spec.config))}")
+        raise ConfigError(f"invalid config: {', '.join(unknown)} is not a key of "
+                          f"algo.name={name!r}; allowed: {hint}")
+    for key, cls in (("env", ENV_SCHEMAS[cfg.env.kind]), ("model", ModelConfig),
+                     ("eval", EvalConfig), ("", Config)):
+        node = cfg if key == "" else cfg.get(key)
+        unknown = _unknown(node, cls, f"{key}." if key else "")
+        if unknown:
+            where = f"env={cfg.env.name} ({cfg.env.kind})" if key == "env" else \
+                (key or "the top level")
+            raise ConfigError(f"invalid config: {', '.join(unknown)} is not a key of {where}; "
+                              f"allowed: {', '.join(_fields(cls))}"
+                              + ("; new keys only under env.kwargs" if key == "env" else ""))
+    try:
+        typed = OmegaConf.merge(schema, cfg)
+        obj = OmegaConf.to_object(typed)
+    except MissingMandatoryValue as err:
+        raise ConfigError(f"invalid config: {err.full_key} is not set; allowed: a value on "
+                          f"the command line ({err.full_key}=...)") from err
+    except (ConfigKeyError, ConfigAttributeError) as err:
+        raise ConfigError(f"invalid config: {err.full_key} is not a key here; allowed: the "
+                          "keys of the schema (python train.py --cfg job shows them)") from err
+    except OmegaConfBaseException as err:
+        message = str(err).splitlines()[0]
+        raise ConfigError(f"invalid config: {err.full_key}: {message}") from err
+    assert isinstance(obj, Config)
+    for part in (obj, obj.env, obj.model, obj.eval, obj.algo):
+        part.check()  # type: ignore[attr-defined]
+    assert isinstance(typed, DictConfig)
+    return typed
+
+
+@dataclass
+class Run:
+    """What a run trains and how it is scored."""
+
+    env: BatchedEnv
+    mdp: TabularMDP | None  # the tabular model, where one exists (exact evaluation)
+    algorithm: Algorithm
+    evaluator: Any  # ``RunEvaluator``: algorithm -> metrics
+    generator: torch.Generator
+
+
+class ExactRunEvaluator:
+    """Scores an algorithm exactly from its ``tables()`` (tabular models)."""
+
+    exact = True
+
+    def __init__(self, mdp: TabularMDP, R: float, train_R: float, train_sigma: float) -> None:
+        self.evaluator = Evaluator(mdp, R, train_R, train_sigma)
+
+    def __call__(self, algorithm: Algorithm) -> dict[str, float]:
+        return self.evaluator.tables(algorithm.tables())
+
+    def summary(self, metrics: dict[str, float]) -> dict[str, Any]:
+        """The summary.json entries of the last evaluation."""
+        return {"worst_case_J": metrics["robust/worst_case_J"],
+                "nominal_J": metrics["robust/nominal_J"], "J_star": self.evaluator.J_star,
+                "J_uniform": self.evaluator.J_uniform,
+                "normalized_score": metrics["robust/normalized_score"],
+                "relative_gap": metrics["robust/relative_gap"]}
+
+
+class MonteCarloRunEvaluator:
+    """Scores an algorithm's policy by Monte Carlo (``robust_ac.evaluation.monte_carlo``),
+    with the algorithm's worst-state memory (if any) among nature's candidates."""
+
+    exact = False
+
+    def __init__(self, env: BatchedEnv, R: float, eval_cfg: Any, seed: int) -> None:
+        from robust_ac.evaluation.monte_carlo import MonteCarloEvaluator
+
+        self.evaluator = MonteCarloEvaluator(env, R, episodes=eval_cfg.episodes,
+                                             rollouts=eval_cfg.rollouts,
+                                             starts=eval_cfg.starts,
+                                             candidates=eval_cfg.candidates,
+                                             max_steps=eval_cfg.max_steps,
+                                             level=eval_cfg.level, seed=seed)
+
+    def __call__(self, algorithm: Algorithm) -> dict[str, float]:
+        memory = getattr(getattr(algorithm, "learner", None), "memory", None)
+        return self.evaluator(algorithm.policy, None if memory is None else memory.states)
+
+    def summary(self, metrics: dict[str, float]) -> dict[str, Any]:
+        out: dict[str, Any] = {
+            "worst_case_J": metrics["robust/worst_case_J"],
+            "worst_case_J_ci": [metrics["robust/worst_case_J_low"],
+                                metrics["robust/worst_case_J_high"]],
+            "mc_candidates": int(metrics["robust/mc_candidates"]),
+            "nominal_return_mean": metrics["eval/nominal_return_mean"],
+            "nominal_return_std": metrics["eval/nominal_return_std"],
+            "eval_episodes": int(metrics["eval/episodes"])}
+        for key in ("greedy_return_mean", "greedy_return_std"):
+            if f"eval/{key}" in metrics:
+                out[key] = metrics[f"eval/{key}"]
+        return out
+
+
+def build(cfg: Any) -> Run:
+    """The env, algorithm and evaluator of a validated config (``validate``)."""
+    device = torch.device(cfg.device)
+    seed = int(cfg.seed)
+    spec = ALGORITHMS[cfg.algo.name]
+    generator = torch.Generator(device).manual_seed(seed)
+    built = make(cfg.env, float(cfg.gamma), generator, device)
+    env, mdp = built.env, built.mdp
+    name = cfg.algo.name
+    if spec.needs == "model":
+        if mdp is None:
+            raise ConfigError(f"invalid config: algo={name} on env={cfg.env.name}; allowed: "
+                              f"{name} needs the tabular model (garnet, a toy-text env or a "
+                              "gymnasium env with unwrapped.P); use algo=robust_ac or algo=ac")
+        algorithm: Algorithm = spec.cls(mdp, cfg.algo, cfg.model, seed)  # type: ignore[call-arg]
+    else:
+        if spec.needs == "tabular" and not is_tabular(env):
+            raise ConfigError(f"invalid config: algo={name} on env={cfg.env.name}; allowed: "
+                              f"{name} needs a tabular env with index observations; use "
+                              "algo=robust_ac or algo=ac")
+        try:
+            algorithm = spec.cls(env, cfg.algo, cfg.model, seed)  # type: ignore[call-arg]
+        except ValueError as err:
+            raise ConfigError(f"invalid config: algo={name}, model.policy={cfg.model.policy}, "
+                              f"model.critic={cfg.model.critic} on env={cfg.env.name}; {err}") \
+                from err
+    method = cfg.eval.method
+    if method == "exact" and mdp is None:
+        raise ConfigError(f"invalid config: eval.method=exact on env={cfg.env.name}; allowed: "
+                          "mc (this env has no tabular model) or auto")
+    if mdp is not None and method in ("auto", "exact"):
+        evaluator: Any = ExactRunEvaluator(mdp, float(cfg.R), float(cfg.algo.train_R),
+                                           float(cfg.algo.train_sigma))
+    else:
+        evaluator = MonteCarloRunEvaluator(env, float(cfg.R), cfg.eval, seed + 7_919)
+    return Run(env, mdp, algorithm, evaluator, generator)

@@ -1,0 +1,70 @@
+"""Networks over observations: the MLP, one-hot encoding and its index fast path.
+
+A ``Discrete`` observation is a state index; a network one-hot encodes it, as SB3's
+``preprocess_obs`` does, so one MLP class serves tabular and feature observations. The
+one-hot product ``one_hot(s) @ W.T`` is column ``s`` of the first layer's weight, so an
+``ObsMLP`` over indices gathers that column instead of multiplying by zeros.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import torch
+from torch import Tensor, nn
+
+ACTIVATIONS: dict[str, type[nn.Module]] = {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU,
+                                           "sigmoid": nn.Sigmoid}
+
+
+def one_hot(states: Tensor, n_states: int, dtype: torch.dtype) -> Tensor:
+    """One-hot state features (B, n)."""
+    return nn.functional.one_hot(states, n_states).to(dtype)
+
+
+def mlp(n_in: int, n_out: int, hidden: tuple[int, ...], activation: str,
+        dtype: torch.dtype) -> nn.Sequential:
+    """A multilayer perceptron ``n_in -> hidden... -> n_out``."""
+    if activation not in ACTIVATIONS:
+        raise ValueError(f"activation must be one of {sorted(ACTIVATIONS)}, got {activation!r}")
+    layers: list[nn.Module] = []
+    sizes = (n_in, *hidden)
+    for a, b in itertools.pairwise(sizes):
+        layers += [nn.Linear(a, b, dtype=dtype), ACTIVATIONS[activation]()]
+    layers.append(nn.Linear(sizes[-1], n_out, dtype=dtype))
+    return nn.Sequential(*layers)
+
+
+class ObsMLP(nn.Sequential):
+    """``MLP(x)`` for float features (B, n_in), or ``MLP(one_hot(s))`` for indices (B,) when
+    ``index_input`` (the observation space is ``Discrete(n_in)``). The layers are those of
+    ``mlp`` (same state-dict keys)."""
+
+    def __init__(self, n_in: int, n_out: int, hidden: tuple[int, ...], activation: str,
+                 dtype: torch.dtype = torch.float64, index_input: bool = False) -> None:
+        super().__init__(*mlp(n_in, n_out, tuple(hidden), activation, dtype))
+        self.n_in, self.index_input, self.dtype = n_in, index_input, dtype
+
+    def forward(self, obs: Tensor | None = None) -> Tensor:
+        """The network's output for ``obs``; ``None`` means every index (index input only)."""
+        layers = list(self)
+        if not self.index_input:
+            if obs is None:
+                raise ValueError("obs=None (every state) needs index observations")
+            x = obs.to(self.dtype)
+            for layer in layers:
+                x = layer(x)
+            return x
+        first = layers[0]
+        assert isinstance(first, nn.Linear)
+        x = (first.weight.T if obs is None else first.weight.T[obs]) + first.bias
+        for layer in layers[1:]:
+            x = layer(x)
+        return x
+
+    def one_hot_forward(self, states: Tensor) -> Tensor:
+        """``forward`` computed literally as ``MLP(one_hot(s))`` (the reference for indices)."""
+        x = one_hot(states, self.n_in, self.dtype)
+        for layer in self:
+            x = layer(x)
+        return x

@@ -1,0 +1,91 @@
+"""A trained policy outside the trainer: ``policy.pt`` in a run dir, ``load_policy(run_dir)``.
+
+``load_policy`` returns an object with Stable-Baselines3's ``predict(obs, deterministic=True)
+-> (action, None)`` for one observation or a batch, taking the observations of gymnasium's
+own env (a state index for toy-text envs, the observation vector for classic control)::
+
+    import gymnasium as gym
+    from robust_ac import load_policy
+    policy = load_policy("outputs/2026-12-13/12-00-00_robust_ac_CartPole-v1_R0.05_s0")
+    env = gym.make("CartPole-v1"); obs, _ = env.reset(seed=0)
+    action, _ = policy.predict(obs, deterministic=True)
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from robust_ac.policies import Policy, make_policy
+
+POLICY_FILE = "policy.pt"
+
+
+def save_policy(path: str | Path, policy: Policy, env_id: str,
+                features: Tensor | None = None) -> None:
+    """Write ``policy`` (its class, sizes and weights), the gymnasium id it was trained on and,
+    for a tabular env observed through features, the state -> features table."""
+    payload = {"spec": dict(policy.spec), "state_dict": policy.state_dict(), "env_id": env_id,
+               "features": None if features is None else features.detach().cpu()}
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp")
+    torch.save(payload, tmp)
+    tmp.replace(path)
+
+
+class LoadedPolicy:
+    """A saved policy over gymnasium observations (SB3's ``predict`` interface)."""
+
+    def __init__(self, policy: Policy, env_id: str, features: Tensor | None) -> None:
+        self.policy, self.env_id, self.features = policy.eval(), env_id, features
+
+    def _obs(self, obs: Any) -> tuple[Tensor, bool]:
+        x = torch.as_tensor(np.asarray(obs))
+        if self.policy.index_input or self.features is not None:  # state indices
+            single = x.ndim == 0
+            idx = x.reshape(-1).long()
+            return (idx if self.features is None else self.features[idx]), single
+        width = self.policy.spec["n_inputs"]
+        single = x.ndim == 1
+        return x.reshape(-1, width).to(torch.float64), single
+
+    def action_probs(self, obs: Any) -> np.ndarray:
+        """``π(.|o)`` for one observation (A,) or a batch (B, A)."""
+        x, single = self._obs(obs)
+        with torch.no_grad():
+            probs = self.policy.probs(x).numpy()
+        return probs[0] if single else probs
+
+    def predict(self, obs: Any, state: Any = None, episode_start: Any = None,
+                deterministic: bool = True) -> tuple[Any, None]:
+        """The action for ``obs`` (the most likely one when ``deterministic``, else a draw
+        from numpy's global generator), as SB3's ``predict``: ``(action, None)``."""
+        probs = np.atleast_2d(self.action_probs(obs))
+        if deterministic:
+            actions = probs.argmax(-1)
+        else:
+            cum = probs.cumsum(-1)
+            actions = (np.random.random((probs.shape[0], 1)) > cum).sum(-1)
+            actions = np.minimum(actions, probs.shape[1] - 1)
+        x = np.asarray(obs)
+        single = x.ndim == (0 if (self.policy.index_input or self.features is not None) else 1)
+        return (actions[0] if single else actions), None
+
+
+def load_policy(run_dir: str | Path) -> LoadedPolicy:
+    """The policy a run saved (``<run_dir>/policy.pt``); raises ``FileNotFoundError``."""
+    path = Path(run_dir) / POLICY_FILE
+    if not path.exists():
+        raise FileNotFoundError(f"{run_dir} holds no saved policy ({POLICY_FILE}): is it a "
+                                "finished run directory?")
+    payload = torch.load(path, map_location="cpu", weights_only=False)
+    spec = payload["spec"]
+    policy = make_policy(spec["kind"], spec["n_inputs"], spec["n_actions"],
+                         tuple(spec["hidden"]), spec["activation"],
+                         index_input=spec["index_input"])
+    policy.load_state_dict(payload["state_dict"])
+    return LoadedPolicy(policy, payload["env_id"], payload["features"])
