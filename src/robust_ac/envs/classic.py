@@ -181,7 +181,8 @@ class _ClassicEnv:
                              f"{states.shape[0]} states")
         if isinstance(self.action_space, gym.spaces.Discrete):
             n = int(self.action_space.n)
-            if actions.dtype.is_floating_point or bool(((actions < 0) | (actions >= n)).any()):
+            lo, hi = torch.aminmax(actions) if actions.numel() else (0, 0)
+            if actions.dtype.is_floating_point or int(lo) < 0 or int(hi) >= n:
                 raise ValueError(f"{self.name}: actions must be integer indices in "
                                  f"0..{n - 1}, got {actions.unique()[:8].tolist()}")
 
