@@ -10,21 +10,21 @@ import torch
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
-from robust_ac.algos import ALGORITHMS, RunContext
+from robust_ac.algos import ALGORITHMS
 from robust_ac.algos.actor_critic import RobustActorCritic
+from robust_ac.build import validate
 from robust_ac.cli import CONFIG_DIR
-from robust_ac.config import ActorCriticConfig, ConfigError, register_configs, validate
+from robust_ac.config import ActorCriticConfig, ConfigError
 from robust_ac.critics import MLPCritic, TabularCritic
-from robust_ac.envs import make_tabular
+from robust_ac.envs import BatchedSimulator, make_tabular
 from robust_ac.evaluation import Evaluator
 from robust_ac.mdp import TabularMDP
 from robust_ac.policies import DirectPolicy, MLPPolicy
 
 torch.set_num_threads(1)
-register_configs()
 
-METRICS = {"losses/value_loss", "losses/critic_sup_error", "robust/B_norm", "robust/D_norm",
-           "charts/SPS", "losses/grad_norm"}
+METRICS = {"losses/value_loss", "robust/B_norm", "robust/D_norm", "charts/SPS",
+           "losses/grad_norm"}
 
 
 def compose_cfg(*overrides: str):
@@ -33,11 +33,11 @@ def compose_cfg(*overrides: str):
 
 
 def build(algo: str, mdp: TabularMDP, seed: int = 0, *overrides: str) -> RobustActorCritic:
-    cfg = compose_cfg(f"algo={algo}", *overrides)
-    ctx = RunContext(mdp=mdp, R=float(cfg.R), sigma=float(cfg.sigma), seed=seed,
-                     iterations=10, device=torch.device("cpu"),
-                     generator=torch.Generator().manual_seed(seed))
-    return ALGORITHMS[cfg.algo.name](ctx, cfg.algo, cfg.model)
+    cfg = validate(compose_cfg(f"algo={algo}", *overrides))
+    env = BatchedSimulator(mdp, torch.Generator().manual_seed(seed))
+    algo_obj = ALGORITHMS[cfg.algo.name].cls(env, cfg.algo, cfg.model, seed)  # type: ignore[call-arg]
+    assert isinstance(algo_obj, RobustActorCritic)
+    return algo_obj
 
 
 SMALL = ("algo.critic_steps=5", "algo.td_batch=32", "algo.pairs=32")
@@ -51,7 +51,7 @@ def garnet() -> TabularMDP:
 @pytest.mark.parametrize("name", ["robust_ac", "ac", "srac"])
 def test_configs_compose_and_validate(name: str) -> None:
     cfg = compose_cfg(f"algo={name}", "R=0.2", "sigma=5")
-    validate(cfg)
+    cfg = validate(cfg)
     assert isinstance(OmegaConf.to_object(cfg.algo), ActorCriticConfig)
     assert cfg.algo.name == name
     assert cfg.algo.train_R == (0.0 if name == "ac" else 0.2)
@@ -118,14 +118,14 @@ def test_resume_is_bit_for_bit(garnet: TabularMDP, name: str) -> None:
     for t in range(3):
         algo.update(t)
     state = copy.deepcopy(algo.state_dict())
-    gen_state = algo.generator.get_state()
+    gen_state = algo.env.generator.get_state()
     for t in range(3, 6):
         algo.update(t)
     straight = algo.policy_matrix(), algo.critic.table().detach().clone()
 
     resumed = build(name, mdp, 3, *SMALL, "algo.td_restart=0.1")
     resumed.load_state_dict(state)
-    resumed.generator.set_state(gen_state)
+    resumed.env.generator.set_state(gen_state)
     for t in range(3, 6):
         resumed.update(t)
     assert torch.equal(resumed.policy_matrix(), straight[0])

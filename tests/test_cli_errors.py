@@ -21,12 +21,12 @@ from omegaconf import DictConfig, OmegaConf
 
 from robust_ac.algos import ALGORITHMS
 from robust_ac.cli import CONFIG_DIR
-from robust_ac.config import ConfigError, register_configs, validate
+from robust_ac.config import ConfigError
+from robust_ac.build import validate
 from robust_ac.trainer import load_run_config, train
 
 REPO = Path(__file__).resolve().parents[1]
 CliRuns = dict[str, tuple[Path, "subprocess.CompletedProcess[str]"]]
-register_configs()
 
 
 def compose_cfg(*overrides: str) -> DictConfig:
@@ -58,8 +58,8 @@ INVALID: list[tuple[list[str], str, str, str]] = [
     (["algo.lr=0"], "algo.lr", "0.0", "positive"),
     (["algo.lr=inf"], "algo.lr", "inf", "positive"),
     (["algo.schedule=cosine"], "algo.schedule", "'cosine'", "robbins_monro"),
-    (["algo.kappa=0.5"], "algo.kappa", "0.5", "(1/2, 1]"),
-    (["algo.kappa=1.5"], "algo.kappa", "1.5", "(1/2, 1]"),
+    (["algo.rm_exponent=0.5"], "algo.rm_exponent", "0.5", "(1/2, 1]"),
+    (["algo.rm_exponent=1.5"], "algo.rm_exponent", "1.5", "(1/2, 1]"),
     (["algo.mu=pi"], "algo.mu", "'pi'", "uniform or rho"),
     (["algo=robust_ac", "algo.actor_lr=0"], "algo.actor_lr", "0.0", "positive"),
     (["algo=robust_ac", "algo.critic_lr=-1"], "algo.critic_lr", "-1.0", "positive"),
@@ -68,7 +68,7 @@ INVALID: list[tuple[list[str], str, str, str]] = [
     (["algo=robust_ac", "algo.pairs=-4"], "algo.pairs", "-4", "positive"),
     (["algo=robust_ac", "algo.max_horizon=0"], "algo.max_horizon", "0", "positive"),
     (["algo=robust_ac", "algo.optimizer=rmsprop"], "algo.optimizer", "'rmsprop'", "sgd or adam"),
-    (["algo=robust_ac", "algo.worst_over=some"], "algo.worst_over", "'some'", "all or batch"),
+    (["algo=robust_ac", "algo.worst_over=some"], "algo.worst_over", "'some'", "batch or memory"),
     (["algo=robust_ac", "algo.td_restart=1.5"], "algo.td_restart", "1.5", "[0, 1]"),
     (["algo=robust_ac", "algo.critic_optimizer=rmsprop"], "algo.critic_optimizer",
      "'rmsprop'", "null, sgd or adam"),
@@ -86,6 +86,8 @@ INVALID: list[tuple[list[str], str, str, str]] = [
     (["env.reward=sparse"], "env.reward", "'sparse'", "paper or random"),
     (["env.seed=-1"], "env.seed", "-1", "[0, 2**32)"),
     (["env=taxi", "env.name=NoSuchEnv-v0"], "env.name", "'NoSuchEnv-v0'", "toy-text"),
+    (["R=abc"], "R", "'abc'", "a number"),
+    (["env.n_states=many"], "env.n_states", "'many'", "an integer"),
 ]
 
 
@@ -115,7 +117,7 @@ def test_every_algo_file_is_valid(algo: str) -> None:
     validate(compose_cfg(f"algo={algo}"))
 
 
-@pytest.mark.parametrize("env", _group_files("env"))
+@pytest.mark.parametrize("env", [e for e in _group_files("env") if e != "gym"])
 @pytest.mark.parametrize("model", _group_files("model"))
 def test_every_env_and_model_file_is_valid(env: str, model: str) -> None:
     validate(compose_cfg("algo=rpg", f"env={env}", f"model={model}"))
@@ -131,7 +133,8 @@ def test_a_saved_config_that_fits_no_schema_is_a_config_error(tmp_path: Path) ->
 
 
 @pytest.mark.parametrize(("overrides", "match"), [
-    (["env.name=CartPole-v1"], r"env.name='CartPole-v1'.*does not expose a tabular model"),
+    (["env=taxi", "env.name=CartPole-v1"],
+     r"env.name='CartPole-v1'.*does not expose a tabular model"),
     (["env=frozenlake", "+env.kwargs.bogus=1"], r"env.kwargs=\{'bogus': 1\}.*bogus"),
 ])
 def test_envs_gymnasium_rejects_are_config_errors(tmp_path: Path, overrides: list[str],
@@ -145,7 +148,8 @@ def test_saved_configs_load_with_their_algorithm_schema(tmp_path: Path) -> None:
         cfg = compose_cfg(f"algo={algo}")
         (tmp_path / "config.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))
         loaded = load_run_config(tmp_path)
-        assert OmegaConf.to_container(loaded) == OmegaConf.to_container(cfg, resolve=True)
+        assert OmegaConf.to_container(loaded) == OmegaConf.to_container(validate(cfg),
+                                                                        resolve=True)
         with pytest.raises(Exception, match="lrr"):  # still typed: no new keys
             loaded.algo.lrr = 1
 
@@ -206,13 +210,14 @@ def test_invalid_value_exits_2_with_one_line(
 
 
 @pytest.mark.parametrize(("name", "expected"), [
-    ("mistyped_key", ["Could not override 'algo.lrr'", "Key 'lrr' not in"]),
-    ("wrong_type", ["R=abc", "could not be converted to Float"]),
+    ("mistyped_key", ["algo.lrr is not a key"]),
+    ("wrong_type", ["R='abc'", "allowed: a number"]),
 ])
 def test_hydra_errors_are_short(cli: CliRuns,
                                 name: str, expected: list[str]) -> None:
     run_dir, proc = cli[name]
-    assert proc.returncode != 0
+    assert proc.returncode == 2
+    assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
     for piece in expected:
         assert piece in proc.stderr, proc.stderr
     assert "Traceback" not in proc.stderr

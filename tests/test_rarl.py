@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import json
 import math
 from collections.abc import Callable
@@ -13,16 +14,15 @@ from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
 from robust_ac import TabularMDP
-from robust_ac.algos import ALGORITHMS, RunContext
+from robust_ac.algos import ALGORITHMS
 from robust_ac.algos.rarl import RARL, TwoPlayerView
+from robust_ac.build import validate
 from robust_ac.cli import CONFIG_DIR
-from robust_ac.config import ModelConfig, RARLConfig, register_configs
+from robust_ac.config import RARLConfig
 from robust_ac.envs import BatchedSimulator
 from robust_ac.evaluation import Evaluator
 from robust_ac.mdp import robust_value
 from robust_ac.trainer import train
-
-register_configs()
 Chi2 = Callable[..., tuple[float, float]]
 
 
@@ -38,17 +38,21 @@ def trap_mdp() -> TabularMDP:
 
 
 def make_rarl(mdp: TabularMDP, R: float, seed: int = 0, **algo: object) -> RARL:
-    cfg = OmegaConf.structured(RARLConfig(name="rarl", train_R=R, **algo))
-    model = OmegaConf.structured(ModelConfig())
-    ctx = RunContext(mdp=mdp, R=R, sigma=math.inf, seed=seed, iterations=1,
-                     device=torch.device("cpu"), generator=torch.Generator().manual_seed(seed))
-    return RARL(ctx, cfg, model)
+    overrides = ["algo=rarl", f"R={R}", *(f"algo.{k}={v}" for k, v in algo.items())]
+    with initialize_config_dir(config_dir=CONFIG_DIR, version_base="1.3"):
+        cfg = validate(compose("config", overrides=overrides))
+    env = BatchedSimulator(mdp, torch.Generator().manual_seed(seed))
+    return RARL(env, cfg.algo, cfg.model, seed)
+
+
+def on_worst(mdp: TabularMDP, algo: RARL, R: float) -> float:
+    return Evaluator(mdp, R, train_R=R).tables(algo.tables())["rarl/adversary_on_worst"]
 
 
 def test_registered_and_composes() -> None:
-    assert "rarl" in ALGORITHMS
+    assert ALGORITHMS["rarl"].cls is RARL
     with initialize_config_dir(config_dir=CONFIG_DIR, version_base="1.3"):
-        cfg = compose("config", overrides=["algo=rarl", "R=0.2"])
+        cfg = validate(compose("config", overrides=["algo=rarl", "R=0.2"]))
     node = OmegaConf.to_object(cfg.algo)
     assert isinstance(node, RARLConfig)
     assert node.train_R == 0.2 and node.critic_steps == 30
@@ -93,7 +97,7 @@ def test_adversary_finds_the_worst_state_and_the_agent_improves(one_thread: None
     algo = make_rarl(mdp, R, td_batch=64, critic_steps=10, pairs=32)
     evaluator = Evaluator(mdp, R)
     J0 = evaluator(algo.policy_matrix())["robust/worst_case_J"]
-    start_on_worst = algo.adversary_on_worst()
+    start_on_worst = on_worst(mdp, algo, R)
     assert abs(start_on_worst - 0.25) < 0.1  # a near-uniform adversary at the start
     for t in range(80):
         metrics = algo.update(t)
@@ -103,7 +107,7 @@ def test_adversary_finds_the_worst_state_and_the_agent_improves(one_thread: None
     assert worst == 3
     assert nu.argmax(-1).eq(worst).all(), nu  # from every state it jumps to the trap
     assert float(nu[:, worst].min()) > 0.9
-    assert metrics["rarl/adversary_on_worst"] > 0.9
+    assert on_worst(mdp, algo, R) > 0.9
     J = evaluator(algo.policy_matrix())["robust/worst_case_J"]
     assert J > J0 + 0.2, (J0, J)
 
@@ -114,7 +118,7 @@ def test_state_dict_round_trip_continues_identically() -> None:
     for t in range(3):
         a.update(t)
     b = make_rarl(mdp, 0.2, seed=1, td_batch=8, critic_steps=2, pairs=4)
-    b.load_state_dict(a.state_dict())
+    b.load_state_dict(copy.deepcopy(a.state_dict()))  # as a checkpoint: no shared tensors
     b.agent_view.generator.set_state(a.agent_view.generator.get_state())
     a.update(3)
     b.update(3)

@@ -31,7 +31,7 @@ from hydra import compose, initialize_config_dir
 from omegaconf import DictConfig
 
 import robust_ac.config as config_module
-from robust_ac.algos import ALGORITHMS, Algorithm
+from robust_ac.algos import ALGORITHMS, Algorithm, AlgorithmSpec
 from robust_ac.checkpoint import (
     CHECKPOINT,
     load_checkpoint,
@@ -40,7 +40,8 @@ from robust_ac.checkpoint import (
     set_rng_state,
 )
 from robust_ac.cli import CONFIG_DIR
-from robust_ac.config import ConfigError, register_configs
+from robust_ac.config import ConfigError, RPGConfig
+from robust_ac.policies import make_policy
 from robust_ac.trainer import SUMMARY, NonFiniteError, TrainingInterrupted, train
 
 REPO = Path(__file__).resolve().parents[1]
@@ -51,7 +52,6 @@ TINY_AC = ["algo=robust_ac", "env.n_states=6", "env.n_actions=3", "algo.critic_s
            "algo.pairs=8", "algo.td_batch=16", "progress=false"]
 SUBPROCESS_TIMEOUT = 300
 
-register_configs()
 
 
 # ----------------------------------------------------------------------------------------
@@ -125,10 +125,10 @@ def assert_same_results(run: Path, ref: Path) -> None:
 def wrap_algorithm(monkeypatch: pytest.MonkeyPatch, name: str,
                    after_update: Callable[[Algorithm, int, dict[str, float]], None]) -> None:
     """Make ``ALGORITHMS[name]`` call ``after_update(algo, t, metrics)`` after each update."""
-    factory = ALGORITHMS[name]
+    spec = ALGORITHMS[name]
 
-    def wrapped(ctx: Any, cfg: Any, model: Any) -> Algorithm:
-        algo = factory(ctx, cfg, model)
+    def wrapped(env: Any, cfg: Any, model: Any, seed: int) -> Algorithm:
+        algo = spec.cls(env, cfg, model, seed)  # type: ignore[call-arg]
         update = algo.update
 
         def update_and_hook(t: int) -> dict[str, float]:
@@ -139,7 +139,7 @@ def wrap_algorithm(monkeypatch: pytest.MonkeyPatch, name: str,
         algo.update = update_and_hook  # type: ignore[method-assign]
         return algo
 
-    monkeypatch.setitem(ALGORITHMS, name, wrapped)
+    monkeypatch.setitem(ALGORITHMS, name, dataclasses.replace(spec, cls=wrapped))
 
 
 # ----------------------------------------------------------------------------------------
@@ -150,13 +150,15 @@ INTERRUPT_RUN = [*TINY_AC, "iterations=150", "log_every=10", "checkpoint_every=4
 
 NAN_SCRIPT = textwrap.dedent("""
     # the real CLI, with rpg's metrics turning NaN at iteration 6
+    import dataclasses
+
     from robust_ac.algos import ALGORITHMS
     from robust_ac.cli import main
 
-    factory = ALGORITHMS["rpg"]
+    spec = ALGORITHMS["rpg"]
 
-    def nan_at_6(ctx, cfg, model):
-        algo = factory(ctx, cfg, model)
+    def nan_at_6(mdp, cfg, model, seed):
+        algo = spec.cls(mdp, cfg, model, seed)
         update = algo.update
 
         def hooked(t):
@@ -168,7 +170,7 @@ NAN_SCRIPT = textwrap.dedent("""
         algo.update = hooked
         return algo
 
-    ALGORITHMS["rpg"] = nan_at_6
+    ALGORITHMS["rpg"] = dataclasses.replace(spec, cls=nan_at_6)
     main()
 """)
 
@@ -366,9 +368,10 @@ class NoisyAlgorithm(Algorithm):
     """A stochastic toy method drawing from every RNG the trainer restores (torch's global
     RNG, numpy, python and the simulator's generator), with an Adam optimiser."""
 
-    def __init__(self, ctx: Any, cfg: Any, _model: Any) -> None:
-        self.generator = ctx.generator
-        shape = (ctx.mdp.n_states, ctx.mdp.n_actions)
+    def __init__(self, env: Any, cfg: Any, _model: Any, seed: int) -> None:
+        self.generator = env.generator
+        self.policy = make_policy("softmax", env.n_states, int(env.action_space.n))
+        shape = (env.n_states, int(env.action_space.n))
         self.logits = torch.nn.Parameter(torch.zeros(shape, dtype=torch.float64))
         self.optimizer = torch.optim.Adam([self.logits], lr=float(cfg.lr))
 
@@ -383,8 +386,8 @@ class NoisyAlgorithm(Algorithm):
         self.optimizer.step()
         return {"losses/loss": float(loss.detach())}
 
-    def policy_matrix(self) -> torch.Tensor:
-        return torch.softmax(self.logits.detach(), -1).clone()
+    def tables(self) -> dict[str, torch.Tensor]:
+        return {"policy": torch.softmax(self.logits.detach(), -1).clone()}
 
     def state_dict(self) -> dict[str, Any]:
         return {"logits": self.logits.detach().clone(), "optimizer": self.optimizer.state_dict()}
@@ -397,7 +400,7 @@ class NoisyAlgorithm(Algorithm):
 
 def test_every_rng_is_restored_on_resume(tmp_path: Path,
                                          monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setitem(ALGORITHMS, "noisy", NoisyAlgorithm)
+    monkeypatch.setitem(ALGORITHMS, "noisy", AlgorithmSpec(RPGConfig, NoisyAlgorithm, "env"))
     overrides = ["algo=rpg", "algo.name=noisy", "iterations=10", "log_every=1", "seed=7",
                  "progress=false"]
     ref_dir, run_dir = tmp_path / "reference", tmp_path / "run"

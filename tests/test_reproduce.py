@@ -17,7 +17,7 @@ from hydra import compose, initialize_config_dir
 
 from robust_ac import TabularMDP
 from robust_ac.cli import CONFIG_DIR
-from robust_ac.config import register_configs
+
 from robust_ac.mdp import robust_objective
 from robust_ac.paper_eval import PolicyLog, load_policies, paper_estimates
 from robust_ac.plotting import (
@@ -35,7 +35,6 @@ from robust_ac.plotting import (
 from robust_ac.trainer import train
 
 ROOT = Path(__file__).resolve().parents[1]
-register_configs()
 
 
 def _load_reproduce():

@@ -16,11 +16,11 @@ from omegaconf import OmegaConf
 
 from robust_ac import TabularMDP, robust_objective
 from robust_ac.cli import CONFIG_DIR
-from robust_ac.config import AlgoConfig, EnvConfig, ModelConfig, register_configs, validate
+from robust_ac.config import AlgoConfig, ConfigError, EnvConfig, ModelConfig
+from robust_ac.build import validate
 from robust_ac.trainer import train
 
 ROOT = Path(__file__).resolve().parents[1]
-register_configs()
 
 
 def options(group: str) -> list[str]:
@@ -37,10 +37,10 @@ def test_every_config_composes_against_its_schema(group: str) -> None:
     schema = {"env": EnvConfig, "algo": AlgoConfig, "model": ModelConfig}[group]
     assert options(group), f"no configs in configs/{group}"
     for name in options(group):
-        cfg = compose_cfg(f"{group}={name}")
+        extra = ["env.name=CartPole-v1"] if (group, name) == ("env", "gym") else []
+        cfg = validate(compose_cfg(f"{group}={name}", *extra))
         node = OmegaConf.to_object(cfg[group])
         assert isinstance(node, schema), (group, name, type(node))
-        validate(cfg)
 
 
 def test_experiment_configs_compose() -> None:
@@ -48,13 +48,14 @@ def test_experiment_configs_compose() -> None:
         validate(compose_cfg(f"+experiment={name}"))
 
 
-def test_mistyped_key_and_wrong_type_fail_at_compose_time() -> None:
-    with pytest.raises(ConfigCompositionException):
+def test_mistyped_key_and_wrong_type_are_rejected() -> None:
+    with pytest.raises(ConfigCompositionException):  # Hydra: not a key, without the +
         compose_cfg("algo=rpg", "algo.lrr=0.1")
-    with pytest.raises(ConfigCompositionException):
-        compose_cfg("R=abc")
-    with pytest.raises(ConfigCompositionException):
-        compose_cfg("env.n_states=many")
+    for overrides in (["algo=rpg", "+algo.lrr=0.1"], ["R=abc"], ["env.n_states=many"],
+                      ["+foo=1"], ["+env.foo=1"], ["env=taxi", "+env.n_states=7"],
+                      ["algo=rpg", "algo.name=robust_ac"]):
+        with pytest.raises(ConfigError):
+            validate(compose_cfg(*overrides))
 
 
 def test_algorithms_state_what_they_train_against() -> None:

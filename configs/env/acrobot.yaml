@@ -5,4 +5,4 @@ gamma: 0.99           # the usual discount of classic control
 policy_hidden: [64, 64]   # the SB3 and CleanRL defaults for classic control
 critic_hidden: [64, 64]
 max_episode_steps: null   # null: gymnasium's time limit (truncation, which bootstraps)
-params: {}                # physical parameters, e.g. {length: 0.75} (nominal: empty)
+params: {}                # physical parameters (nominal: empty); see robust_ac.envs.classic PARAMS

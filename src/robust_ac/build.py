@@ -32,7 +32,7 @@ from robust_ac.config import (
     EvalConfig,
     ModelConfig,
 )
-from robust_ac.envs import BatchedEnv, make
+from robust_ac.envs import ALIASES, BatchedEnv, make
 from robust_ac.evaluation import Evaluator
 from robust_ac.mdp import TabularMDP
 
@@ -53,8 +53,8 @@ def _schema(cfg: Any) -> DictConfig:
         raise ConfigError(f"invalid config: env.kind={kind!r}; allowed: "
                           f"{' | '.join(ENV_SCHEMAS)}")
     if name not in ALGORITHMS:
-        raise ConfigError(f"invalid config: algo.name={name!r}; allowed: "
-                          f"{' | '.join(ALGORITHMS)}")
+        raise ConfigError(f"invalid config: algo.name={name!r}; allowed: one of "
+                          f"{', '.join(ALGORITHMS)}")
     schema = OmegaConf.structured(Config)
     schema.env = OmegaConf.structured(ENV_SCHEMAS[kind])
     schema.algo = OmegaConf.structured(ALGORITHMS[name].config)
@@ -82,7 +82,8 @@ def validate(cfg: Any) -> DictConfig:
         hint = (f"this is the config of {' / '.join(fits)}: choose the algorithm with "
                 f"algo=<name>, not algo.name" if fits else
                 f"the keys of algo={name}: {', '.join(_fields(spec.config))}")
-        raise ConfigError(f"invalid config: {', '.join(unknown)} is not a key of "
+        verb = "is not a key" if len(unknown) == 1 else "are not keys"
+        raise ConfigError(f"invalid config: {', '.join(unknown)} {verb} of "
                           f"algo.name={name!r}; allowed: {hint}")
     for key, cls in (("env", ENV_SCHEMAS[cfg.env.kind]), ("model", ModelConfig),
                      ("eval", EvalConfig), ("", Config)):
@@ -91,9 +92,11 @@ def validate(cfg: Any) -> DictConfig:
         if unknown:
             where = f"env={cfg.env.name} ({cfg.env.kind})" if key == "env" else \
                 (key or "the top level")
-            raise ConfigError(f"invalid config: {', '.join(unknown)} is not a key of {where}; "
+            verb = "is not a key" if len(unknown) == 1 else "are not keys"
+            raise ConfigError(f"invalid config: {', '.join(unknown)} {verb} of {where}; "
                               f"allowed: {', '.join(_fields(cls))}"
-                              + ("; new keys only under env.kwargs" if key == "env" else ""))
+                              + ("; new keys go only under env.kwargs (toy-text, gym) or "
+                                 "env.params (classic control)" if key == "env" else ""))
     try:
         typed = OmegaConf.merge(schema, cfg)
         obj = OmegaConf.to_object(typed)
@@ -105,12 +108,32 @@ def validate(cfg: Any) -> DictConfig:
                           "keys of the schema (python train.py --cfg job shows them)") from err
     except OmegaConfBaseException as err:
         message = str(err).splitlines()[0]
-        raise ConfigError(f"invalid config: {err.full_key}: {message}") from err
+        kinds = {"Float": "a number", "Integer": "an integer", "Boolean": "true or false"}
+        allowed = next((v for k, v in kinds.items() if f"to {k}" in message), message)
+        value = getattr(err, "value", None)
+        raise ConfigError(f"invalid config: {err.full_key}={value!r}; allowed: {allowed}") \
+            from err
     assert isinstance(obj, Config)
     for part in (obj, obj.env, obj.model, obj.eval, obj.algo):
         part.check()  # type: ignore[attr-defined]
+    if obj.env.kind != "garnet":
+        _check_registered(obj.env.name)
     assert isinstance(typed, DictConfig)
     return typed
+
+
+def _check_registered(name: str) -> None:
+    """A gymnasium id (or short name) that ``gymnasium.make`` can find."""
+    import gymnasium as gym
+
+    env_id = ALIASES.get(name.lower(), name)
+    try:
+        gym.spec(env_id)  # imports the module of a module:EnvId id
+    except Exception as err:  # gymnasium raises several error types here
+        raise ConfigError(f"invalid config: env.name={name!r}; allowed: a registered gymnasium "
+                          f"id (module:EnvId imports the module), e.g. taxi, frozenlake, "
+                          f"cliffwalking (toy-text) or CartPole-v1 ({type(err).__name__})") \
+            from err
 
 
 @dataclass

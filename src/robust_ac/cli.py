@@ -22,6 +22,7 @@ from hydra.experimental.callback import Callback
 from hydra.types import RunMode
 from omegaconf import DictConfig
 
+from robust_ac.build import validate
 from robust_ac.checkpoint import CHECKPOINT
 from robust_ac.config import ConfigError
 from robust_ac.trainer import SUMMARY, NonFiniteError, TrainingInterrupted, load_run_config
@@ -120,8 +121,36 @@ def _hydra_main(cfg: DictConfig) -> None:
     run(cfg)
 
 
+def preflight(args: list[str]) -> str | None:
+    """Compose and validate a single run's command line before Hydra starts it: the one-line
+    error, or ``None`` when it is valid. Multiruns and Hydra's own flags are left to Hydra."""
+    if any(a.startswith("-") for a in args):
+        return None
+    overrides = [a for a in args if not a.lstrip("+~").startswith(("hydra.", "hydra/"))]
+    try:
+        with hydra.initialize_config_dir(config_dir=CONFIG_DIR, version_base="1.3"):
+            cfg = hydra.compose("config", overrides=overrides)
+        if cfg.get("resume") is None:
+            validate(cfg)
+    except ConfigError as err:
+        return str(err)
+    except Exception as err:  # Hydra's composition and override-parsing errors
+        cause = str(err.__cause__ or "")
+        if "not in struct" in cause:
+            key = cause.split("full_key:", 1)[-1].split()[0] if "full_key:" in cause else "?"
+            return (f"invalid config: {key} is not a key of this config; allowed: the keys "
+                    "that --cfg job prints for the same command line")
+        text = " ".join(str(err).split("Config search path")[0].split())
+        return f"invalid config: {text}"
+    return None
+
+
 def main() -> None:
-    """``python train.py [overrides]``."""
+    """``python train.py [overrides]``: a config error is one line and exit status 2."""
+    problem = None if _verbose() else preflight(sys.argv[1:])
+    if problem is not None:
+        print(f"error: {problem}", file=sys.stderr)
+        sys.exit(2)
     _hydra_main()
 
 

@@ -52,7 +52,8 @@ def check_seed(key: str, v: object) -> None:
 
 
 def check_choice(key: str, v: object, choices: tuple[Any, ...]) -> None:
-    check(v in choices, key, v, " | ".join("null" if c is None else str(c) for c in choices))
+    names = ["null" if c is None else str(c) for c in choices]
+    check(v in choices, key, v, ", ".join(names[:-1]) + f" or {names[-1]}")
 
 
 # ----------------------------------------------------------------------------- environments

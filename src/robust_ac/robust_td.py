@@ -76,8 +76,12 @@ class RobustTD:
     def _q(self, states: Tensor) -> Tensor:
         return self.critic.q(self.env.observe(states))
 
-    def worst_value(self, policy: FrozenPolicy, visited: Tensor | None = None) -> Tensor:
-        """``V* = smin_σ(Σ_a π(a|s) Q(s,a))`` over all states, the ``visited`` ones, or W."""
+    def worst_value(self, policy: Tensor | FrozenPolicy,
+                    visited: Tensor | None = None) -> Tensor:
+        """``V* = smin_σ(Σ_a π(a|s) Q(s,a))`` over all states, the ``visited`` ones, or W
+        (``policy``: a ``FrozenPolicy``, or its table on a tabular env)."""
+        if isinstance(policy, Tensor):
+            policy = FrozenPolicy(None, self.env, table=policy.detach())
         with torch.no_grad():
             if visited is not None:
                 states = torch.unique(visited)
