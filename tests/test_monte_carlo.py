@@ -236,7 +236,7 @@ def test_interval_is_calibrated_with_one_clear_candidate(name: str) -> None:
     mdp = make()
     pi = random_policy(mdp.n_states, mdp.n_actions, seed=1)
     worst = int(evaluate_policy(mdp, pi, R).V.argmin())
-    seeds, level = 60, 0.7
+    seeds, level = 100, 0.7
     covered, _ = _coverage(mdp, torch.tensor([worst]), seeds, steps, level, 16)
     assert binomial_cdf(covered, seeds, level) > 1e-3, covered
     assert 1 - binomial_cdf(covered - 1, seeds, level) > 1e-3, covered
@@ -289,6 +289,21 @@ def test_contaminated_process_gives_the_robust_J(reward_low: float) -> None:
     # the negative control: the nominal process (R = 0) is another number
     nominal, se0 = contaminated_value(env, act, 0.0, None, 8000, 100, g)
     assert abs(nominal - J) > 6 * math.hypot(se, se0)
+
+
+def test_nature_redirects_even_a_terminating_step() -> None:
+    """Every nominal step terminates, yet with probability R nature sends the copy to the
+    worst state 1 (reward -1): ``J = γR V(1)``, ``V(1) = -1/(1-γR)``, not 0."""
+    P = torch.zeros(2, 1, 2, dtype=torch.float64)
+    mdp = TabularMDP(P, torch.tensor([[0.0], [-1.0]], dtype=torch.float64), 0.9,
+                     torch.tensor([1.0, 0.0], dtype=torch.float64))
+    pi = torch.ones(2, 1, dtype=torch.float64)
+    J = float(robust_objective(mdp, pi, R))
+    assert J == pytest.approx(-0.9 * R / (1 - 0.9 * R))
+    env = BatchedSimulator(mdp)
+    g = gen(8)
+    mean, se = contaminated_value(env, table_act(env, pi, g), R, torch.tensor(1), 4000, 50, g)
+    assert abs(mean - J) < 4 * se and se > 0
 
 
 # ---------------------------------------------------------------------------- candidates
