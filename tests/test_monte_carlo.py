@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 import torch
 from conftest import random_mdp, random_policy
-from torch import Tensor
+from torch import Tensor, nn
 
 from robust_ac.actions import FrozenPolicy
 from robust_ac.envs import BatchedSimulator, make_tabular
@@ -398,3 +398,38 @@ def test_evaluator_on_a_feature_env() -> None:
     b = env.gamma * R * sum(c ** t for t in range(60))
     # every sampled candidate is some position p; the worst is the start (0)
     assert out["robust/worst_case_J"] == pytest.approx(a + b * a / (1 - b))
+
+
+def test_tail_stops_the_discounted_rollouts_early() -> None:
+    """``tail``: the rollouts stop at the first T with ``(γ(1-R))^T <= tail``."""
+    env = Counter(limit=None, end=None)
+    c = env.gamma * (1 - R)
+    T = math.ceil(math.log(1e-3) / math.log(c))
+    a, b = discounted_parts(env, zeros_act, env.reset(1), R, 1, 1000, gen(0), tail=1e-3)
+    assert float(a) == pytest.approx(sum(t * c ** t for t in range(T)))
+    assert float(b) == pytest.approx(env.gamma * R * (1 - c ** T) / (1 - c))
+    assert c ** T <= 1e-3 < c ** (T - 1)
+
+
+def test_evaluator_on_cartpole() -> None:
+    """A real classic env with a time limit of 20 and a policy that balances: every nominal
+    episode is truncated at 20, nature's worst is ⊥ (rewards > 0), J = Σ_t (γ(1-R))^t."""
+    from robust_ac.envs.classic import BatchedCartPole
+
+    class Balance(nn.Module):
+        index_input = False
+
+        def probs(self, obs: Tensor) -> Tensor:
+            push = torch.sigmoid(50 * (obs[:, 2] + 0.5 * obs[:, 3]))
+            return torch.stack([1 - push, push], 1)
+
+    env = BatchedCartPole(gamma=0.99, max_episode_steps=20, generator=gen(0))
+    ev = MonteCarloEvaluator(env, R, episodes=20, rollouts=4, starts=16, candidates=8,
+                             max_steps=300, level=0.9, seed=0, tail=1e-4)
+    out = ev(Balance())
+    assert out["eval/nominal_return_mean"] == out["eval/greedy_return_mean"] == 20.0
+    c = 0.99 * (1 - R)
+    T = math.ceil(math.log(1e-4) / math.log(c))
+    assert out["robust/worst_case_J"] == pytest.approx((1 - c ** T) / (1 - c))
+    assert out["robust/mc_worst_value"] == 0.0
+    assert ev.last is not None and ev.last.worst_state is None

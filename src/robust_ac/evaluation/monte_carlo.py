@@ -77,10 +77,20 @@ def _discount(env: BatchedEnv, R: float) -> float:
     return env.gamma * (1.0 - RContamination(R).R)
 
 
+def _horizon(c: float, max_steps: int, tail: float) -> int:
+    """``max_steps``, or fewer where the discount weight ``c^t`` falls to ``tail`` first."""
+    if c <= 0.0:
+        return 1
+    if tail > 0.0 and c < 1.0:
+        return max(1, min(max_steps, math.ceil(math.log(tail) / math.log(c))))
+    return max_steps
+
+
 def _rollout_parts(env: BatchedEnv, act: Act, starts: Tensor, R: float, rollouts: int,
-                   max_steps: int) -> tuple[Tensor, Tensor, int]:
+                   max_steps: int, tail: float) -> tuple[Tensor, Tensor, int]:
     """``(a, b, transitions)`` of ``discounted_parts`` (the env's generator already set)."""
     c, gR = _discount(env, R), env.gamma * RContamination(R).R
+    max_steps = _horizon(c, max_steps, tail)
     k = starts.shape[0]
     states = starts.repeat_interleave(rollouts, dim=0)
     n = states.shape[0]
@@ -106,20 +116,21 @@ def _rollout_parts(env: BatchedEnv, act: Act, starts: Tensor, R: float, rollouts
 
 
 def discounted_parts(env: BatchedEnv, act: Act, starts: Tensor, R: float, rollouts: int,
-                     max_steps: int, generator: torch.Generator) -> tuple[Tensor, Tensor]:
+                     max_steps: int, generator: torch.Generator,
+                     tail: float = 0.0) -> tuple[Tensor, Tensor]:
     """Per-rollout ``a`` and ``b`` of DESIGN.md §5, each of shape (len(starts), rollouts).
 
     From each start state, ``rollouts`` nominal rollouts (all rows advance as one batch):
     ``a = Σ_t (γ(1-R))^t r_t`` and ``b = γR Σ_t (γ(1-R))^t 1{alive at t}`` over the steps
     taken before termination, the terminating step included, so that ``E[a] + E[b] m`` is
-    exactly ``mdp.py``'s ``V = a + b m``. Truncated copies continue from ``final_states``;
-    rollouts stop at ``max_steps``, neglecting a tail of weight ``(γ(1-R))^max_steps / (1 -
-    γ(1-R))`` in each part.
+    exactly ``mdp.py``'s ``V = a + b m``. Truncated copies continue from ``final_states``.
+    Rollouts stop after ``T = max_steps`` steps, or as soon as ``(γ(1-R))^T <= tail`` where
+    ``tail > 0``, neglecting a tail of weight ``(γ(1-R))^T / (1 - γ(1-R))`` in each part.
     """
     _check("rollouts", rollouts)
     _check("max_steps", max_steps)
     with _env_generator(env, generator):
-        a, b, _ = _rollout_parts(env, act, starts, R, rollouts, max_steps)
+        a, b, _ = _rollout_parts(env, act, starts, R, rollouts, max_steps, tail)
     return a, b
 
 
@@ -240,15 +251,17 @@ def _interval(J_c: Tensor, boot: Tensor, level: float) -> tuple[float, float]:
 
 def mc_worst_case(env: BatchedEnv, act: Act, R: float, *, starts: int, rollouts: int,
                   candidates: Tensor | None, sampled_candidates: int, max_steps: int,
-                  level: float, generator: torch.Generator, bootstrap: int = 1000) -> MCResult:
+                  level: float, generator: torch.Generator, bootstrap: int = 1000,
+                  tail: float = 0.0) -> MCResult:
     """The Monte-Carlo worst-case J of DESIGN.md §5, with a bootstrap interval at ``level``.
 
     ``starts`` initial states ``s0 ~ ρ`` (``env.reset``) and the candidate set ``C`` = the
     given ``candidates`` (e.g. the worst-state memory) plus ``sampled_candidates`` states
-    ``S_T ~ d_ρ`` (``T ~ Geom(1-γ(1-R))`` steps of a nominal rollout from ``s0 ~ ρ``, capped at
-    ``max_steps - 1``: real reachable states) each get ``rollouts`` nominal rollouts (see
-    ``discounted_parts``), all in one batch. Then ``m = min(0 if env.can_terminate,
-    min_{s∈C} mean a(s) / (1 - mean b(s)))`` and ``J = mean_ρ a + mean_ρ b · m``.
+    ``S_T ~ d_ρ`` (``T ~ Geom(1-γ(1-R))`` steps of a nominal rollout from ``s0 ~ ρ``, capped
+    at the horizon: real reachable states) each get ``rollouts`` nominal rollouts (see
+    ``discounted_parts``, ``tail`` included), all in one batch. Then ``m = min(0 if
+    env.can_terminate, min_{s∈C} mean a(s) / (1 - mean b(s)))`` and ``J = mean_ρ a + mean_ρ b
+    · m``.
 
     This is an **optimistic** estimate: ``C ⊂ S``, so J is an upper bound of the true
     worst-case J up to Monte-Carlo error (with C = S, its only bias is the min's: the min of
@@ -277,14 +290,15 @@ def mc_worst_case(env: BatchedEnv, act: Act, R: float, *, starts: int, rollouts:
         pool = [] if candidates is None else [candidates.to(s0.device)]
         walk = 0
         if sampled_candidates:
-            visited, walk = _visited_states(env, act, sampled_candidates, c, max_steps,
-                                            generator)
+            visited, walk = _visited_states(env, act, sampled_candidates, c,
+                                            _horizon(c, max_steps, tail), generator)
             pool.append(visited)
         C = torch.cat(pool) if pool else s0[:0]
         if C.shape[0] == 0 and not env.can_terminate:
             raise ValueError("no candidate states and the env cannot terminate: the worst "
                              "value is undefined (give candidates or sampled_candidates > 0)")
-        a, b, steps = _rollout_parts(env, act, torch.cat([s0, C]), R, rollouts, max_steps)
+        a, b, steps = _rollout_parts(env, act, torch.cat([s0, C]), R, rollouts, max_steps,
+                                     tail)
         a0, b0, a_c, b_c = a[:starts], b[:starts], a[starts:], b[starts:]
         ratio = a_c.mean(1) / (1.0 - b_c.mean(1))
         m, arg = _worst_value(ratio, env.can_terminate)
@@ -303,15 +317,16 @@ def mc_worst_case(env: BatchedEnv, act: Act, R: float, *, starts: int, rollouts:
 
 # ---------------------------------------------------------------------------- checks
 def contaminated_value(env: BatchedEnv, act: Act, R: float, worst_state: Tensor | None,
-                       episodes: int, max_steps: int,
-                       generator: torch.Generator) -> tuple[float, float]:
+                       episodes: int, max_steps: int, generator: torch.Generator,
+                       tail: float = 0.0) -> tuple[float, float]:
     """Mean and standard error of the discounted return (at γ) of the contaminated process.
 
     DESIGN.md §5's assumption-free check: from ``s0 ~ ρ``, each step, with probability R the
     next state is ``worst_state`` (or, when it is ``None``, i.e. ⊥ is the worst, the episode
     ends with value 0), else the nominal successor (a nominal termination ends the episode
-    unless the jump happens; a truncated copy continues from ``final_states``). ``max_steps``
-    caps the episodes, neglecting a tail of weight ``γ^max_steps / (1-γ)``.
+    unless the jump happens; a truncated copy continues from ``final_states``). Episodes
+    stop after ``T = max_steps`` steps or once ``γ^T <= tail`` (``tail > 0``), neglecting a
+    tail of weight ``γ^T / (1-γ)``.
     """
     _check("episodes", episodes, 2)
     _check("max_steps", max_steps)
@@ -322,7 +337,7 @@ def contaminated_value(env: BatchedEnv, act: Act, R: float, worst_state: Tensor 
         live = torch.arange(episodes, device=states.device)
         w = None if worst_state is None else worst_state.to(states.device, states.dtype)
         weight = 1.0
-        for _ in range(max_steps):
+        for _ in range(_horizon(env.gamma, max_steps, tail)):
             if live.numel() == 0:
                 break
             tr = env.step(states, act(states))
@@ -372,10 +387,14 @@ class MonteCarloEvaluator:
     undiscounted nominal episode return of the stochastic and of the greedy (arg-max) policy
     over ``episodes`` episodes. Its own generator (from ``seed``) drives everything, so an
     evaluation never disturbs training randomness; the env's generator is restored after.
+    ``max_steps`` caps every rollout and episode; ``tail > 0`` also stops the discounted
+    rollouts once ``(γ(1-R))^t <= tail`` (e.g. 1e-6: about 130 steps at γ(1-R) = 0.9 instead of
+    ``max_steps``; the nominal episodes still run to their end or ``max_steps``).
     """
 
     def __init__(self, env: BatchedEnv, R: float, episodes: int, rollouts: int, starts: int,
-                 candidates: int, max_steps: int, level: float, seed: int) -> None:
+                 candidates: int, max_steps: int, level: float, seed: int,
+                 tail: float = 0.0) -> None:
         self.env, self.R = env, RContamination(R).R
         self.episodes = _check("episodes", episodes, 2)
         self.rollouts = _check("rollouts", rollouts)
@@ -385,6 +404,9 @@ class MonteCarloEvaluator:
         if not 0.0 < level < 1.0:
             raise ValueError(f"level must lie in (0, 1), got {level}")
         self.level = float(level)
+        if not 0.0 <= tail < 1.0:
+            raise ValueError(f"tail must lie in [0, 1), got {tail}")
+        self.tail = float(tail)
         self.generator = torch.Generator(env.device).manual_seed(int(seed))
         self.last: MCResult | None = None
 
@@ -403,7 +425,8 @@ class MonteCarloEvaluator:
 
         res = mc_worst_case(self.env, act, self.R, starts=self.starts, rollouts=self.rollouts,
                             candidates=memory_states, sampled_candidates=self.candidates,
-                            max_steps=self.max_steps, level=self.level, generator=gen)
+                            max_steps=self.max_steps, level=self.level, generator=gen,
+                            tail=self.tail)
         self.last = res
         ret = nominal_returns(self.env, act, self.episodes, self.max_steps, gen)
         det = nominal_returns(self.env, greedy, self.episodes, self.max_steps, gen)
