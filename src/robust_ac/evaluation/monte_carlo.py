@@ -12,8 +12,9 @@ Over a candidate set ``C`` of real states, ``J = E_ρ[a] + E_ρ[b] · m_C``: sin
 is an *optimistic* estimate (an upper bound of the true worst-case J, up to Monte-Carlo error).
 
 A time limit (``truncated``) does not stop a discounted rollout: the horizon is the discount's,
-so a truncated copy continues from ``Transition.final_states``. Rollouts stop at ``max_steps``;
-each of ``a``, ``b`` then neglects a tail of total weight at most ``c^max_steps / (1 - c)``.
+so a truncated copy continues from ``Transition.final_states``. Rollouts stop after
+``T = max_steps`` steps (or, given ``tail > 0``, at the first T with ``c^T <= tail``); each of
+``a``, ``b`` then neglects a tail of total weight at most ``c^T / (1 - c)``.
 
 Everything is batched over copies (one Python loop over time steps); copies that terminated
 are dropped from the batch. Every function draws all its randomness (actions through ``act``,
@@ -137,9 +138,10 @@ def discounted_parts(env: BatchedEnv, act: Act, starts: Tensor, R: float, rollou
 def _visited_states(env: BatchedEnv, act: Act, size: int, c: float, max_steps: int,
                     generator: torch.Generator) -> tuple[Tensor, int]:
     """``size`` states ``S_T`` of nominal rollouts from ``s0 ~ ρ``, ``T ~ Geom(1-c)`` on
-    {0, 1, ...} capped at ``max_steps - 1`` (so ``S_T ~ d_ρ``, the visitation of DESIGN.md §3,
-    the states the sampler's B term sees). A copy that terminates before its ``T`` goes on from
-    the env's fresh ``s0 ~ ρ``; a truncated one from ``final_states``. Also the transitions."""
+    {0, 1, ...} capped at ``max_steps - 1``: ``S_T ~ d_ρ``, the visitation of DESIGN.md §3 (the
+    law of the sampler's B-term states), normalised. A copy that terminates before its ``T``
+    goes on from the env's fresh ``s0 ~ ρ`` (so with termination the law is that of the
+    restarted chain); a truncated one from ``final_states``. Also the transitions."""
     states = env.reset(size)
     if c <= 0.0:
         return states, 0
