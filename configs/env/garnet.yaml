@@ -1,6 +1,6 @@
 # Garnet G(n_states, n_actions) (paper §7). env.seed picks the MDP; the run's seed is separate.
-kind: garnet
-name: garnet
+kind: garnet        # the schema: garnet | toy_text | classic | gym | npz
+name: garnet        # garnet
 gamma: 0.9        # the paper does not state its discount; 0.9 is this project's choice
 policy_hidden: [15]   # the paper's actor: one hidden layer of 15
 critic_hidden: [20]   # the paper's critic: one hidden layer of 20
@@ -9,3 +9,4 @@ n_actions: 6
 branching: null   # null: dense kernels, as the paper; k: k random successors per (s, a)
 reward: paper     # paper: 1 for a1 in s1 or a2 elsewhere; random: uniform [0, 1) rewards
 seed: 0
+terminal_prob: 0.0  # per-pair draw: each (s, a) independently ends the episode (w.p. 1) with this probability; 0: no termination

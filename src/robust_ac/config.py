@@ -14,7 +14,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from omegaconf import MISSING
+from omegaconf import MISSING, OmegaConf
 
 
 class ConfigError(ValueError):
@@ -84,12 +84,14 @@ class GarnetConfig(EnvConfig):
     branching: int | None = MISSING
     reward: str = MISSING
     seed: int = MISSING
+    terminal_prob: float = MISSING  # per-pair draw: each (s, a) ends the episode w.p. this
 
     def check(self) -> None:
         super().check()
         check(self.name == "garnet", "env.name", self.name,
               "garnet with env=garnet; any gymnasium id with env=gym env.name=<id>")
         check_seed("env.seed", self.seed)
+        check_unit("env.terminal_prob", self.terminal_prob)
         check_positive("env.n_states", self.n_states)
         check_positive("env.n_actions", self.n_actions)
         check(self.branching is None or 1 <= self.branching <= self.n_states, "env.branching",
@@ -133,8 +135,41 @@ class GymConfig(EnvConfig):
     observation: str = MISSING  # tabular envs: index | features
 
 
+@dataclass
+class NpzConfig(EnvConfig):
+    """A tabular model from an ``.npz`` file (``robust_ac.envs.npz``; a run's ``mdp.npz``).
+
+    ``gamma`` defaults to the file's own (the ``npz_gamma`` resolver in ``configs/env/npz.yaml``)
+    and the top-level ``gamma`` to ``env.gamma``: ``gamma=...`` on the command line wins.
+    """
+
+    path: str = MISSING
+
+    def check(self) -> None:
+        super().check()
+        check(self.name == "npz", "env.name", self.name, "npz with env=npz")
+        check(isinstance(self.path, str) and self.path.strip() != "", "env.path", self.path,
+              "the path of an .npz file (e.g. a run's mdp.npz)")
+
+
 ENV_SCHEMAS: dict[str, type[EnvConfig]] = {"garnet": GarnetConfig, "toy_text": ToyTextConfig,
-                                           "classic": ClassicConfig, "gym": GymConfig}
+                                           "classic": ClassicConfig, "gym": GymConfig,
+                                           "npz": NpzConfig}
+
+
+def _npz_gamma(default: float, _parent_: Any) -> float:
+    """The ``npz_gamma`` resolver (``env.gamma: ${npz_gamma:0.9}``): the discount stored in
+    the ``.npz`` at the sibling ``path``, or ``default`` where the file has none, is not set
+    yet or cannot be read (``robust_ac.envs.make`` then reports why, in one line)."""
+    from robust_ac.envs.npz import file_gamma
+
+    if OmegaConf.is_missing(_parent_, "path") or not isinstance(_parent_.get("path"), str):
+        return float(default)
+    found = file_gamma(_parent_.path)
+    return float(default) if found is None else found
+
+
+OmegaConf.register_new_resolver("npz_gamma", _npz_gamma, replace=True)
 
 
 # ----------------------------------------------------------------------------------- models

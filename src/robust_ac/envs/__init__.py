@@ -16,6 +16,7 @@ import torch
 
 from robust_ac.config import ConfigError
 from robust_ac.envs.garnet import garnet
+from robust_ac.envs.npz import load_npz
 from robust_ac.envs.protocol import BatchedEnv, Enumerable, Transition, TwoPlayerEnv
 from robust_ac.envs.simulator import BatchedSimulator
 from robust_ac.envs.tabular_env import TabularEnv
@@ -71,9 +72,12 @@ def _tabular(env_cfg: Any, gamma: float, generator: torch.Generator,
     if env_cfg.kind == "garnet":
         mdp = garnet(n_states=env_cfg.n_states, n_actions=env_cfg.n_actions,
                      branching=env_cfg.branching, reward=env_cfg.reward, seed=env_cfg.seed,
-                     gamma=gamma)
+                     gamma=gamma, terminal_prob=env_cfg.terminal_prob)
         if env_cfg.get("observation", "index") != "index":
             raise ConfigError("invalid config: a Garnet has no features; allowed: index")
+        return Built(BatchedSimulator(mdp, generator, device), mdp)
+    if env_cfg.kind == "npz":  # the run's gamma (env.gamma defaults to the file's)
+        mdp = load_npz(env_cfg.path, gamma)
         return Built(BatchedSimulator(mdp, generator, device), mdp)
     env_id = ALIASES.get(env_cfg.name.lower(), env_cfg.name)
     try:
@@ -93,7 +97,7 @@ def make(env_cfg: Any, gamma: float, generator: torch.Generator,
     """The batched env of an env config (``configs/env/*.yaml``) at discount ``gamma``."""
     device = torch.device(device)
     kind = env_cfg.kind
-    if kind in ("garnet", "toy_text"):
+    if kind in ("garnet", "toy_text", "npz"):
         return _tabular(env_cfg, gamma, generator, device)
     env_id = ALIASES.get(str(env_cfg.name).lower(), str(env_cfg.name))
     if kind == "classic":
@@ -123,9 +127,9 @@ def make(env_cfg: Any, gamma: float, generator: torch.Generator,
         except RestoreError as err:
             raise ConfigError(f"invalid config: env.name={env_cfg.name!r}; {err}") from err
     raise ConfigError(f"invalid config: env.kind={kind!r}; allowed: garnet | toy_text | "
-                      "classic | gym")
+                      "classic | gym | npz")
 
 
 __all__ = ["ALIASES", "BatchedEnv", "BatchedSimulator", "Built", "Enumerable", "TabularEnv",
-           "Transition", "TwoPlayerEnv", "from_gymnasium", "garnet", "make", "make_env",
-           "make_tabular", "state_features"]
+           "Transition", "TwoPlayerEnv", "from_gymnasium", "garnet", "load_npz", "make",
+           "make_env", "make_tabular", "state_features"]

@@ -1,4 +1,5 @@
-"""Garnet MDPs G(n_states, n_actions) (Archibald et al. 1995; paper §7)."""
+"""Garnet MDPs G(n_states, n_actions) (Archibald et al. 1995; paper §7), optionally with
+terminating pairs."""
 
 from __future__ import annotations
 
@@ -10,13 +11,21 @@ REWARDS = ("paper", "random")
 
 
 def garnet(n_states: int = 12, n_actions: int = 6, branching: int | None = None,
-           reward: str = "paper", seed: int = 0, gamma: float = 0.9) -> TabularMDP:
+           reward: str = "paper", seed: int = 0, gamma: float = 0.9,
+           terminal_prob: float = 0.0) -> TabularMDP:
     """A random Garnet MDP with a uniform initial distribution.
 
     Each ``(s, a)`` row moves to ``branching`` distinct next states (all ``n_states`` when
     ``None``, the paper's dense kernels) with probabilities from a uniform random split of
     [0, 1]. ``reward="paper"``: 1 for ``a1`` in ``s1`` or ``a2`` in any other state, else 0
     (paper §7; it needs ``n_actions >= 2``). ``reward="random"``: i.i.d. uniform on [0, 1).
+
+    ``terminal_prob`` makes some pairs terminal, by a per-pair draw: each ``(s, a)``
+    independently, with probability ``terminal_prob``, ends the episode after its reward
+    (its row of ``P`` is zero; DESIGN.md §1: the terminal outcome has value 0). The draw
+    comes from the same seeded generator *after* the kernel and the rewards, so the other
+    pairs keep the rows of the ``terminal_prob = 0`` Garnet, which is bit-identical to the
+    Garnet without the option.
     """
     if n_states < 1 or n_actions < 1:
         raise ValueError(f"n_states and n_actions must be >= 1, got {n_states}, {n_actions}")
@@ -24,6 +33,8 @@ def garnet(n_states: int = 12, n_actions: int = 6, branching: int | None = None,
         raise ValueError(f"reward must be one of {REWARDS}, got {reward!r}")
     if reward == "paper" and n_actions < 2:
         raise ValueError("reward='paper' needs n_actions >= 2 (it rewards a1 in s1, a2 elsewhere)")
+    if not 0.0 <= terminal_prob < 1.0:
+        raise ValueError(f"terminal_prob must lie in [0, 1), got {terminal_prob}")
     k = n_states if branching is None else int(branching)
     if not 1 <= k <= n_states:
         raise ValueError(f"branching must lie in [1, n_states={n_states}], got {branching}")
@@ -40,5 +51,7 @@ def garnet(n_states: int = 12, n_actions: int = 6, branching: int | None = None,
         r[1:, 1] = 1.0
     else:
         r = rng.uniform(size=(n_states, n_actions))
+    if terminal_prob > 0.0:
+        P[rng.uniform(size=(n_states, n_actions)) < terminal_prob] = 0.0
     rho = np.full(n_states, 1.0 / n_states)
     return TabularMDP(P, r, gamma, rho)

@@ -1,0 +1,11 @@
+# A tabular model from an .npz file: python train.py env=npz env.path=<run dir>/mdp.npz
+# The format of a run's mdp.npz: P (n, A, n), rows summing to <= 1 (the rest terminates),
+# r (n, A), rho (n,), optional gamma. The run's discount is the top-level gamma, which
+# defaults to env.gamma, which defaults to the file's gamma (0.9 where the file has none):
+# gamma=0.95 on the command line overrides the file.
+kind: npz           # the schema: garnet | toy_text | classic | gym | npz
+name: npz           # the gymnasium id
+path: mdp.npz    # the file (relative to the working directory): by default a run dir's own model
+gamma: ${npz_gamma:0.9}  # the file's gamma; 0.9 where it has none
+policy_hidden: [15]   # the paper's actor sizes
+critic_hidden: [20]
