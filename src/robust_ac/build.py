@@ -11,6 +11,7 @@ a tabular model exists, Monte Carlo otherwise). Scripts and tests use it as the 
 from __future__ import annotations
 
 import dataclasses
+import importlib
 from dataclasses import dataclass
 from typing import Any
 
@@ -116,7 +117,7 @@ def validate(cfg: Any) -> DictConfig:
     assert isinstance(obj, Config)
     for part in (obj, obj.env, obj.model, obj.eval, obj.algo):
         part.check()  # type: ignore[attr-defined]
-    if obj.env.kind != "garnet":
+    if obj.env.kind not in ("garnet", "npz"):  # the others are gymnasium ids
         _check_registered(obj.env.name)
     assert isinstance(typed, DictConfig)
     return typed
@@ -128,7 +129,10 @@ def _check_registered(name: str) -> None:
 
     env_id = ALIASES.get(name.lower(), name)
     try:
-        gym.spec(env_id)  # imports the module of a module:EnvId id
+        module, _, bare = env_id.rpartition(":")
+        if module:  # module:EnvId: gymnasium.make imports the module, gymnasium.spec does not
+            importlib.import_module(module)
+        gym.spec(bare)
     except Exception as err:  # gymnasium raises several error types here
         raise ConfigError(f"invalid config: env.name={name!r}; allowed: a registered gymnasium "
                           f"id (module:EnvId imports the module), e.g. taxi, frozenlake, "
