@@ -30,10 +30,13 @@ eval:
   level: 0.95       # confidence level of the interval
 
 hydra:
+  # unique by default: a time stamp to the microsecond and a random suffix (${uid:}), so two
+  # runs started together never share a directory; an explicit hydra.run.dir that already
+  # holds a run is refused (exit 2) unless the command is a resume=
   run:
-    dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}_${algo.name}_${env.name}_R${R}_s${seed}
+    dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S.%f}_${algo.name}_${env.name}_R${R}_s${seed}_${uid:}
   sweep:
-    dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S.%f}_${uid:}
     subdir: ${hydra.job.num}_${algo.name}_R${R}_s${seed}
   callbacks:
     failure_report:

@@ -10,8 +10,10 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import random
 import signal
+import sys
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -57,8 +59,9 @@ def seed_everything(seed: int) -> None:
 
 @contextmanager
 def _stop_on_signals() -> Iterator[dict[str, int]]:
-    """Turn SIGINT/SIGTERM into a flag the loop checks after each iteration (a second
-    signal raises ``KeyboardInterrupt`` at once)."""
+    """Turn SIGINT/SIGTERM into a flag the loop checks after each iteration, saying so at
+    once on stderr (a second signal raises ``KeyboardInterrupt`` at once; ``robust_ac.cli``
+    turns it into "stopped at once, no checkpoint written")."""
     flag: dict[str, int] = {}
     handled = (signal.SIGINT, signal.SIGTERM)
 
@@ -66,6 +69,10 @@ def _stop_on_signals() -> Iterator[dict[str, int]]:
         if "signal" in flag:  # a second signal: stop at once, without a checkpoint
             raise KeyboardInterrupt
         flag["signal"] = signum
+        # os.write, not print: a handler may run inside another write to stderr (tqdm)
+        lead = "\n" if sys.stderr.isatty() else ""
+        os.write(2, f"{lead}stopping after this iteration, writing a checkpoint (press Ctrl-C "
+                    "again to stop at once)\n".encode())
 
     try:
         previous = {s: signal.signal(s, handler) for s in handled}
@@ -160,15 +167,18 @@ def _prepare(cfg: Any, out_dir: Path) -> tuple[DictConfig, Run]:
     return cfg, run
 
 
-def train(cfg: Any, out_dir: str | Path) -> dict[str, Any]:
+def train(cfg: Any, out_dir: str | Path) -> dict[str, Any]:  # noqa: C901
     """Train ``cfg.algo`` on ``cfg.env``, evaluating at ``cfg.R``; return the summary.
 
     Continues from ``out_dir/checkpoint.pt`` when ``cfg.resume`` is set (``out_dir`` is then
-    the run being resumed). Raises ``ConfigError`` before any work for invalid values,
+    the run being resumed; a finished one, with ``summary.json``, is returned unchanged).
+    Raises ``ConfigError`` before any work for invalid values,
     ``TrainingInterrupted`` after checkpointing on SIGINT/SIGTERM and ``NonFiniteError`` when
     a metric or parameter stops being finite.
     """
     out_dir = Path(out_dir)
+    if cfg.resume is not None and (out_dir / SUMMARY).exists():  # finished: nothing to do
+        return json.loads((out_dir / SUMMARY).read_text())
     cfg, run = _prepare(cfg, out_dir)
     algo, evaluator, generator = run.algorithm, run.evaluator, run.generator
     iterations = int(cfg.iterations if cfg.iterations is not None else cfg.algo.iterations)
