@@ -123,6 +123,14 @@ def main(argv: list[str] | None = None) -> None:
     from robust_ac.envs import make
 
     overrides = list(sys.argv[1:] if argv is None else argv)
+    if any(a in ("-h", "--help") for a in overrides):
+        print(f"usage: python -m robust_ac.diagnose [key=value ...]\n\n{__doc__ or ''}")
+        return
+    flags = [a for a in overrides if a.startswith("-")]
+    if flags:  # Hydra's override parser would fail on them with a lexer error
+        print(f"robust-ac diagnose: unknown option {flags[0]}; usage: python -m "
+              "robust_ac.diagnose [key=value ...] (--help for more)", file=sys.stderr)
+        sys.exit(2)
     try:
         cfg = compose(overrides)
         torch.set_num_threads(int(cfg.threads))
