@@ -6,6 +6,8 @@
 defaults:
   - override /env: taxi
   - override /algo: rpg
+algo:
+  step: paper          # the paper's projected gradient step (Alg. 1), not rpg's default pmd
 iterations: 1000
 log_every: 10
 save_policies: true    # policies.npz for the paper's Alg. 5 estimate of J

@@ -6,6 +6,8 @@
 defaults:
   - override /env: garnet
   - override /algo: rpg
+algo:
+  step: paper          # the paper's projected gradient step (Alg. 1), not rpg's default pmd
 env:
   n_states: 12
   n_actions: 6

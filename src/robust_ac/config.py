@@ -218,10 +218,14 @@ class RPGConfig(AlgoConfig):
     schedule: str = MISSING  # constant | robbins_monro
     rm_exponent: float = MISSING  # robbins_monro: lr_t = lr / (t + 1) ** rm_exponent
     mu: str = MISSING  # optimisation measure: uniform | rho
+    step: str = MISSING  # pmd (scale-free policy mirror descent) | paper (Alg. 1: θ + lr ∇J)
+    eta: float = MISSING  # pmd: the step on the normalized advantage (dimensionless)
 
     def check(self) -> None:
         super().check()
         check_positive("algo.lr", self.lr)
+        check_choice("algo.step", self.step, ("pmd", "paper"))
+        check_positive("algo.eta", self.eta)
         check_choice("algo.schedule", self.schedule, ("constant", "robbins_monro"))
         check(0.5 < self.rm_exponent <= 1.0, "algo.rm_exponent", self.rm_exponent,
               "a number in (1/2, 1]")
