@@ -7,7 +7,7 @@ import re
 import numpy as np
 import pytest
 
-from robust_ac.diagnose import main
+from robust_ac.diagnose import Diagnosis, main, verdict
 from robust_ac.envs import garnet, make_tabular
 from robust_ac.mdp import TabularMDP
 
@@ -132,6 +132,10 @@ def test_garnet_random_reward_has_a_price(capsys: pytest.CaptureFixture[str]) ->
     got = _check(out, garnet(20, 6, reward="random", seed=1, gamma=0.95), 0.3,
                  exact_differ=True)
     assert got["price"] > 0 and got["differ"] > 0
+    last = out.strip().splitlines()[-1]
+    assert last.startswith(f"verdict: robustness matters little here: the nominal optimum loses "
+                           f"{got['price']:.4g} (")
+    assert last.endswith("at discount gamma(1-R) = 0.665")  # no termination: DESIGN.md §2
 
 
 def test_taxi(capsys: pytest.CaptureFixture[str]) -> None:
@@ -139,10 +143,73 @@ def test_taxi(capsys: pytest.CaptureFixture[str]) -> None:
     out = capsys.readouterr().out
     got = _check(out, make_tabular("Taxi-v4", gamma=0.9), 0.1, exact_differ=False)
     assert got["n"] == 500 and "yes" in out
+    # the robust and nominal policies differ only where actions tie (the price is 0)
+    last = out.strip().splitlines()[-1]
+    assert last == f"verdict: the optima coincide ({int(got['differ'])} states differ, all ties)"
+    assert got["differ"] > 0 and got["strictly_worse"] == 0
 
 
-@pytest.mark.parametrize("argv", [["R=1.0"], ["gamma=1.5"], ["env=nosuch"], ["R=abc"],
-                                  ["env=garnet", "env.n_states=0"]])
-def test_bad_arguments_exit_with_a_message(argv: list[str]) -> None:
-    with pytest.raises(SystemExit, match="robust-ac diagnose"):
+@pytest.mark.parametrize(("argv", "start"), [
+    (["R=1.0"], "invalid config: R=1.0; allowed: a number in [0, 1)"),
+    (["R=abc"], "invalid config: R='abc'; allowed: a number in [0, 1)"),
+    (["R=-0.1"], "invalid config: R=-0.1; allowed"),
+    (["gamma=1.5"], "invalid config: gamma=1.5; allowed"),
+    (["env=nosuch"], "invalid config: "),
+    (["env=garnet", "env.n_states=0"], "invalid config: env.n_states=0; allowed"),
+    (["env=cartpole"], "invalid config: env=CartPole-v1 has no tabular model"),
+])
+def test_bad_arguments_exit_2_with_one_line(argv: list[str], start: str,
+                                            capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as info:
         main(argv)
+    assert info.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"robust-ac diagnose: {start}"), err
+
+
+# ------------------------------------------------------------------------------ the verdict
+def _diagnosis(**changes: object) -> Diagnosis:
+    base = {"n_states": 10, "n_actions": 3, "can_terminate": True, "gamma": 0.9, "R": 0.2,
+            "J_robust": 2.0, "J_nominal": 2.5, "J_nominal_policy_at_R": 2.0,
+            "J_uniform_at_R": 1.0, "differ_states": 0, "strictly_worse_states": 0,
+            "nominal_tie_states": 0}
+    return Diagnosis(**{**base, **changes})  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize(("changes", "expected"), [
+    ({}, "the optima coincide (the nominal-optimal policy is robust-optimal)"),
+    ({"differ_states": 29, "nominal_tie_states": 29},
+     "the optima coincide (29 states differ, all ties)"),
+    ({"differ_states": 3, "strictly_worse_states": 2},
+     "the optima coincide from rho (3 states differ; in 2 of them the nominal action is "
+     "worse at R, but they do not change J)"),
+    ({"J_nominal_policy_at_R": 1.5, "differ_states": 4, "strictly_worse_states": 4},
+     "robustness matters here: the nominal optimum loses 0.5 (25% of |J*_R|) under the "
+     "worst case; the robust optimum acts differently in 4 of 10 states"),
+    ({"J_robust": -1.0, "J_nominal_policy_at_R": -3.0, "differ_states": 7},
+     "robustness matters here: the nominal optimum loses 2 (200% of |J*_R|) under the "
+     "worst case; the robust optimum acts differently in 7 of 10 states"),
+    ({"J_nominal_policy_at_R": 1.999, "differ_states": 1},
+     "robustness matters little here: the nominal optimum loses 0.001 (0.05% of |J*_R|)"),
+    ({"J_robust": 0.0, "J_nominal_policy_at_R": -0.5, "differ_states": 1},
+     "robustness matters here: the nominal optimum loses 0.5 (J*_R = 0)"),
+    ({"can_terminate": False}, "the optima coincide (the nominal-optimal policy is "
+     "robust-optimal). Without termination the robust optimum is the nominal optimum at "
+     "discount gamma(1-R) = 0.72"),
+])
+def test_verdict_wording(changes: dict[str, object], expected: str) -> None:
+    assert verdict(_diagnosis(**changes)).startswith(expected)
+
+
+def test_the_report_ends_with_the_verdict(capsys: pytest.CaptureFixture[str]) -> None:
+    main(["env=garnet", "env.reward=random", "env.seed=1", "env.terminal_prob=0.3", "R=0.2"])
+    lines = capsys.readouterr().out.strip().splitlines()
+    got = _parse("\n".join(lines))
+    assert lines[-1].startswith("verdict: ")
+    mdp = garnet(12, 6, reward="random", seed=1, terminal_prob=0.3)
+    assert mdp.can_terminate and "Without termination" not in lines[-1]
+    _check("\n".join(lines), mdp, 0.2, exact_differ=True)
+    if got["price"] > 1e-9 * (1 + abs(got["J_R"])):
+        assert "robustness matters" in lines[-1]
+    else:
+        assert "the optima coincide" in lines[-1]

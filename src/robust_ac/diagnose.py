@@ -4,7 +4,8 @@ Composes the project's Hydra config (``configs/``; the ``algo`` group is not nee
 dropped unless an override names it), builds the tabular model and prints its size, the
 robust optimum ``J*_R``, the nominal optimum ``J*_0``, the worst case at ``R`` of the
 nominal-optimal policy (the price of non-robustness), the uniform policy's worst case, and
-how far apart the robust and nominal optimal policies are.
+how far apart the robust and nominal optimal policies are, and ends with a one-sentence
+verdict. Bad values are one line and exit status 2, as for ``train.py``.
 
     python -m robust_ac.diagnose env=taxi R=0.1
     python -m robust_ac.diagnose env=garnet env.n_states=20 R=0.2 gamma=0.95
@@ -12,15 +13,17 @@ how far apart the robust and nominal optimal policies are.
 
 from __future__ import annotations
 
+import math
 import sys
 from dataclasses import dataclass
 
 import hydra
 import torch
 from hydra.errors import HydraException
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
+from robust_ac.config import ENV_SCHEMAS, ConfigError, check_positive, check_unit, fail
 from robust_ac.mdp import TabularMDP, robust_value, robust_value_iteration
 from robust_ac.uncertainty import RContamination
 
@@ -105,7 +108,38 @@ def format_report(d: Diagnosis, env_name: str) -> str:
     ]
     width = max(len(k) for k, _ in rows)
     head = f"robust-ac diagnose: env={env_name}  gamma={d.gamma:g}  R={d.R:g}  (J = rho . V)"
-    return "\n".join([head, *(f"  {k:<{width}}  {v}" for k, v in rows)])
+    return "\n".join([head, *(f"  {k:<{width}}  {v}" for k, v in rows),
+                      f"verdict: {verdict(d)}"])
+
+
+def verdict(d: Diagnosis) -> str:
+    """One sentence for a newcomer: do the robust and the nominal optimum differ at ``R``?
+
+    "Coincide" means a price within round-off (``1e-9 (1 + |J*_R|)``); a price under 1 % of
+    ``|J*_R|`` "matters little". Without termination the robust optimum is the nominal one
+    at discount ``γ(1-R)`` (DESIGN.md §2), which the sentence then says.
+    """
+    if d.price <= 1e-9 * (1.0 + abs(d.J_robust)):
+        if d.differ_states == 0:
+            text = "the optima coincide (the nominal-optimal policy is robust-optimal)"
+        elif d.strictly_worse_states == 0:
+            text = f"the optima coincide ({d.differ_states} states differ, all ties)"
+        else:
+            text = (f"the optima coincide from rho ({d.differ_states} states differ; in "
+                    f"{d.strictly_worse_states} of them the nominal action is worse at R, "
+                    "but they do not change J)")
+    else:
+        share = ("J*_R = 0" if math.isinf(d.relative_price)
+                 else f"{100 * d.relative_price:.3g}% of |J*_R|")
+        lead = ("robustness matters here" if d.relative_price >= 0.01
+                else "robustness matters little here")
+        text = (f"{lead}: the nominal optimum loses {d.price:.4g} ({share}) under the worst "
+                f"case; the robust optimum acts differently in {d.differ_states} of "
+                f"{d.n_states} states")
+    if not d.can_terminate:
+        text += (f". Without termination the robust optimum is the nominal optimum at "
+                 f"discount gamma(1-R) = {d.gamma * (1 - d.R):.4g}")
+    return text
 
 
 def compose(overrides: list[str]) -> DictConfig:
@@ -133,14 +167,36 @@ def main(argv: list[str] | None = None) -> None:
         sys.exit(2)
     try:
         cfg = compose(overrides)
+        _check(cfg)
         torch.set_num_threads(int(cfg.threads))
         mdp = make(cfg.env, float(cfg.gamma), torch.Generator()).mdp
         if mdp is None:
-            raise ValueError(f"env={cfg.env.name} has no tabular model: diagnose needs one")
+            raise ConfigError(f"invalid config: env={cfg.env.name} has no tabular model; "
+                              "allowed: garnet, npz, a toy-text env or a gymnasium env with "
+                              "unwrapped.P")
         report = format_report(diagnose(mdp, float(cfg.R)), str(cfg.env.name))
     except (ValueError, HydraException, OmegaConfBaseException) as err:
-        raise SystemExit(f"robust-ac diagnose: {err}") from err
+        # one line and exit status 2, as train.py (robust_ac.cli)
+        line = " ".join(str(err).split("Config search path")[0].split())
+        if not line.startswith("invalid config:"):  # Hydra's own errors, as train.py says them
+            line = f"invalid config: {line}"
+        print(f"robust-ac diagnose: {line}", file=sys.stderr)
+        sys.exit(2)
     print(report)
+
+
+def _check(cfg: DictConfig) -> None:
+    """The ranges train.py checks for what diagnose uses: ``R``, ``gamma``, ``threads`` and
+    the env's own schema; raises ``ConfigError`` (one line naming the key)."""
+    check_unit("R", cfg.R)
+    check_unit("gamma", cfg.gamma)
+    check_positive("threads", cfg.threads)
+    kind = cfg.env.get("kind")
+    if kind not in ENV_SCHEMAS:
+        fail("env.kind", kind, " | ".join(ENV_SCHEMAS))
+    env = OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(ENV_SCHEMAS[kind]),
+                                              cfg.env))
+    env.check()  # type: ignore[union-attr]
 
 
 if __name__ == "__main__":
