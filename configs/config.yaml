@@ -7,17 +7,17 @@ defaults:
   - algo: robust_ac
   - _self_
 
-seed: 0
+seed: 0             # seeds python, numpy, torch and the env's generator; same seed and config: bit-identical runs
 R: 0.15             # uncertainty radius the policy is EVALUATED at (worst-case J)
 sigma: inf          # soft-min temperature of the smoothed methods (srpg, srac); inf = hard min
 gamma: ${env.gamma} # the env's discount (garnet/toy-text 0.9: the paper does not state one; classic control 0.99)
 iterations: null    # null: the algorithm's default budget (algo.iterations)
-log_every: 10
+log_every: 10       # evaluate and log (TensorBoard, metrics.csv) every this many iterations, and at the end
 checkpoint_every: 0 # 0: checkpoint only at the end and on SIGINT/SIGTERM
 threads: 1          # torch CPU threads
-device: cpu
+device: cpu         # cpu | cuda[:N]: where the actor-critic methods keep their networks and simulate
 resume: null        # a run directory to continue: python train.py resume=outputs/...
-progress: true
+progress: true      # a tqdm progress bar
 save_policies: false # true: policies.npz, the policy at every log step (scripts/reproduce.py)
 
 eval:
@@ -26,7 +26,8 @@ eval:
   rollouts: 16      # mc: discounted rollouts per start or candidate state
   starts: 256       # mc: start states s0 ~ rho
   candidates: 256   # mc: sampled candidate states for nature, besides the worst-state memory
-  max_steps: 2000   # mc: rollouts stop here ((γ(1-R))^max_steps is negligible)
+  max_steps: 2000   # mc: cap on nominal episodes and discounted rollouts
+  tail: 1.0e-6      # mc: discounted rollouts stop once (γ(1-R))^t <= tail (relative error <= tail)
   level: 0.95       # confidence level of the interval
 
 hydra:

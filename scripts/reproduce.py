@@ -10,8 +10,9 @@
 
 Each sweep is ``python train.py -m +experiment=<fig> hydra/launcher=joblib
 hydra.launcher.n_jobs=<jobs> hydra.sweep.dir=<out>/<fig>/<variant> seed=... iterations=...``
-(``--launcher slurm`` uses ``configs/hydra/launcher/slurm.yaml`` instead; that needs
-``pip install -e ".[cluster]"``). A failed job writes ``error.txt`` in its run dir and the
+(``--launcher submitit_local|slurm|ray`` run the same sweep through hydra-submitit-launcher
+or hydra-ray-launcher instead: ``pip install -e ".[cluster]"`` or ``".[ray]"``; see
+``launcher_overrides``). A failed job writes ``error.txt`` in its run dir and the
 sweep goes on: the figure is drawn from the finished runs and the failures are listed.
 
 Outputs under ``--out`` (default ``runs/reproduce``, ``runs/reproduce_quick`` with
@@ -114,6 +115,25 @@ def missing_algorithms(spec: FigureSpec) -> list[str]:
     return [a for a in spec.series if a not in ALGORITHMS]
 
 
+LAUNCHERS = ("joblib", "basic", "submitit_local", "slurm", "ray")
+
+
+def launcher_overrides(launcher: str, jobs: int) -> list[str]:
+    """The Hydra overrides of ``--launcher``: joblib (``jobs`` processes), basic (one after
+    the other), submitit_local (every job its own process at once), slurm
+    (``configs/hydra/launcher/slurm.yaml``), ray (the cluster at ``RAY_ADDRESS`` with
+    ``configs/hydra/launcher/ray_cluster.yaml``, else a local Ray instance of ``jobs`` CPUs)."""
+    if launcher == "joblib":
+        return ["hydra/launcher=joblib", f"hydra.launcher.n_jobs={jobs}"]
+    if launcher == "ray":
+        if os.environ.get("RAY_ADDRESS"):
+            return ["hydra/launcher=ray_cluster"]
+        return ["hydra/launcher=ray", f"++hydra.launcher.ray.init.num_cpus={jobs}"]
+    if launcher in ("submitit_local", "slurm"):
+        return [f"hydra/launcher={launcher}"]
+    return []
+
+
 def sweep_command(spec: FigureSpec, variant: str | None, sweep_dir: Path, budget: Budget,
                   jobs: int, launcher: str) -> list[str]:
     """The ``train.py -m`` command line of one figure variant."""
@@ -121,10 +141,7 @@ def sweep_command(spec: FigureSpec, variant: str | None, sweep_dir: Path, budget
            f"hydra.sweep.dir={sweep_dir}"]
     if budget.seeds is not None:
         cmd.append(f"seed=range(0,{budget.seeds})")
-    if launcher == "joblib":
-        cmd += ["hydra/launcher=joblib", f"hydra.launcher.n_jobs={jobs}"]
-    elif launcher == "slurm":
-        cmd += ["hydra/launcher=slurm"]
+    cmd += launcher_overrides(launcher, jobs)
     if budget.iterations is not None:
         cmd.append(f"iterations={budget.iterations}")
     if variant is not None:
@@ -244,7 +261,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true", help="2 seeds and a few iterations")
     ap.add_argument("--out", type=Path, default=None, help="output root")
     ap.add_argument("--jobs", type=int, default=2, help="parallel jobs (both cores: 2)")
-    ap.add_argument("--launcher", choices=("joblib", "slurm", "basic"), default="joblib")
+    ap.add_argument("--launcher", choices=LAUNCHERS, default="joblib",
+                    help="joblib (default; --jobs processes), basic, submitit_local, slurm "
+                    "(pip install -e '.[cluster]'; configs/hydra/launcher/slurm.yaml), ray "
+                    "(pip install -e '.[ray]'; RAY_ADDRESS=<head> for a running cluster)")
     ap.add_argument("--plot-only", action="store_true", help="collect existing sweeps only")
     ap.add_argument("--variants", default=None,
                     help="comma list of env.reward variants for Garnet figures (paper,random)")

@@ -20,9 +20,9 @@ from hydra import compose, initialize_config_dir
 from omegaconf import DictConfig, OmegaConf
 
 from robust_ac.algos import ALGORITHMS
+from robust_ac.build import validate
 from robust_ac.cli import CONFIG_DIR
 from robust_ac.config import ConfigError
-from robust_ac.build import validate
 from robust_ac.trainer import load_run_config, train
 
 REPO = Path(__file__).resolve().parents[1]

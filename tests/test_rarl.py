@@ -23,6 +23,7 @@ from robust_ac.envs import BatchedSimulator
 from robust_ac.evaluation import Evaluator
 from robust_ac.mdp import robust_value
 from robust_ac.trainer import train
+
 Chi2 = Callable[..., tuple[float, float]]
 
 

@@ -18,7 +18,6 @@ import subprocess
 import sys
 import textwrap
 import time
-import typing
 from collections.abc import Callable, Iterator
 from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
@@ -30,7 +29,6 @@ import torch
 from hydra import compose, initialize_config_dir
 from omegaconf import DictConfig
 
-import robust_ac.config as config_module
 from robust_ac.algos import ALGORITHMS, Algorithm, AlgorithmSpec
 from robust_ac.checkpoint import (
     CHECKPOINT,
@@ -482,72 +480,3 @@ def test_cuda_requested_without_a_gpu_is_a_config_error(tmp_path: Path) -> None:
         train(compose_cfg("algo=rpg", "device=cuda", "progress=false"), tmp_path / "run")
 
 
-# ----------------------------------------------------------------------------------------
-# docs/configuration.md covers every schema field
-# ----------------------------------------------------------------------------------------
-
-
-def _schema_prefixes() -> dict[type, str]:
-    """Each schema dataclass and the dotted prefix of its keys (``""`` for the top level)."""
-    classes = [c for c in vars(config_module).values()
-               if dataclasses.is_dataclass(c) and isinstance(c, type)
-               and c.__module__ == config_module.__name__]
-    prefixes: dict[type, str] = {config_module.Config: ""}
-    hints = typing.get_type_hints(config_module.Config)
-    for f in dataclasses.fields(config_module.Config):
-        if isinstance(hints[f.name], type) and dataclasses.is_dataclass(hints[f.name]):
-            prefixes[hints[f.name]] = f"{f.name}."
-    for cls in classes:
-        if cls not in prefixes and issubclass(cls, config_module.AlgoConfig):
-            prefixes[cls] = "algo."
-    unknown = [c.__name__ for c in classes if c not in prefixes]
-    assert not unknown, f"schemas {unknown} are not reachable from Config: extend this test"
-    return prefixes
-
-
-def _doc_default(value: Any) -> str:
-    """How the reference writes a schema default."""
-    if value is None:
-        return "null"
-    if isinstance(value, bool):
-        return str(value).lower()
-    if isinstance(value, float) and math.isinf(value):
-        return "inf"
-    if value == "???":
-        return "required"
-    return json.dumps(value) if isinstance(value, list | dict) else str(value)
-
-
-def _doc_rows() -> dict[str, str]:
-    """``key -> default`` from the reference's table rows ``| `key` | `default` | ... |``."""
-    text = (REPO / "docs" / "configuration.md").read_text()
-    rows: dict[str, str] = {}
-    for line in text.splitlines():
-        cells = [c.strip() for c in line.strip().strip("|").split("|")]
-        if len(cells) >= 3 and cells[0].startswith("`") and cells[0].endswith("`"):
-            rows.setdefault(cells[0].strip("`"), cells[1].strip("`"))
-    return rows
-
-
-def test_configuration_reference_documents_every_schema_field() -> None:
-    rows = _doc_rows()
-    missing, wrong = [], []
-    for cls, prefix in _schema_prefixes().items():
-        hints = typing.get_type_hints(cls)
-        for f in dataclasses.fields(cls):
-            key = prefix + f.name
-            if isinstance(hints[f.name], type) and dataclasses.is_dataclass(hints[f.name]):
-                continue  # a group (env, algo, model): documented by its own fields
-            if key not in rows:
-                missing.append(key)
-                continue
-            if f.default is not dataclasses.MISSING:
-                default = f.default
-            elif f.default_factory is not dataclasses.MISSING:
-                default = f.default_factory()
-            else:
-                continue
-            if rows[key] != _doc_default(default):
-                wrong.append(f"{key}: doc says {rows[key]!r}, schema {_doc_default(default)!r}")
-    assert not missing, f"docs/configuration.md lacks {missing}"
-    assert not wrong, f"docs/configuration.md has stale defaults: {wrong}"

@@ -17,7 +17,6 @@ from hydra import compose, initialize_config_dir
 
 from robust_ac import TabularMDP
 from robust_ac.cli import CONFIG_DIR
-
 from robust_ac.mdp import robust_objective
 from robust_ac.paper_eval import PolicyLog, load_policies, paper_estimates
 from robust_ac.plotting import (

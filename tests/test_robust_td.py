@@ -14,10 +14,10 @@ import pytest
 import torch
 from conftest import random_mdp, random_policy
 
+from robust_ac.actions import cdf_table, sample_actions
 from robust_ac.critics import MLPCritic, TabularCritic, make_critic
 from robust_ac.envs import BatchedSimulator, make_tabular
 from robust_ac.mdp import TabularMDP, robust_q
-from robust_ac.actions import cdf_table, sample_actions
 from robust_ac.optim import make_optimizer
 from robust_ac.robust_td import RobustTD
 

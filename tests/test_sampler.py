@@ -15,11 +15,11 @@ import pytest
 import torch
 from conftest import chi_square, random_mdp, random_policy
 
+from robust_ac.actions import FrozenPolicy, cdf_table, sample_actions
 from robust_ac.envs import BatchedSimulator, make_tabular
 from robust_ac.gradients import robust_gradient_table, robust_policy_gradient
 from robust_ac.mdp import TabularMDP, robust_q, robust_value, visitation
 from robust_ac.policies import DirectPolicy, MLPPolicy, SoftmaxPolicy
-from robust_ac.actions import FrozenPolicy, cdf_table, sample_actions
 from robust_ac.sampler import (
     GradientSample,
     geometric_horizons,
@@ -99,7 +99,8 @@ def test_end_state_is_distributed_as_visitation(terminate: bool) -> None:
         gen = torch.Generator().manual_seed(5)
         sim = BatchedSimulator(mdp, gen)
         T = geometric_horizons(size, p_geom, gen)
-        end, alive, _ = rollout(sim, FrozenPolicy(None, sim, table=pi), torch.full((size,), start), T, gen)
+        frozen = FrozenPolicy(None, sim, table=pi)
+        end, alive, _ = rollout(sim, frozen, torch.full((size,), start), T, gen)
         counts = np.bincount(end[alive].numpy(), minlength=7).astype(float)
         return np.append(counts, float((~alive).sum()))
 

@@ -7,9 +7,7 @@ from hydra import compose, initialize_config_dir
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
 from robust_ac.cli import CONFIG_DIR
-
 from robust_ac.trainer import train
-
 
 # the tags the README documents; every logged step carries all of them
 DOCUMENTED_SCALARS = ["robust/worst_case_J", "robust/nominal_J", "robust/J_star",

@@ -1,7 +1,7 @@
 """Action sampling: ``a ~ π(.|s)`` for a batch of env states, by inverse CDF.
 
 A policy is frozen for a phase (a TD run, a batch of rollouts). On an env whose states can
-be enumerated and whose observations are the indices (the tabular case), ``FrozenPolicy``
+be enumerated (the tabular case, index or feature observations), ``FrozenPolicy``
 computes the table ``π(a|s)`` once and each draw is a lookup in its row-wise CDF; otherwise
 it evaluates the policy on ``env.observe(states)`` at each call. Both use one uniform per
 copy, so the two paths draw the same actions from the same generator state.
@@ -12,6 +12,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
+from robust_ac.critics import Critic
 from robust_ac.envs.protocol import BatchedEnv, Enumerable
 from robust_ac.policies import Policy
 
@@ -37,10 +38,24 @@ def sample_actions(cum: Tensor, states: Tensor, generator: torch.Generator) -> T
 
 
 def is_tabular(env: BatchedEnv) -> bool:
-    """Whether ``env`` enumerates its states and observes them as indices (the fast path)."""
-    import gymnasium as gym
+    """Whether ``env`` enumerates its states (a tabular env, whatever its observations)."""
+    return isinstance(env, Enumerable)
 
-    return isinstance(env, Enumerable) and isinstance(env.observation_space, gym.spaces.Discrete)
+
+def policy_table(policy: Policy, env: BatchedEnv) -> Tensor:
+    """``π(a|s)`` over every state of a tabular env (n, A)."""
+    if policy.index_input:
+        return policy.matrix()
+    assert isinstance(env, Enumerable)
+    return policy.probs(env.observe(env.all_states()))
+
+
+def critic_table(critic: Critic, env: BatchedEnv) -> Tensor:
+    """``Q(s, a)`` over every state of a tabular env (n, A)."""
+    if critic.index_input:
+        return critic.table()
+    assert isinstance(env, Enumerable)
+    return critic.q(env.observe(env.all_states()))
 
 
 class FrozenPolicy:
@@ -59,7 +74,7 @@ class FrozenPolicy:
             if table is None:
                 assert policy is not None
                 with torch.no_grad():
-                    table = policy.matrix().detach()
+                    table = policy_table(policy, env).detach()
             self.table, self.cdf = table, cdf_table(table)
 
     def probs(self, states: Tensor) -> Tensor:

@@ -185,7 +185,8 @@ class MonteCarloRunEvaluator:
                                              starts=eval_cfg.starts,
                                              candidates=eval_cfg.candidates,
                                              max_steps=eval_cfg.max_steps,
-                                             level=eval_cfg.level, seed=seed)
+                                             level=eval_cfg.level, seed=seed,
+                                             tail=eval_cfg.tail)
 
     def __call__(self, algorithm: Algorithm) -> dict[str, float]:
         memory = getattr(getattr(algorithm, "learner", None), "memory", None)

@@ -44,7 +44,17 @@ from robust_ac.trainer import SUMMARY, NonFiniteError, TrainingInterrupted, load
 from robust_ac.trainer import train as run_training
 
 log = logging.getLogger("robust_ac")
-CONFIG_DIR = str(Path(__file__).resolve().parents[2] / "configs")
+
+
+def _config_dir() -> str:
+    """``configs/`` of a source checkout (editable install), else the copy in the wheel."""
+    checkout = Path(__file__).resolve().parents[2] / "configs"
+    if (checkout / "config.yaml").exists():
+        return str(checkout)
+    return str(Path(__file__).resolve().parent / "conf")
+
+
+CONFIG_DIR = _config_dir()
 ERROR_FILE = "error.txt"
 RUN_FILES = ("config.yaml", "metrics.csv", CHECKPOINT, SUMMARY)  # a dir with one holds a run
 LOCK = ".lock"  # "<host> <pid>" of the process writing the run dir, removed when it ends
@@ -195,6 +205,7 @@ def claim(out_dir: Path, need: int = 0) -> None:
     """Create ``out_dir`` and its lock file (``RunDirError`` when another live process
     holds it, when it cannot be written, or when its file system has less than ``need``
     bytes free)."""
+    created = not out_dir.exists()
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
         while True:
@@ -218,6 +229,8 @@ def claim(out_dir: Path, need: int = 0) -> None:
     free = stat.f_bavail * stat.f_frsize
     if free < need:
         release(out_dir)
+        if created:
+            shutil.rmtree(out_dir, ignore_errors=True)
         raise RunDirError(f"cannot write the run directory {out_dir} (its file system has "
                           f"{_size(free)} free, this run writes about {_size(need)}); free "
                           "some space or choose another with hydra.run.dir=...")

@@ -292,7 +292,8 @@ class EvalConfig:
     rollouts: int = MISSING  # mc: rollouts per start state for a(s), b(s)
     starts: int = MISSING  # mc: start states drawn from rho
     candidates: int = MISSING  # mc: sampled candidate states besides the worst-state memory
-    max_steps: int = MISSING  # mc: truncation of the discounted rollouts
+    max_steps: int = MISSING  # mc: cap on nominal episodes and discounted rollouts
+    tail: float = MISSING  # mc: discounted rollouts stop once (γ(1-R))^t <= tail
     level: float = MISSING  # confidence level of the interval
 
     def check(self) -> None:
@@ -301,6 +302,8 @@ class EvalConfig:
             check_positive(f"eval.{key}", getattr(self, key))
         check(_number(self.level) and 0.0 < self.level < 1.0, "eval.level", self.level,
               "a number in (0, 1)")
+        check(_number(self.tail) and 0.0 <= self.tail < 1.0, "eval.tail", self.tail,
+              "a number in [0, 1) (0: run to max_steps)")
 
 
 @dataclass

@@ -16,9 +16,10 @@ from __future__ import annotations
 import math
 
 import torch
-from torch import Tensor, nn
+from torch import Tensor
 
 from robust_ac.mdp import TabularMDP, check_policy, evaluate_policy, visitation
+from robust_ac.policies import Policy
 from robust_ac.uncertainty import d_term_coefficient, min_weights
 
 
@@ -41,7 +42,7 @@ def robust_gradient_table(mdp: TabularMDP, policy: Tensor, R: float, sigma: floa
     return (d_rho + kappa * d_w)[:, None] * Q / c
 
 
-def robust_policy_gradient(mdp: TabularMDP, policy: nn.Module, R: float,
+def robust_policy_gradient(mdp: TabularMDP, policy: Policy, R: float,
                            sigma: float = math.inf,
                            measure: Tensor | None = None) -> list[Tensor]:
     """``∇_θ J`` for the parameters of a policy module with a ``matrix()`` method.

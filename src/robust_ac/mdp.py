@@ -8,7 +8,7 @@ iteration gives ``J*``. These are the oracles every estimator in the project is 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import torch
@@ -38,10 +38,13 @@ class TabularMDP:
     actions). ``r`` (n, A) is the expected reward, ``rho`` (n,) the initial distribution.
     """
 
-    P: Tensor
+    P: Tensor  # numpy arrays are accepted too (converted to float64 tensors)
     r: Tensor
     gamma: float
     rho: Tensor
+    _can_terminate: bool = field(init=False, repr=False)
+    _blocks: Tensor | None = field(init=False, repr=False)
+    _sparse: tuple[Tensor, Tensor, Tensor] | None = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         P = _as_tensor(self.P, "P")
@@ -91,13 +94,13 @@ class TabularMDP:
     @property
     def can_terminate(self) -> bool:
         """Whether some transition leads to the terminal outcome with positive probability."""
-        return self._can_terminate  # type: ignore[attr-defined]
+        return self._can_terminate
 
     @property
     def blocks(self) -> Tensor | None:
         """State indices (k, L) of the kernel's independent components, padded with ``n``, or
         ``None`` when it does not decompose usefully (see ``_independent_blocks``)."""
-        return self._blocks  # type: ignore[attr-defined]
+        return self._blocks
 
     def to_numpy(self) -> dict[str, np.ndarray]:
         """The arrays of the model, as saved to ``mdp.npz``."""
@@ -146,9 +149,9 @@ def check_policy(mdp: TabularMDP, policy: Tensor) -> Tensor:
 def policy_kernel(mdp: TabularMDP, policy: Tensor) -> tuple[Tensor, Tensor]:
     """``(P_π, r_π)``: ``P_π[s, s'] = Σ_a π(a|s) P[s, a, s']`` and ``r_π[s] = Σ_a π(a|s) r``."""
     r_pi = (policy * mdp.r).sum(-1)
-    if mdp._sparse is None:  # type: ignore[attr-defined]
+    if mdp._sparse is None:
         return torch.einsum("sa,sat->st", policy, mdp.P), r_pi
-    row, col, val = mdp._sparse  # type: ignore[attr-defined]
+    row, col, val = mdp._sparse
     n = mdp.n_states
     flat = (row // mdp.n_actions) * n + col
     weights = policy.reshape(-1)[row] * val
@@ -158,9 +161,9 @@ def policy_kernel(mdp: TabularMDP, policy: Tensor) -> tuple[Tensor, Tensor]:
 
 def expected_next_value(mdp: TabularMDP, V: Tensor) -> Tensor:
     """``Σ_s' P[s, a, s'] V(s')`` (n, A) (the terminal outcome contributes 0)."""
-    if mdp._sparse is None:  # type: ignore[attr-defined]
+    if mdp._sparse is None:
         return torch.einsum("sat,t->sa", mdp.P, V)
-    row, col, val = mdp._sparse  # type: ignore[attr-defined]
+    row, col, val = mdp._sparse
     out = V.new_zeros(mdp.n_states * mdp.n_actions).index_add(0, row, val * V[col])
     return out.reshape(mdp.n_states, mdp.n_actions)
 

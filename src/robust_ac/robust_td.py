@@ -21,7 +21,7 @@ from typing import Any
 import torch
 from torch import Tensor
 
-from robust_ac.actions import FrozenPolicy, is_tabular
+from robust_ac.actions import FrozenPolicy, critic_table, is_tabular
 from robust_ac.critics import Critic
 from robust_ac.envs.protocol import BatchedEnv, Enumerable
 from robust_ac.optim import make_optimizer
@@ -92,7 +92,7 @@ class RobustTD:
                 V = (policy.probs(W) * self._q(W)).sum(-1)
             else:
                 assert policy.table is not None
-                V = (policy.table * self.critic.table()).sum(-1)
+                V = (policy.table * critic_table(self.critic, self.env)).sum(-1)
             return soft_min(V, self.sigma, self.can_terminate)
 
     def targets(self, policy: FrozenPolicy, rewards: Tensor, next_states: Tensor,
@@ -102,7 +102,7 @@ class RobustTD:
         with torch.no_grad():
             if self.worst_over == "all":
                 assert policy.table is not None
-                table = self.critic.table()
+                table = critic_table(self.critic, self.env)
                 v_star = soft_min((policy.table * table).sum(-1), self.sigma, self.can_terminate)
                 q_next = table[next_states, next_actions]
             else:

@@ -100,14 +100,16 @@ def sample_robust_gradient(policy: Policy, Q: Tensor | QFunction, env: BatchedEn
                            can_terminate: bool | None = None,
                            measure: Tensor | None = None,
                            worst: tuple[Tensor, Tensor] | None = None,
-                           frozen: FrozenPolicy | None = None) -> GradientSample:
+                           frozen: FrozenPolicy | None = None,
+                           starts: Tensor | None = None) -> GradientSample:
     """Estimate ``∇J_μ`` from ``pairs`` trajectory pairs (paper Alg. 4 lines 5-15; Alg. 6).
 
     ``Q`` is the critic, treated as a constant: its (n, A) table on a tabular env, or a
     function ``states -> Q(s, ·)``. ``worst = (W, V_W)``: nature's candidate states and their
     values ``V(s) = Σ_a π(a|s) Q(s,a)`` (the worst-state memory); ``None`` on a tabular env
     means every state. ``measure`` is the optimisation measure μ over the states of a
-    tabular env that ``s_0`` is drawn from (paper §3; ``None``: ``ρ``, as Alg. 4).
+    tabular env that ``s_0`` is drawn from (paper §3; ``None``: ``ρ``, as Alg. 4); ``starts``
+    (pairs states), if given, are the ``s_0`` themselves (drawn by the caller from its μ).
     Pair ``j`` shares its horizon ``T^j`` between the trajectory from ``s_0`` and the one
     from ``x_0`` (hard: ``argmin_W V``; smoothed: ``x_0 ~ softmin(σ, V)`` normalised, the D
     term multiplied by the weights' mass). ``g`` is the autograd of the all-actions surrogate
@@ -119,32 +121,14 @@ def sample_robust_gradient(policy: Policy, Q: Tensor | QFunction, env: BatchedEn
         can_terminate = env.can_terminate
     if frozen is None:
         frozen = FrozenPolicy(policy, env)
-    if isinstance(Q, Tensor):
-        table = Q.detach()
-
-        def q_of(states: Tensor) -> Tensor:
-            return table[states]
-    else:
-        q_of = Q
+    q_of = Q.detach().__getitem__ if isinstance(Q, Tensor) else Q
     c = 1.0 - gamma + gamma * R
     with torch.no_grad():
-        if worst is None:
-            if not isinstance(Q, Tensor) or frozen.table is None:
-                raise ValueError("worst=(states, values) is needed unless Q is a table of a "
-                                 "tabular env")
-            assert isinstance(env, Enumerable)
-            W, V = env.all_states(), (frozen.table * table).sum(-1)
-        else:
-            W, V = worst
+        W, V = worst if worst is not None else _all_states(env, Q, frozen)
         w = min_weights(V, sigma, can_terminate) if R > 0 else torch.zeros_like(V)
         mass = float(w.sum())
     horizons = geometric_horizons(pairs, c, generator, V.device, max_horizon)
-    if measure is None:
-        starts = env.reset(pairs)
-    else:
-        if not isinstance(env, Enumerable):
-            raise ValueError("an optimisation measure needs a tabular env")
-        starts = env.sample_states(measure, pairs)
+    starts = _start_states(env, pairs, measure, starts)
     with_d = mass > 0.0
     if with_d:
         if math.isinf(sigma):
@@ -178,3 +162,26 @@ def _draw(weights: Tensor, size: int, generator: torch.Generator) -> Tensor:
     cum = cum / cum[-1]
     u = torch.rand(size, generator=generator, device=weights.device, dtype=torch.float64)
     return torch.searchsorted(cum, u, right=True).clamp_(max=weights.shape[0] - 1)
+
+
+def _all_states(env: BatchedEnv, Q: Tensor | QFunction,
+                frozen: FrozenPolicy) -> tuple[Tensor, Tensor]:
+    """Every state of a tabular env and its value ``Σ_a π(a|s) Q(s,a)`` (Q a table)."""
+    if not isinstance(Q, Tensor) or frozen.table is None or not isinstance(env, Enumerable):
+        raise ValueError("worst=(states, values) is needed unless Q is a table of a tabular env")
+    return env.all_states(), (frozen.table * Q.detach()).sum(-1)
+
+
+def _start_states(env: BatchedEnv, pairs: int, measure: Tensor | None,
+                  starts: Tensor | None) -> Tensor:
+    """``s_0`` of the B trajectories: ``starts`` as given, else ``pairs`` draws from μ
+    (``measure`` over a tabular env's states) or ρ."""
+    if starts is not None:
+        if starts.shape[0] != pairs:
+            raise ValueError(f"starts must hold {pairs} states, got {starts.shape[0]}")
+        return starts
+    if measure is None:
+        return env.reset(pairs)
+    if not isinstance(env, Enumerable):
+        raise ValueError("an optimisation measure needs a tabular env")
+    return env.sample_states(measure, pairs)

@@ -140,7 +140,8 @@ def _finish(out_dir: Path, run: Run, cfg: Any, summary: dict[str, Any]) -> None:
     if "policy" in tables:
         np.save(out_dir / "policy.npy", tables["policy"].numpy())
     if run.mdp is not None:
-        np.savez(out_dir / "mdp.npz", **run.mdp.to_numpy())
+        arrays: dict[str, Any] = run.mdp.to_numpy()
+        np.savez(out_dir / "mdp.npz", **arrays)
     tmp = out_dir / f".{SUMMARY}.tmp"
     tmp.write_text(json.dumps(summary, indent=2) + "\n")
     tmp.replace(out_dir / SUMMARY)

@@ -17,7 +17,7 @@ from typing import Any
 import torch
 from torch import Tensor
 
-from robust_ac.actions import FrozenPolicy, is_tabular
+from robust_ac.actions import FrozenPolicy, critic_table, is_tabular, policy_table
 from robust_ac.algos.base import Algorithm
 from robust_ac.critics import Critic, make_critic
 from robust_ac.envs.protocol import BatchedEnv, Enumerable, obs_dim
@@ -114,7 +114,7 @@ class ActorCriticLearner:
         Q: Any
         if frozen.table is not None and self.memory is None:
             with torch.no_grad():
-                Q = self.critic.table().detach()
+                Q = critic_table(self.critic, self.env).detach()
             self.fitted = {"critic": Q, "critic_policy": frozen.table}
         else:
             assert self.memory is not None
@@ -125,10 +125,16 @@ class ActorCriticLearner:
 
             def Q(states: Tensor) -> Tensor:
                 return self.critic.q(self.env.observe(states))
+        starts = None
+        if self.cfg.mu == "uniform" and self.measure is None:  # no state table: μ = visited
+            chains = self.td.states
+            pick = torch.randint(chains.shape[0], (self.cfg.pairs,),
+                                 generator=self.env.generator, device=chains.device)
+            starts = chains[pick]
         sample = sample_robust_gradient(self.policy, Q, self.env, self.env.gamma, self.R,
                                         self.sigma, self.cfg.pairs, self.env.generator,
                                         self.cfg.max_horizon, measure=self.measure,
-                                        worst=worst, frozen=frozen)
+                                        worst=worst, frozen=frozen, starts=starts)
         ascent_step(self.policy, self.optimizer, sample.grads)
         return td, sample
 
@@ -194,7 +200,8 @@ class RobustActorCritic(Algorithm):
         if not is_tabular(self.env):
             return {}
         with torch.no_grad():
-            out = {"policy": self.policy.matrix().detach().to("cpu", torch.float64).clone()}
+            table = policy_table(self.policy, self.env).detach()
+        out = {"policy": table.to("cpu", torch.float64).clone()}
         out.update({k: v.to("cpu", torch.float64) for k, v in self.learner.fitted.items()})
         return out
 

@@ -31,7 +31,7 @@ import gymnasium as gym
 import torch
 from torch import Tensor
 
-from robust_ac.actions import FrozenPolicy
+from robust_ac.actions import FrozenPolicy, policy_table
 from robust_ac.algos.actor_critic import ActorCriticLearner, build_modules
 from robust_ac.algos.base import Algorithm
 from robust_ac.envs.protocol import BatchedEnv, Transition, TwoPlayerEnv
@@ -90,8 +90,7 @@ class RARL(Algorithm):
     """Alternating vanilla actor-critic for the agent and the state-choosing adversary."""
 
     def __init__(self, env: BatchedEnv, cfg: Any, model: Any, seed: int) -> None:
-        if not isinstance(env, TwoPlayerEnv) or not isinstance(env.observation_space,
-                                                               gym.spaces.Discrete):
+        if not isinstance(env, TwoPlayerEnv):
             raise ValueError("rarl's adversary chooses the next state: it needs a tabular env")
         self.env, self.cfg, self.R = env, cfg, float(cfg.train_R)
         self.agent_view = TwoPlayerView(env, self.R, "agent")
@@ -114,7 +113,7 @@ class RARL(Algorithm):
     @staticmethod
     def _table(learner: ActorCriticLearner) -> Tensor:
         with torch.no_grad():
-            return learner.policy.matrix().detach()
+            return policy_table(learner.policy, learner.env).detach()
 
     def update(self, t: int) -> dict[str, float]:
         start = time.perf_counter()

@@ -106,7 +106,7 @@ def make(env_cfg: Any, gamma: float, generator: torch.Generator,
         if env_id not in CLASSIC:
             raise ConfigError(f"invalid config: env.name={env_cfg.name!r}; allowed with "
                               f"env kind classic: {', '.join(sorted(CLASSIC))}")
-        limit = {} if env_cfg.max_episode_steps is None else {
+        limit: dict[str, Any] = {} if env_cfg.max_episode_steps is None else {
             "max_episode_steps": int(env_cfg.max_episode_steps)}  # None: gymnasium's
         try:
             env = CLASSIC[env_id](gamma=gamma, generator=generator, device=device, **limit,

@@ -89,7 +89,7 @@ class _ClassicEnv:
                              "allowed: must be an int >= 1 or None (never truncate)")
         self.max_episode_steps = max_episode_steps
         spaces_of = self.gym_class()
-        self.observation_space: gym.spaces.Box = spaces_of.observation_space
+        self.observation_space: gym.Space = spaces_of.observation_space
         self.action_space: gym.Space = spaces_of.action_space
         self.params: dict[str, Param] = dict(self.DEFAULTS)
         self._batch: int | None = None  # the length of per-copy parameters, if any
@@ -341,10 +341,14 @@ class BatchedAcrobot(_ClassicEnv):
         torque = actions.to(torch.float64) - 1.0  # AVAIL_TORQUE = [-1, 0, 1]
         dt = self.dt
         dt2 = dt / 2.0
-        k1 = self._dsdt(*y0, torque)
-        k2 = self._dsdt(*[y + dt2 * k for y, k in zip(y0, k1, strict=True)], torque)
-        k3 = self._dsdt(*[y + dt2 * k for y, k in zip(y0, k2, strict=True)], torque)
-        k4 = self._dsdt(*[y + dt * k for y, k in zip(y0, k3, strict=True)], torque)
+
+        def f(ys: list[Tensor]) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+            return self._dsdt(ys[0], ys[1], ys[2], ys[3], torque)
+
+        k1 = f(y0)
+        k2 = f([y + dt2 * k for y, k in zip(y0, k1, strict=True)])
+        k3 = f([y + dt2 * k for y, k in zip(y0, k2, strict=True)])
+        k4 = f([y + dt * k for y, k in zip(y0, k3, strict=True)])
         ns = [y + dt / 6.0 * (a + 2 * b + 2 * c + d)
               for y, a, b, c, d in zip(y0, k1, k2, k3, k4, strict=True)]
         ns[0] = _wrap(ns[0], -math.pi, math.pi)

@@ -84,14 +84,14 @@ class GymBatchedEnv:
         self.obs_dim = (self.state_dim if self._get_obs is None
                         else int(gym.spaces.flatdim(self.observation_space)))
 
-    def _make(self) -> gym.Env:
+    def _make(self) -> Any:
         """A fresh ``gymnasium.make(self.name, **kwargs)`` (unknown ids raise ValueError)."""
         try:
             return gym.make(self.name, **self._kwargs)
         except (gym.error.Error, ModuleNotFoundError) as err:
             raise ValueError(f"unknown gymnasium env id {self.name!r}: {err}") from err
 
-    def _check_restorable(self, env: gym.Env) -> Any:
+    def _check_restorable(self, env: Any) -> Any:
         """The env's reset state (the template of every row put back), after checking that
         setting ``state`` to another value reads back that value."""
         env.reset(seed=0)
@@ -124,7 +124,7 @@ class GymBatchedEnv:
             return type(template)(row.tolist())
         return type(template)(row[0])
 
-    def _put(self, env: gym.Env, row: np.ndarray) -> None:
+    def _put(self, env: Any, row: np.ndarray) -> None:
         """Put ``env`` in the physical state ``row``."""
         env.state = self._unflatten(row, self._template)
 

@@ -46,12 +46,22 @@ class BatchedEnv(Protocol):
     ``generator`` is the only source of randomness of ``reset`` and ``step``.
     """
 
-    gamma: float
-    can_terminate: bool
-    observation_space: gym.Space
-    action_space: gym.Space
-    generator: torch.Generator
-    device: torch.device
+    @property
+    def gamma(self) -> float: ...
+
+    @property
+    def can_terminate(self) -> bool: ...
+
+    @property
+    def observation_space(self) -> gym.Space: ...
+
+    @property
+    def action_space(self) -> gym.Space: ...
+
+    generator: torch.Generator  # settable: an evaluator may lend the env its own
+
+    @property
+    def device(self) -> torch.device: ...
 
     def reset(self, size: int) -> Tensor:
         """``size`` initial states ``s0 ~ ρ``."""
@@ -71,8 +81,13 @@ class Enumerable(Protocol):
     """A ``BatchedEnv`` whose states can all be listed (a tabular env): the worst-state
     memory may then hold every state, which makes it exactly the paper's Alg. 3."""
 
-    n_states: int
-    rho: Tensor  # the initial distribution over ``all_states()``
+    @property
+    def n_states(self) -> int: ...
+
+    @property
+    def rho(self) -> Tensor:
+        """The initial distribution over ``all_states()``."""
+        ...
 
     def all_states(self) -> Tensor:
         """Every state, in index order."""
@@ -88,12 +103,22 @@ class TwoPlayerEnv(Enumerable, Protocol):
     """A tabular ``BatchedEnv`` with RARL's two-player step (paper §7.4): with probability
     ``adversary_prob`` each copy moves to its adversary's chosen state instead."""
 
-    gamma: float
-    can_terminate: bool
-    observation_space: gym.Space
-    action_space: gym.Space
-    generator: torch.Generator
-    device: torch.device
+    @property
+    def gamma(self) -> float: ...
+
+    @property
+    def can_terminate(self) -> bool: ...
+
+    @property
+    def observation_space(self) -> gym.Space: ...
+
+    @property
+    def action_space(self) -> gym.Space: ...
+
+    generator: torch.Generator  # settable: an evaluator may lend the env its own
+
+    @property
+    def device(self) -> torch.device: ...
 
     def reset(self, size: int) -> Tensor: ...
 

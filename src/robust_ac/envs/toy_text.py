@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import gymnasium as gym
 import numpy as np
+import torch
 
 from robust_ac.mdp import TabularMDP
 
 
-def from_gymnasium(env_id: str, gamma: float = 0.9, **env_kwargs: object) -> TabularMDP:
+def from_gymnasium(env_id: str, gamma: float = 0.9, **env_kwargs: Any) -> TabularMDP:
     """The exact model of a gymnasium env that exposes ``unwrapped.P`` (e.g. ``"Taxi-v4"``).
 
     ``P[s][a]`` lists ``(prob, next_state, reward, terminated)``; a terminating outcome moves
@@ -27,7 +30,9 @@ def from_gymnasium(env_id: str, gamma: float = 0.9, **env_kwargs: object) -> Tab
     model = getattr(raw, "P", None)
     if model is None or not isinstance(env.observation_space, gym.spaces.Discrete):
         raise ValueError(f"{env_id!r} does not expose a tabular model (unwrapped.P)")
-    n, A = int(env.observation_space.n), int(env.action_space.n)
+    obs_space, act_space = env.observation_space, env.action_space
+    assert isinstance(obs_space, gym.spaces.Discrete) and isinstance(act_space, gym.spaces.Discrete)
+    n, A = int(obs_space.n), int(act_space.n)
     P = np.zeros((n, A, n))
     r = np.zeros((n, A))
     for s in range(n):
@@ -38,10 +43,11 @@ def from_gymnasium(env_id: str, gamma: float = 0.9, **env_kwargs: object) -> Tab
                     P[s, a, int(s_next)] += prob
     rho = np.asarray(getattr(raw, "initial_state_distrib", np.full(n, 1.0 / n)), dtype=float)
     env.close()
-    return TabularMDP(P, r, gamma, rho / rho.sum())
+    return TabularMDP(torch.as_tensor(P), torch.as_tensor(r), gamma,
+                      torch.as_tensor(rho / rho.sum()))
 
 
-def state_features(env_id: str, **env_kwargs: object) -> np.ndarray:
+def state_features(env_id: str, **env_kwargs: Any) -> np.ndarray:
     """The env's own features of each state (n, k), each factor one-hot encoded.
 
     Envs with ``unwrapped.decode`` (Taxi: taxi row, column, passenger location, destination:
@@ -50,8 +56,9 @@ def state_features(env_id: str, **env_kwargs: object) -> np.ndarray:
     for an env with neither.
     """
     env = gym.make(env_id, **env_kwargs)
-    raw = env.unwrapped
-    n = int(env.observation_space.n)  # type: ignore[attr-defined]
+    raw: Any = env.unwrapped
+    space: Any = env.observation_space
+    n = int(space.n)
     if hasattr(raw, "decode"):
         factors = np.array([list(raw.decode(s)) for s in range(n)], dtype=np.int64)
     elif hasattr(raw, "ncol") or hasattr(raw, "shape"):

@@ -1,5 +1,13 @@
 """Scoring policies: exactly on a tabular model, by Monte Carlo on any env (DESIGN.md §5)."""
 
 from robust_ac.evaluation.exact import Evaluator
+from robust_ac.evaluation.monte_carlo import (
+    MCResult,
+    MonteCarloEvaluator,
+    contaminated_value,
+    mc_worst_case,
+    nominal_returns,
+)
 
-__all__ = ["Evaluator"]
+__all__ = ["Evaluator", "MCResult", "MonteCarloEvaluator", "contaminated_value",
+           "mc_worst_case", "nominal_returns"]

@@ -1,0 +1,191 @@
+"""Wall-clock to a mean return on classic control: robust_ac vs Stable-Baselines3 PPO.
+
+Both learners are scored by the same evaluator: the mean undiscounted return of the greedy
+(arg-max / mean) action over ``--episodes`` episodes of the project's batched port of the env
+(``robust_ac.envs.classic``, gymnasium's exact dynamics, proven transition by transition in
+``tests/test_classic_envs.py``), run by ``robust_ac.evaluation.monte_carlo.nominal_returns``.
+Only training time is counted (evaluation is excluded for both); both run torch on one
+thread. PPO uses RL Zoo's tuned hyperparameters for the env (``hyperparams/ppo.yml``).
+
+    pip install -e '.[bench]'      # stable-baselines3: a benchmark-only extra
+    python scripts/bench_classic_vs_sb3.py                       # CartPole-v1, R = 0, target 475
+    python scripts/bench_classic_vs_sb3.py --ours algo=ac --target 475 --cap 300
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from hydra import compose, initialize_config_dir
+from torch import Tensor
+
+from robust_ac.actions import FrozenPolicy
+from robust_ac.build import build, validate
+from robust_ac.envs.classic import CLASSIC
+from robust_ac.evaluation.monte_carlo import nominal_returns
+
+CONFIG_DIR = str(Path(__file__).resolve().parents[1] / "configs")
+ENV_GROUPS = {"CartPole-v1": "cartpole", "Acrobot-v1": "acrobot", "Pendulum-v1": "pendulum",
+              "MountainCar-v0": "mountaincar"}
+
+# RL Zoo hyperparams/ppo.yml (CartPole-v1, Pendulum-v1), as of rl-baselines3-zoo 2.x
+RL_ZOO_PPO: dict[str, dict[str, Any]] = {
+    "CartPole-v1": {"n_envs": 8, "n_timesteps": 1e5, "n_steps": 32, "batch_size": 256,
+                    "gae_lambda": 0.8, "gamma": 0.98, "n_epochs": 20, "ent_coef": 0.0,
+                    "learning_rate": ("lin", 0.001), "clip_range": ("lin", 0.2)},
+    "Pendulum-v1": {"n_envs": 4, "n_timesteps": 1e5, "n_steps": 1024, "gae_lambda": 0.95,
+                    "gamma": 0.9, "n_epochs": 10, "ent_coef": 0.0, "learning_rate": 1e-3,
+                    "clip_range": 0.2, "use_sde": True, "sde_sample_freq": 4},
+}
+
+
+@dataclass
+class Race:
+    """One learner's run: training seconds until ``score >= target`` (None if never)."""
+
+    name: str
+    seconds_to_target: float | None = None
+    steps_to_target: int | None = None
+    train_seconds: float = 0.0
+    best_score: float = float("-inf")
+    curve: list[tuple[float, int, float]] = field(default_factory=list)  # (s, steps, score)
+
+    def record(self, score: float, steps: int, target: float) -> bool:
+        self.curve.append((round(self.train_seconds, 3), int(steps), round(score, 2)))
+        self.best_score = max(self.best_score, score)
+        if score >= target and self.seconds_to_target is None:
+            self.seconds_to_target, self.steps_to_target = self.train_seconds, int(steps)
+        return self.seconds_to_target is not None
+
+
+def greedy_score(env_id: str, act: Callable[[Tensor], Tensor], episodes: int,
+                 seed: int) -> float:
+    """Mean undiscounted return of ``act`` (states -> actions) on a fresh batched env."""
+    env = CLASSIC[env_id](generator=torch.Generator().manual_seed(seed))
+    with torch.no_grad():
+        returns = nominal_returns(env, act, episodes, 10_000,
+                                  torch.Generator().manual_seed(seed))
+    return float(returns.mean())
+
+
+def run_ours(env_id: str, overrides: list[str], R: float, target: float, cap_s: float,
+             eval_every: int, episodes: int, seed: int) -> Race:
+    """robust_ac (or any algo) from the project's configs, through ``robust_ac.build``."""
+    group = ENV_GROUPS[env_id]
+    with initialize_config_dir(config_dir=CONFIG_DIR, version_base="1.3"):
+        cfg = compose("config", overrides=[f"env={group}", f"R={R}", f"seed={seed}",
+                                           *overrides])
+    cfg = validate(cfg)
+    torch.manual_seed(seed)
+    run = build(cfg)
+    algo = run.algorithm
+    race = Race(f"robust_ac ({' '.join([f'env={group}', f'R={R}', *overrides])})")
+    t, steps = 0, 0
+    while race.train_seconds < cap_s:
+        start = time.perf_counter()
+        for _ in range(eval_every):
+            steps += int(algo.update(t).get("charts/env_steps", 0))
+            t += 1
+        race.train_seconds += time.perf_counter() - start
+        frozen = FrozenPolicy(algo.policy, run.env)
+
+        def act(states: Tensor, frozen: FrozenPolicy = frozen) -> Tensor:
+            return frozen.probs(states).argmax(-1)
+
+        if race.record(greedy_score(env_id, act, episodes, seed + 1), steps, target):
+            break
+    print(f"  ours: {t} iterations, {steps} env steps", flush=True)
+    return race
+
+
+def run_ppo(env_id: str, target: float, cap_s: float, eval_every_steps: int, episodes: int,
+            seed: int) -> Race:
+    """SB3 PPO with RL Zoo's hyperparameters; evaluated from a callback (time excluded)."""
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.env_util import make_vec_env
+
+    hp = dict(RL_ZOO_PPO[env_id])
+    n_envs, n_timesteps = int(hp.pop("n_envs")), int(hp.pop("n_timesteps"))
+    for key in ("learning_rate", "clip_range"):
+        if isinstance(hp.get(key), tuple):
+            v0 = hp[key][1]
+            hp[key] = lambda progress, v0=v0: progress * v0  # RL Zoo's lin_<v0>
+    race = Race(f"SB3 PPO (RL Zoo {env_id}, {n_envs} envs)")
+    vec = make_vec_env(env_id, n_envs=n_envs, seed=seed)
+    model = PPO("MlpPolicy", vec, seed=seed, device="cpu", verbose=0, **hp)
+    clock = {"start": time.perf_counter(), "next": eval_every_steps}
+
+    class Evaluate(BaseCallback):
+        def _on_step(self) -> bool:
+            if self.num_timesteps < clock["next"]:
+                return True
+            race.train_seconds += time.perf_counter() - clock["start"]
+            clock["next"] += eval_every_steps
+            policy = self.model.policy
+
+            def act(states: Tensor) -> Tensor:
+                obs = env.observe(states).numpy().astype(np.float32)
+                actions, _ = policy.predict(obs, deterministic=True)
+                return torch.as_tensor(actions).reshape(len(states), *env.action_space.shape)
+
+            done = race.record(greedy_score(env_id, act, episodes, seed + 1),
+                               self.num_timesteps, target)
+            clock["start"] = time.perf_counter()
+            return not done and race.train_seconds < cap_s
+
+    env = CLASSIC[env_id]()
+    model.learn(total_timesteps=max(n_timesteps, 10**7) if cap_s else n_timesteps,
+                callback=Evaluate())
+    print(f"  ppo: {model.num_timesteps} env steps", flush=True)
+    return race
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--env", default="CartPole-v1", choices=sorted(RL_ZOO_PPO))
+    parser.add_argument("--R", type=float, default=0.0)
+    parser.add_argument("--target", type=float, default=None,
+                        help="mean return to reach (default: 475 CartPole, -250 Pendulum)")
+    parser.add_argument("--cap", type=float, default=600.0, help="training seconds cap each")
+    parser.add_argument("--episodes", type=int, default=100)
+    parser.add_argument("--eval-every", type=int, default=10, help="our iterations per eval")
+    parser.add_argument("--ppo-eval-every", type=int, default=4096, help="PPO steps per eval")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--skip-ppo", action="store_true")
+    parser.add_argument("--json", type=Path, default=None, help="write the races here")
+    parser.add_argument("--ours", nargs="*", default=[], help="Hydra overrides for ours")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    target = args.target if args.target is not None else (
+        475.0 if args.env == "CartPole-v1" else -250.0)
+    races = [run_ours(args.env, args.ours, args.R, target, args.cap, args.eval_every,
+                      args.episodes, args.seed)]
+    if not args.skip_ppo:
+        races.append(run_ppo(args.env, target, args.cap, args.ppo_eval_every, args.episodes,
+                             args.seed))
+    print(f"{args.env}: wall-clock (training only) to mean greedy return {target} over "
+          f"{args.episodes} episodes, seed {args.seed}")
+    for r in races:
+        reached = (f"{r.seconds_to_target:.1f} s, {r.steps_to_target} env steps"
+                   if r.seconds_to_target is not None else
+                   f"not reached in {r.train_seconds:.0f} s (best {r.best_score:.1f})")
+        print(f"  {r.name}: {reached}")
+    if len(races) == 2 and all(r.seconds_to_target for r in races):
+        ours, ppo = races
+        assert ours.seconds_to_target and ppo.seconds_to_target
+        print(f"  speed-up: {ppo.seconds_to_target / ours.seconds_to_target:.1f}x (target >= 5x)")
+    if args.json:
+        args.json.write_text(json.dumps([asdict(r) for r in races], indent=1))
+
+
+if __name__ == "__main__":
+    main()

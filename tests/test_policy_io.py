@@ -1,0 +1,71 @@
+"""A trained policy outside the trainer: robust_ac.load_policy and SB3's predict interface."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+
+from robust_ac import load_policy
+from robust_ac.cli import CONFIG_DIR
+from robust_ac.trainer import train
+
+TINY_AC = ["algo.critic_steps=2", "algo.td_batch=8", "algo.pairs=8", "iterations=2",
+           "log_every=2", "progress=false", "eval.episodes=4", "eval.rollouts=2",
+           "eval.starts=4", "eval.candidates=4", "eval.max_steps=50"]
+
+
+def _train(tmp_path: Path, *overrides: str) -> Path:
+    with initialize_config_dir(config_dir=CONFIG_DIR, version_base="1.3"):
+        cfg = compose("config", overrides=[*TINY_AC, *overrides])
+    train(cfg, tmp_path)
+    return tmp_path
+
+
+@pytest.mark.parametrize("overrides", [["env=cartpole"], ["env=acrobot"],
+                                       ["env=taxi"], ["env=taxi", "env.observation=features"]],
+                         ids=["cartpole", "acrobot", "taxi-index", "taxi-features"])
+def test_saved_policy_runs_on_gymnasiums_own_env(tmp_path: Path, overrides: list[str]) -> None:
+    run = _train(tmp_path, *overrides)
+    policy = load_policy(run)
+    env = gym.make(policy.env_id)
+    obs, _ = env.reset(seed=0)
+    total, steps = 0.0, 0
+    for _ in range(30):
+        action, state = policy.predict(obs, deterministic=True)
+        assert state is None and env.action_space.contains(action)
+        obs, reward, terminated, truncated, _ = env.step(action)
+        total, steps = total + float(reward), steps + 1
+        if terminated or truncated:
+            obs, _ = env.reset()
+    batch = np.stack([env.observation_space.sample() for _ in range(5)])
+    actions, _ = policy.predict(batch, deterministic=True)
+    assert actions.shape == (5,)
+    probs = policy.action_probs(batch)
+    assert probs.shape == (5, env.action_space.n) and np.allclose(probs.sum(-1), 1.0)
+    assert (actions == probs.argmax(-1)).all()
+
+
+def test_loaded_policy_equals_the_trained_one(tmp_path: Path) -> None:
+    """Same probabilities as the trainer's own policy table (Taxi, index observations)."""
+    run = _train(tmp_path, "env=taxi")
+    table = np.load(run / "policy.npy")
+    policy = load_policy(run)
+    assert np.allclose(policy.action_probs(np.arange(500)), table, atol=1e-12)
+    draws = [policy.predict(7, deterministic=False)[0] for _ in range(200)]
+    assert set(np.unique(draws)) <= set(range(6))
+
+
+def test_a_dir_without_a_policy_is_a_clear_error(tmp_path: Path) -> None:
+    with pytest.raises(FileNotFoundError, match="no saved policy"):
+        load_policy(tmp_path)
+
+
+def test_cartpole_state_dict_round_trip(tmp_path: Path) -> None:
+    run = _train(tmp_path, "env=cartpole")
+    payload = torch.load(run / "policy.pt", weights_only=False)
+    assert payload["env_id"] == "CartPole-v1" and payload["spec"]["hidden"] == [64, 64]
