@@ -22,7 +22,8 @@ trained through ``env=npz env.path=...``.
 
 Every run goes through ``robust_ac.trainer.train`` with a composed config (as ``train.py``),
 one torch thread each, into ``<out>/runs/<key>/``; a run with a ``summary.json`` is not run
-again, so an interrupted study continues where it stopped. Outputs: ``<out>/results.md`` and
+again, so an interrupted study continues where it stopped (``<out>/provenance.txt`` keeps
+the commit and the defaults of the first call). Outputs: ``<out>/results.md`` and
 ``<out>/results.json``; ``--docs`` also rewrites the study's generated block at the end of
 ``docs/results.md``.
 """
@@ -489,8 +490,11 @@ def main(argv: list[str] | None = None) -> int:
         jobs += target_jobs(envs, budget)
     if args.part in ("all", "robustness"):
         jobs += suite_jobs(suite, budget, out)
+    stamp = out / "provenance.txt"  # where the runs were made (kept for later aggregations)
+    if not stamp.exists():
+        stamp.write_text(provenance() + "\n")
     res = run_all(jobs, out, args.jobs)
-    parts: dict[str, str] = {"provenance": provenance(), "jobs": str(args.jobs)}
+    parts: dict[str, str] = {"provenance": stamp.read_text().strip(), "jobs": str(args.jobs)}
     data: dict[str, Any] = {}
     if args.part in ("all", "targets"):
         parts["targets"], data["targets"] = targets_table(envs, budget, res)
