@@ -24,8 +24,8 @@ and rewrites the generated block of ``docs/results.md``.
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
-import math
 import os
 import shutil
 import subprocess
@@ -33,53 +33,35 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from types import ModuleType
 from typing import Any
 
+from robust_ac.paper_eval import estimate_runs
+from robust_ac.plotting import failed_dirs, load_runs
+
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "src"))
 
-from robust_ac.plotting import (  # noqa: E402
-    FigureSpec,
-    compute_paper_bands,
-    failed_dirs,
-    final_rows,
-    load_runs,
-    markdown_table,
-    paper_targets,
-    plot_figure,
-)
 
-GARNET = ("paper", "random")  # env.reward variants of every Garnet figure
-PG = {"rpg": "robust PG (Alg. 1)", "pg": "vanilla PG"}
-AC = {"robust_ac": "robust AC (Alg. 4)", "ac": "vanilla AC"}
-INSTANCES = {"seeds_note": "Garnet instances", "xscale": "symlog",
-             "seeds_caption": "env.seed = seed: PG is deterministic given the MDP"}
+def _local_package(name: str) -> ModuleType:
+    """The package ``scripts/<name>/`` next to this file, imported by path (no ``sys.path``
+    edit: this folder is on it only when the script is run, not when it is imported)."""
+    if name in sys.modules:
+        return sys.modules[name]
+    init = Path(__file__).resolve().parent / name / "__init__.py"
+    spec = importlib.util.spec_from_file_location(name, init,
+                                                  submodule_search_locations=[str(init.parent)])
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module  # its submodules and dataclasses look it up there
+    spec.loader.exec_module(module)
+    return module
 
-FIGURES: dict[str, FigureSpec] = {s.name: s for s in [
-    FigureSpec("fig1", "Fig. 1: robust vs vanilla PG on Garnet G(12,6)", (0.0, 0.1, 0.15, 0.25),
-               PG, variants=GARNET, **INSTANCES),
-    FigureSpec("fig2", "Fig. 2: robust vs vanilla PG on Garnet G(20,10)", (0.2, 0.25), PG,
-               variants=GARNET, **INSTANCES),
-    FigureSpec("fig3", "Fig. 3: robust vs vanilla PG on Taxi", (0.1, 0.15), PG,
-               kind="taxi_pg", seeds_note="seed", xscale="symlog",
-               seeds_caption="PG is deterministic on the one Taxi MDP"),
-    FigureSpec("fig4", "Fig. 4: smoothed robust PG (Alg. 2) on Garnet G(12,6)", (0.1, 0.15),
-               {1.0: "σ = 1", 10.0: "σ = 10", 100.0: "σ = 100", math.inf: "σ = ∞ (rpg)"},
-               series_key="sigma", variants=GARNET, **INSTANCES),
-    FigureSpec("fig5", "Fig. 5: robust vs vanilla actor-critic on Garnet G(30,20), MLP policy",
-               (0.15, 0.2), AC, variants=GARNET, kind="ac"),
-    FigureSpec("fig6", "Fig. 6: robust actor-critic vs RARL on Taxi", (0.1, 0.15),
-               {"robust_ac": "robust AC (Alg. 4)", "rarl": "RARL (Pinto et al. 2017)"},
-               kind="taxi_ac"),
-    FigureSpec("fig7", "Fig. 7 (appendix): robust vs vanilla PG on Garnet G(12,6)",
-               (0.12, 0.15, 0.2, 0.25), PG, variants=GARNET, **INSTANCES),
-    FigureSpec("fig8", "Fig. 8 (appendix): robust vs vanilla PG on Garnet G(20,10)", (0.1, 0.2),
-               PG, variants=GARNET, **INSTANCES),
-    FigureSpec("fig9", "Fig. 9 (appendix): robust vs vanilla AC on Garnet G(40,15), MLP policy",
-               (0.15, 0.2), AC, variants=GARNET, kind="ac"),
-    FigureSpec("fig10", "Fig. 10 (appendix): robust vs vanilla AC on Garnet G(30,10), direct "
-               "policy", (0.15, 0.2), AC, variants=GARNET, kind="ac"),
-]}
+
+reproduction = _local_package("reproduction")
+FigureSpec = reproduction.FigureSpec
+load_figures = reproduction.load_figures
+final_rows, markdown_table = reproduction.final_rows, reproduction.markdown_table
+paper_targets, plot_figure = reproduction.paper_targets, reproduction.plot_figure
 
 
 @dataclass(frozen=True)
@@ -89,13 +71,16 @@ class Budget:
 
 
 # The full budget is the experiment configs' own (seeds and iterations sized for a 2-core
-# machine; docs/results.md states the wall-clock); --quick is a smoke run.
-BUDGETS = {
-    "full": {"pg": Budget(None, None), "taxi_pg": Budget(None, None),
-             "ac": Budget(None, None), "taxi_ac": Budget(None, None)},
-    "quick": {"pg": Budget(2, 30), "taxi_pg": Budget(1, 10), "ac": Budget(2, 10),
-              "taxi_ac": Budget(2, 4)},
-}
+# machine; docs/results.md states the wall-clock); --quick is a smoke run, by the figure's
+# kind (FigureSpec.kind: exact PG or actor-critic, on a Garnet or on Taxi).
+FULL = Budget(None, None)
+QUICK = {"pg": Budget(2, 30), "taxi_pg": Budget(1, 10), "ac": Budget(2, 10),
+         "taxi_ac": Budget(2, 4)}
+
+
+def budget(spec: FigureSpec, quick: bool) -> Budget:
+    """The budget of one figure's sweeps (``--quick``: a few seeds and iterations)."""
+    return QUICK.get(spec.kind, Budget(1, 4)) if quick else FULL
 
 
 def _variant_dir(out: Path, spec: FigureSpec, variant: str | None) -> Path:
@@ -104,15 +89,6 @@ def _variant_dir(out: Path, spec: FigureSpec, variant: str | None) -> Path:
 
 def _png_name(spec: FigureSpec, variant: str | None) -> str:
     return f"{spec.name}{'_' + variant if variant and variant != 'paper' else ''}.png"
-
-
-def missing_algorithms(spec: FigureSpec) -> list[str]:
-    """The figure's algorithms that are not registered (their code is not there yet)."""
-    from robust_ac.algos import ALGORITHMS
-
-    if spec.series_key != "algo.name":
-        return []
-    return [a for a in spec.series if a not in ALGORITHMS]
 
 
 LAUNCHERS = ("joblib", "basic", "submitit_local", "slurm", "ray")
@@ -178,7 +154,7 @@ def process(spec: FigureSpec, variant: str | None, sweep_dir: Path, out: Path,
     runs = load_runs(sweep_dir)
     t0 = time.perf_counter()
     targets = paper_targets(spec, runs) if paper_repeats > 0 else []
-    paper = compute_paper_bands(targets, paper_samples, paper_repeats, n_jobs=jobs)
+    paper = estimate_runs(targets, paper_samples, paper_repeats, n_jobs=jobs)
     paper_wall = time.perf_counter() - t0
     timing = sweep_dir / "paper_eval.json"  # the first (uncached) computation's wall-clock
     if plot_only and timing.exists():
@@ -194,11 +170,12 @@ def process(spec: FigureSpec, variant: str | None, sweep_dir: Path, out: Path,
             "paper_eval_wall_s": paper_wall, "failed": [str(p) for p in failed_dirs(sweep_dir)],
             "n_runs": len(runs),
             "seeds": len({r.get("seed") for r in runs}),
-            "iterations": sorted({r.summary["iterations"] for r in runs if r.finished})}
+            "iterations": sorted({r.result["iterations"] for r in runs if r.finished})}
 
 
-def render_markdown(results: list[dict[str, Any]], img_prefix: str, mode: str,
-                    total_wall: float | None, paper_samples: int, paper_repeats: int) -> str:
+def render_markdown(results: list[dict[str, Any]], figures: dict[str, FigureSpec],
+                    img_prefix: str, mode: str, total_wall: float | None, paper_samples: int,
+                    paper_repeats: int) -> str:
     """The tables of every figure variant, with image links relative to ``img_prefix``."""
     lines = [f"Mode: **{mode}**. Paper's band: {paper_repeats} Alg. 5 estimates x "
              f"{paper_samples} samples around the seed-0 run.\n"]
@@ -210,13 +187,10 @@ def render_markdown(results: list[dict[str, Any]], img_prefix: str, mode: str,
     lines.append(f"Sum over the figures below: sweeps {sweeps / 60:.1f} min, Alg. 5 estimates "
                  f"{paper / 60:.1f} min (wall-clock, {os.cpu_count()} cores).\n")
     for res in results:
-        spec = FIGURES[res["figure"]]
+        spec = figures[res["figure"]]
         variant = res["variant"]
         name = f"{spec.title}" + (f" — env.reward={variant}" if variant else "")
         lines.append(f"### {name}\n")
-        if res.get("skipped"):
-            lines.append(f"Skipped: {res['skipped']}\n")
-            continue
         lines.append(f"![{spec.name}]({img_prefix}{Path(res['png']).name})\n")
         wall = res["sweep_wall_s"]
         iters = "/".join(str(i) for i in res["iterations"]) or "?"
@@ -275,15 +249,17 @@ def main(argv: list[str] | None = None) -> int:
                     help="update docs/figures and docs/results.md (default: full 'all' runs)")
     ap.add_argument("--list", action="store_true", help="list the figures and exit")
     args = ap.parse_args(argv)
+    figures = load_figures()
     if args.list or not args.figures:
-        for spec in FIGURES.values():
+        for spec in figures.values():
             print(f"{spec.name:6s} {spec.title}  R={list(spec.panels)}  "
+                  f"series={list(spec.series)}  seeds={len(spec.seeds)}  "
                   f"variants={[v or 'default' for v in spec.variants]}")
         return 0
-    names = list(FIGURES) if "all" in args.figures else args.figures
-    unknown = [n for n in names if n not in FIGURES]
+    names = list(figures) if "all" in args.figures else args.figures
+    unknown = [n for n in names if n not in figures]
     if unknown:
-        ap.error(f"unknown figure(s) {unknown}; choose from {list(FIGURES)} or all")
+        ap.error(f"unknown figure(s) {unknown}; choose from {list(figures)} or all")
     mode = "quick" if args.quick else "full"
     out = (args.out or ROOT / "runs" / ("reproduce_quick" if args.quick else "reproduce"))
     out = out.resolve()
@@ -295,21 +271,14 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     results = []
     for name in names:
-        spec = FIGURES[name]
-        budget = BUDGETS[mode][spec.kind]
-        missing = missing_algorithms(spec)
+        spec = figures[name]
         for variant in spec.variants:
             if wanted is not None and variant is not None and variant not in wanted:
                 continue
-            if missing:
-                print(f"[{name}] skipped: algorithm(s) {missing} not registered", flush=True)
-                results.append({"figure": name, "variant": variant,
-                                "skipped": f"algorithm(s) {missing} not available"})
-                continue
             sweep_dir = _variant_dir(out, spec, variant)
             if not args.plot_only:
-                run_sweep(spec, variant, sweep_dir, budget, args.jobs, args.launcher,
-                          sys.stdout)
+                run_sweep(spec, variant, sweep_dir, budget(spec, args.quick), args.jobs,
+                          args.launcher, sys.stdout)
             if not sweep_dir.exists():
                 print(f"[{name}] no sweep in {sweep_dir}", flush=True)
                 continue
@@ -320,8 +289,9 @@ def main(argv: list[str] | None = None) -> int:
     (out / "results.json").write_text(json.dumps(
         {"mode": mode, "total_wall_s": None if args.plot_only else total,
          "results": results}, indent=2, default=float) + "\n")
-    md = render_markdown(results, "figures/", mode, None if args.plot_only else total,
-                         args.paper_samples, args.paper_repeats)
+    md = render_markdown(results, figures, "figures/", mode,
+                         None if args.plot_only else total, args.paper_samples,
+                         args.paper_repeats)
     (out / "results.md").write_text(md + "\n")
     if docs:
         update_docs(md, results)

@@ -9,6 +9,7 @@ import subprocess
 import sys
 from collections.abc import Callable
 from pathlib import Path
+from types import ModuleType
 
 import numpy as np
 import pytest
@@ -18,30 +19,27 @@ from hydra import compose, initialize_config_dir
 from robust_ac import TabularMDP
 from robust_ac.cli import CONFIG_DIR
 from robust_ac.mdp import robust_objective
-from robust_ac.paper_eval import PolicyLog, load_policies, paper_estimates
-from robust_ac.plotting import (
-    FigureSpec,
-    compute_paper_bands,
-    failed_dirs,
-    final_rows,
-    is_png,
-    load_runs,
-    markdown_table,
-    paper_targets,
-    plot_figure,
-    select,
-)
+from robust_ac.paper_eval import PolicyLog, estimate_runs, load_policies, paper_estimates
+from robust_ac.plotting import failed_dirs, is_png, load_runs, select
 from robust_ac.trainer import train
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _load_reproduce():
+def _load_reproduce() -> ModuleType:
+    """``scripts/reproduce.py`` as a module (it imports ``scripts/reproduction`` by path)."""
+    if "reproduce" in sys.modules:
+        return sys.modules["reproduce"]
     spec = importlib.util.spec_from_file_location("reproduce", ROOT / "scripts/reproduce.py")
+    assert spec is not None and spec.loader is not None
     module = importlib.util.module_from_spec(spec)
     sys.modules["reproduce"] = module  # dataclasses look their module up there
     spec.loader.exec_module(module)
     return module
+
+
+rep = _load_reproduce()
+reproduction = rep.reproduction
 
 
 # ---------------------------------------------------------------- Alg. 5 (paper_eval)
@@ -87,7 +85,7 @@ def test_policy_log_saves_and_resumes(tmp_path: Path) -> None:
 
 # ---------------------------------------------------------------- collecting and plotting
 
-SPEC = FigureSpec("tiny", "tiny G(4,2)", (0.1, 0.2), {"rpg": "robust PG", "pg": "PG"},
+SPEC = reproduction.FigureSpec("tiny", "tiny G(4,2)", (0.1, 0.2), {"rpg": "robust PG", "pg": "PG"},
                   seeds_note="Garnet instances")
 
 
@@ -119,22 +117,22 @@ def test_collect_plot_and_tabulate_a_tiny_sweep(tmp_path: Path) -> None:
     assert [r.get("seed") for r in group] == [0, 1]
     assert group[0].iterations.tolist() == [0, 5, 10, 15, 20]
 
-    targets = paper_targets(SPEC, runs)
+    targets = reproduction.paper_targets(SPEC, runs)
     assert len(targets) == 4 and all(p.name.endswith("_s0") for p in targets)
-    paper = compute_paper_bands(targets, samples=20, repeats=5)
+    paper = estimate_runs(targets, samples=20, repeats=5)
     it, est = paper[targets[0]]
     assert it.tolist() == [0, 5, 10, 15, 20] and est.shape == (5, 5)
     assert (targets[0] / "paper_eval.npz").exists()  # cached
 
-    png = plot_figure(SPEC, runs, tmp_path / "fig" / "tiny.png", paper, variant="random",
-                      samples=20, repeats=5)
+    png = reproduction.plot_figure(SPEC, runs, tmp_path / "fig" / "tiny.png", paper,
+                                   variant="random", samples=20, repeats=5)
     assert is_png(png)
     import matplotlib.image
 
     image = matplotlib.image.imread(png)
     assert image.ndim == 3 and image.shape[0] > 100 and image.shape[1] > 100
 
-    rows = final_rows(SPEC, runs, paper)
+    rows = reproduction.final_rows(SPEC, runs, paper)
     assert len(rows) == 4
     for row in rows:
         for key in ("J_median", "J_p5", "J_p95", "J_star_median", "score_median",
@@ -142,27 +140,73 @@ def test_collect_plot_and_tabulate_a_tiny_sweep(tmp_path: Path) -> None:
             assert math.isfinite(row[key]), (key, row)
         assert row["J_p5"] <= row["J_median"] <= row["J_p95"]
         assert row["J_median"] <= row["J_star_median"] + 1e-9
-    table = markdown_table(rows)
+    table = reproduction.markdown_table(rows)
     assert table.count("\n") == 2 + 4 and "robust PG" in table
 
 
 def test_reproduce_registry_and_docs_block(tmp_path: Path) -> None:
-    rep = _load_reproduce()
-    assert set(rep.FIGURES) == {f"fig{i}" for i in range(1, 11)}
-    experiments = {p.stem for p in (ROOT / "configs" / "experiment").glob("*.yaml")}
-    assert {s.config_name for s in rep.FIGURES.values()} <= experiments
-    for spec in rep.FIGURES.values():
-        assert rep.missing_algorithms(spec) == [], spec.name
-    cmd = rep.sweep_command(rep.FIGURES["fig1"], "random", tmp_path, rep.Budget(2, 30), 2,
+    figures = reproduction.load_figures()
+    assert list(figures) == [f"fig{i}" for i in range(1, 11)]
+    experiments = {p.stem for p in (ROOT / "configs" / "experiment").glob("fig*.yaml")}
+    assert {s.config_name for s in figures.values()} == experiments  # every config captioned
+    cmd = rep.sweep_command(figures["fig1"], "random", tmp_path, rep.Budget(2, 30), 2,
                             "joblib")
     assert "+experiment=fig1" in cmd and "seed=range(0,2)" in cmd
     assert "hydra/launcher=joblib" in cmd and "env.reward=random" in cmd
+    assert rep.budget(figures["fig6"], quick=True) == rep.Budget(2, 4)
+    assert rep.budget(figures["fig6"], quick=False) == rep.Budget(None, None)
     doc = tmp_path / "results.md"
     doc.write_text(f"# Results\nintro\n{rep.BEGIN}\nold\n{rep.END}\noutro\n")
     rep.update_docs("NEW TABLES", [], docs_dir=tmp_path)
     text = doc.read_text()
     assert "NEW TABLES" in text and "old" not in text
     assert text.startswith("# Results\nintro\n") and text.endswith("outro\n")
+
+
+def test_figure_grids_come_from_the_experiment_configs() -> None:
+    figures = reproduction.load_figures()
+    fig1, fig3, fig4, fig6 = (figures[f] for f in ("fig1", "fig3", "fig4", "fig6"))
+    assert list(fig1.panels) == [0.0, 0.1, 0.15, 0.25] and list(fig1.seeds) == list(range(10))
+    assert list(fig1.series) == ["rpg", "pg"] and fig1.series_key == "algo.name"
+    assert fig1.title == "Fig. 1: robust vs vanilla PG on Garnet G(12,6)"
+    assert fig1.variants == ("paper", "random") and fig1.kind == "pg"
+    assert fig1.seeds_note == "Garnet instances" and fig1.xscale == "symlog"
+    assert fig3.variants == (None,) and list(fig3.seeds) == [0] and fig3.kind == "taxi_pg"
+    assert fig4.series_key == "sigma" and list(fig4.series) == [1, 10, 100, math.inf]
+    assert fig4.series[math.inf] == "σ = ∞ (rpg)"
+    assert list(fig6.series) == ["robust_ac", "rarl"] and fig6.kind == "taxi_ac"
+    assert fig6.seeds_note == "training seeds" and fig6.xscale == "linear"
+    assert figures["fig10"].title.endswith("Garnet G(30,10), direct policy")
+
+
+def test_a_changed_experiment_config_changes_the_figure(tmp_path: Path) -> None:
+    """The grid is read, not repeated: edit fig1.yaml and the figure follows."""
+    import shutil
+
+    configs = tmp_path / "configs"
+    shutil.copytree(ROOT / "configs", configs)
+    fig1 = configs / "experiment" / "fig1.yaml"
+    text = fig1.read_text().replace("R: 0.0,0.1,0.15,0.25", "R: 0.05,0.3")
+    fig1.write_text(text.replace("seed: range(0,10)", "seed: range(0,3)")
+                    .replace("n_states: 12", "n_states: 7"))
+    spec = reproduction.figure_spec("fig1", reproduction.CAPTIONS["fig1"], configs)
+    assert list(spec.panels) == [0.05, 0.3] and list(spec.seeds) == [0, 1, 2]
+    assert spec.title == "Fig. 1: robust vs vanilla PG on Garnet G(7,6)"
+    fig1.write_text(text.replace("algo: rpg,pg", "algo: rpg,pg\n      sigma: 1,10"))
+    with pytest.raises(ValueError, match="one series"):
+        reproduction.figure_spec("fig1", reproduction.CAPTIONS["fig1"], configs)
+
+
+def test_reproduction_scripts_do_not_touch_sys_path() -> None:
+    import ast
+
+    paths = [ROOT / "scripts" / "reproduce.py", ROOT / "scripts" / "bench_taxi_vs_sb3.py",
+             *(ROOT / "scripts" / "reproduction").glob("*.py")]
+    for path in paths:
+        tree = ast.parse(path.read_text())
+        assert not [n for n in ast.walk(tree) if isinstance(n, ast.Attribute)
+                    and n.attr == "path" and isinstance(n.value, ast.Name)
+                    and n.value.id == "sys"], path
 
 
 def test_a_failing_job_does_not_lose_the_sweep_with_joblib(tmp_path: Path) -> None:

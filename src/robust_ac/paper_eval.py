@@ -27,10 +27,12 @@ tensor ops only (one Python loop over the ``samples`` time steps).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 import torch
+import yaml
 from torch import Tensor
 
 from robust_ac.envs.simulator import BatchedSimulator
@@ -139,3 +141,45 @@ def load_policies(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     """``(iterations (L,), policies (L, n, A))`` from a run's ``policies.npz``."""
     with np.load(Path(path)) as data:
         return data["iterations"], data["policies"]
+
+
+PAPER_CACHE = "paper_eval.npz"
+
+
+def estimate_run(run_dir: str | Path, samples: int = PAPER_SAMPLES,
+                 repeats: int = PAPER_REPEATS, seed: int = 0,
+                 sigma: float = math.inf) -> tuple[np.ndarray, np.ndarray]:
+    """``(iterations (L,), estimates (L, repeats))``: Alg. 5 estimates of J for the policy
+    saved at every log step of a run (``save_policies=true``), at the run's R, on its
+    ``mdp.npz``; cached in the run dir as ``paper_eval.npz``."""
+    from robust_ac.plotting import load_mdp
+
+    run_dir = Path(run_dir)
+    cache = run_dir / PAPER_CACHE
+    if cache.exists():
+        with np.load(cache) as d:
+            if (int(d["samples"]), int(d["repeats"]), int(d["seed"])) == (samples, repeats,
+                                                                         seed):
+                return d["iterations"], d["estimates"]
+    torch.set_num_threads(1)
+    iters, policies = load_policies(run_dir / POLICIES_FILE)
+    config = yaml.safe_load((run_dir / "config.yaml").read_text())
+    est = paper_estimates(load_mdp(run_dir), torch.as_tensor(policies), float(config["R"]),
+                          sigma=sigma, samples=samples, repeats=repeats, seed=seed).numpy()
+    np.savez(cache, iterations=iters, estimates=est, samples=samples, repeats=repeats,
+             seed=seed)
+    return iters, est
+
+
+def estimate_runs(run_dirs: Sequence[Path], samples: int = PAPER_SAMPLES,
+                  repeats: int = PAPER_REPEATS, n_jobs: int = 1
+                  ) -> dict[Path, tuple[np.ndarray, np.ndarray]]:
+    """``estimate_run`` for every run dir, in ``n_jobs`` processes (joblib)."""
+    if n_jobs > 1 and len(run_dirs) > 1:
+        from joblib import Parallel, delayed
+
+        results = Parallel(n_jobs=n_jobs)(
+            delayed(estimate_run)(d, samples, repeats) for d in run_dirs)
+    else:
+        results = [estimate_run(d, samples, repeats) for d in run_dirs]
+    return dict(zip(run_dirs, results, strict=True))
