@@ -11,13 +11,13 @@ train_R: ${R}         # ac: 0.0 (vanilla trains against the nominal model)
 train_sigma: inf      # srac: ${sigma}
 optimizer: adam       # sgd (the paper's step) | adam; sgd stalls on G(30,20) with the MLP actor
 critic_optimizer: null  # null: the same as optimizer
-actor_lr: 0.01
-critic_lr: 0.01
+actor_lr: ${env.actor_lr}    # the env family's Adam step sizes (configs/env/*.yaml)
+critic_lr: ${env.critic_lr}
 critic_steps: 30      # T_c robust TD updates per iteration (the paper runs Alg. 3 30 times)
 td_batch: 256         # transitions per TD update (persistent chains); 1: the paper's sequential TD
-pairs: 512            # M trajectory pairs per actor step (cheap: all advance as one batch)
+pairs: ${env.pairs}   # M trajectory pairs per actor step (the env family's; all advance as one batch)
 mu: uniform           # s_0 ~ mu for B (optimisation measure, paper §3); rho: Alg. 4 literally
-td_restart: 0.02      # per-step chance a TD chain restarts (from mu; from the worst-state memory on non-tabular envs); 0: Alg. 3
+td_restart: ${env.td_restart}  # per-step chance a TD chain restarts: from mu on tabular envs (exploring starts), from the worst-state memory elsewhere; 0: Alg. 3
 worst_over: auto      # auto: all states on a tabular env (Alg. 3), the worst-state memory elsewhere | all | batch | memory
 memory_size: 1024     # capacity of the worst-state memory (an optimistic adversary: W is a subset of S)
 max_horizon: 10000    # cap on the geometric horizon T (a safety net)

@@ -4,5 +4,9 @@ name: FrozenLake-v1 # the gymnasium id
 gamma: 0.9        # the paper does not state its discount; 0.9 is this project's choice
 policy_hidden: [15]   # the paper's actor sizes
 critic_hidden: [20]
+actor_lr: 0.01        # the actor-critic's Adam steps and actor batch for the paper's envs:
+critic_lr: 0.01       # measured on the paper's Garnets (docs/results.md), not tuned per env
+pairs: 512
+td_restart: 0.02      # exploring starts of the TD chains from the uniform mu (measured on the paper's envs)
 observation: index    # index: the state (one-hot in the networks) | features: the env's own
 kwargs: {}            # keyword arguments of gymnasium.make

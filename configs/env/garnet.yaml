@@ -4,6 +4,10 @@ name: garnet        # garnet
 gamma: 0.9        # the paper does not state its discount; 0.9 is this project's choice
 policy_hidden: [15]   # the paper's actor: one hidden layer of 15
 critic_hidden: [20]   # the paper's critic: one hidden layer of 20
+actor_lr: 0.01        # the actor-critic's Adam steps and actor batch for the paper's envs:
+critic_lr: 0.01       # measured on the paper's Garnets (docs/results.md), not tuned per env
+pairs: 512
+td_restart: 0.02      # exploring starts of the TD chains from the uniform mu (measured on the paper's envs)
 n_states: 12
 n_actions: 6
 branching: null   # null: dense kernels, as the paper; k: k random successors per (s, a)

@@ -9,3 +9,7 @@ path: mdp.npz    # the file (relative to the working directory): by default a ru
 gamma: ${npz_gamma:0.9}  # the file's gamma; 0.9 where it has none
 policy_hidden: [15]   # the paper's actor sizes
 critic_hidden: [20]
+actor_lr: 0.01        # the actor-critic's Adam steps and actor batch for the paper's envs:
+critic_lr: 0.01       # measured on the paper's Garnets (docs/results.md), not tuned per env
+pairs: 512
+td_restart: 0.02      # exploring starts of the TD chains from the uniform mu (measured on the paper's envs)

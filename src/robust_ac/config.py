@@ -66,9 +66,17 @@ class EnvConfig:
     gamma: float = MISSING  # the env's discount (the top-level ``gamma`` defaults to it)
     policy_hidden: list[int] = MISSING  # network sizes for this env (model/mlp.yaml reads them)
     critic_hidden: list[int] = MISSING
+    actor_lr: float = MISSING  # the actor-critic's step sizes and actor batch for this env
+    critic_lr: float = MISSING  # family (algo/robust_ac.yaml reads them)
+    pairs: int = MISSING
+    td_restart: float = MISSING  # exploring starts of the TD chains (tabular envs: from mu)
 
     def check(self) -> None:
         check_unit("env.gamma", self.gamma)
+        for key in ("actor_lr", "critic_lr", "pairs"):
+            check_positive(f"env.{key}", getattr(self, key))
+        check(_number(self.td_restart) and 0.0 <= self.td_restart <= 1.0, "env.td_restart",
+              self.td_restart, "a probability in [0, 1]")
         for key in ("policy_hidden", "critic_hidden"):
             sizes = list(getattr(self, key))
             check(all(isinstance(h, int) and h > 0 for h in sizes), f"env.{key}", sizes,
