@@ -168,7 +168,99 @@ def _prepare(cfg: Any, out_dir: Path) -> tuple[DictConfig, Run]:
     return cfg, run
 
 
-def train(cfg: Any, out_dir: str | Path) -> dict[str, Any]:  # noqa: C901
+class _Run:
+    """One training run in ``out_dir``: its files (config, logs, checkpoints) and its loop."""
+
+    def __init__(self, cfg: DictConfig, run: Run, out_dir: Path) -> None:
+        self.cfg, self.run, self.out_dir = cfg, run, out_dir
+        self.algo, self.evaluator = run.algorithm, run.evaluator
+        self.iterations = int(cfg.iterations if cfg.iterations is not None
+                              else cfg.algo.iterations)
+        self.ckpt_path = out_dir / CHECKPOINT
+        resuming = cfg.resume is not None
+        out_dir.mkdir(parents=True, exist_ok=True)
+        self.start, self.wall_before = 0, 0.0
+        if resuming:
+            state = load_checkpoint(self.ckpt_path)
+            self.algo.load_state_dict(state["algorithm"])
+            set_rng_state(state["rng"], run.generator)
+            self.start, self.wall_before = int(state["iteration"]), float(state["wall_s"])
+            _truncate_csv(out_dir / "metrics.csv", self.start)
+        else:
+            (out_dir / "config.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))
+        self.logger = RunLogger(out_dir, resume_from=self.start if resuming else None)
+        if not resuming:
+            self.logger.hparams(_flatten(OmegaConf.to_container(cfg, resolve=True)))
+        # save_policies: the policy at every log step, for the paper's Alg. 5 estimate of J
+        self.policy_log = (PolicyLog(out_dir, self.start if resuming else None)
+                           if cfg.save_policies else None)
+        self.last_eval: dict[str, float] = {}
+
+    def checkpoint(self, t: int, wall: float) -> None:
+        save_checkpoint(self.ckpt_path, {
+            "iteration": t, "wall_s": wall, "rng": rng_state(self.run.generator),
+            "algorithm": self.algo.state_dict(),
+            "config": OmegaConf.to_container(self.cfg, resolve=True)})
+        if self.policy_log is not None:
+            self.policy_log.save()
+
+    def evaluate_and_log(self, step: int, metrics: dict[str, float], t: int) -> None:
+        self.last_eval = self.evaluator(self.algo)
+        _check_finite(self.last_eval, self.algo, t)
+        self.logger.log(step, {**self.last_eval, **metrics})
+        if self.policy_log is not None:
+            self.policy_log.add(step, self.algo.policy_matrix())
+
+    def loop(self) -> float:
+        """Iterations ``start..iterations``; returns the training wall time (all sessions)."""
+        cfg, iterations = self.cfg, self.iterations
+        if self.start == 0:
+            self.evaluate_and_log(0, {}, 0)
+        t0 = time.perf_counter()
+        bar = tqdm(total=iterations, initial=self.start, disable=not cfg.progress,
+                   dynamic_ncols=True, desc=f"{cfg.algo.name} {cfg.env.name} R={cfg.R}")
+        try:
+            with _stop_on_signals() as stop:
+                t_last_log, it_last_log = time.perf_counter(), self.start
+                for t in range(self.start, iterations):
+                    metrics = self.algo.update(t)
+                    _check_finite(metrics, self.algo, t)
+                    done = t + 1
+                    bar.update(1)
+                    if done % cfg.log_every == 0 or done == iterations:
+                        now = time.perf_counter()
+                        metrics["charts/iterations_per_s"] = (done - it_last_log) / max(
+                            now - t_last_log, 1e-9)
+                        t_last_log, it_last_log = now, done
+                        self.evaluate_and_log(done, metrics, t)
+                        bar.set_postfix(
+                            worst_case_J=f"{self.last_eval['robust/worst_case_J']:.4f}")
+                    if (cfg.checkpoint_every and done % cfg.checkpoint_every == 0) or (
+                            stop and done < iterations):
+                        self.checkpoint(done, self.wall_before + time.perf_counter() - t0)
+                    if stop and done < iterations:
+                        raise TrainingInterrupted(
+                            f"stopped by signal {stop['signal']} after iteration {done}; "
+                            f"resume with: python train.py resume={self.out_dir}")
+        finally:
+            bar.close()
+            self.logger.close()
+        return self.wall_before + time.perf_counter() - t0
+
+    def finish(self, wall: float) -> dict[str, Any]:
+        """The final checkpoint, policy files and summary.json."""
+        cfg = self.cfg
+        self.checkpoint(self.iterations, wall)
+        final = self.last_eval or self.evaluator(self.algo)
+        summary: dict[str, Any] = {
+            **self.evaluator.summary(final), "iterations": self.iterations, "wall_s": wall,
+            "algo": cfg.algo.name, "env": cfg.env.name, "R": float(cfg.R),
+            "train_R": float(cfg.algo.train_R), "seed": int(cfg.seed)}
+        _finish(self.out_dir, self.run, cfg, summary)
+        return summary
+
+
+def train(cfg: Any, out_dir: str | Path) -> dict[str, Any]:
     """Train ``cfg.algo`` on ``cfg.env``, evaluating at ``cfg.R``; return the summary.
 
     Continues from ``out_dir/checkpoint.pt`` when ``cfg.resume`` is set (``out_dir`` is then
@@ -180,80 +272,8 @@ def train(cfg: Any, out_dir: str | Path) -> dict[str, Any]:  # noqa: C901
     out_dir = Path(out_dir)
     if cfg.resume is not None and (out_dir / SUMMARY).exists():  # finished: nothing to do
         return json.loads((out_dir / SUMMARY).read_text())
-    cfg, run = _prepare(cfg, out_dir)
-    algo, evaluator, generator = run.algorithm, run.evaluator, run.generator
-    iterations = int(cfg.iterations if cfg.iterations is not None else cfg.algo.iterations)
-    resuming = cfg.resume is not None
-    out_dir.mkdir(parents=True, exist_ok=True)
-    ckpt_path = out_dir / CHECKPOINT
-    start, wall_before = 0, 0.0
-    if resuming:
-        state = load_checkpoint(ckpt_path)
-        algo.load_state_dict(state["algorithm"])
-        set_rng_state(state["rng"], generator)
-        start, wall_before = int(state["iteration"]), float(state["wall_s"])
-        _truncate_csv(out_dir / "metrics.csv", start)
-    else:
-        (out_dir / "config.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))
-    logger = RunLogger(out_dir, resume_from=start if resuming else None)
-    if not resuming:
-        logger.hparams(_flatten(OmegaConf.to_container(cfg, resolve=True)))
-    # save_policies: the policy at every log step, for the paper's Alg. 5 estimate of J
-    policy_log = PolicyLog(out_dir, start if resuming else None) if cfg.save_policies else None
-    if start == 0:
-        logger.log(0, evaluator(algo))
-        if policy_log is not None:
-            policy_log.add(0, algo.policy_matrix())
-
-    def checkpoint(t: int, wall: float) -> None:
-        save_checkpoint(ckpt_path, {"iteration": t, "wall_s": wall, "rng": rng_state(generator),
-                                    "algorithm": algo.state_dict(),
-                                    "config": OmegaConf.to_container(cfg, resolve=True)})
-        if policy_log is not None:
-            policy_log.save()
-
-    t0 = time.perf_counter()
-    last_eval: dict[str, float] = {}
-    bar = tqdm(total=iterations, initial=start, disable=not cfg.progress, dynamic_ncols=True,
-               desc=f"{cfg.algo.name} {cfg.env.name} R={cfg.R}")
-    try:
-        with _stop_on_signals() as stop:
-            t_last_log, it_last_log = time.perf_counter(), start
-            for t in range(start, iterations):
-                metrics = algo.update(t)
-                _check_finite(metrics, algo, t)
-                done = t + 1
-                bar.update(1)
-                if done % cfg.log_every == 0 or done == iterations:
-                    now = time.perf_counter()
-                    metrics["charts/iterations_per_s"] = (done - it_last_log) / max(
-                        now - t_last_log, 1e-9)
-                    t_last_log, it_last_log = now, done
-                    last_eval = evaluator(algo)
-                    _check_finite(last_eval, algo, t)
-                    logger.log(done, {**last_eval, **metrics})
-                    if policy_log is not None:
-                        policy_log.add(done, algo.policy_matrix())
-                    bar.set_postfix(worst_case_J=f"{last_eval['robust/worst_case_J']:.4f}")
-                if cfg.checkpoint_every and done % cfg.checkpoint_every == 0:
-                    checkpoint(done, wall_before + time.perf_counter() - t0)
-                if stop and done < iterations:
-                    checkpoint(done, wall_before + time.perf_counter() - t0)
-                    raise TrainingInterrupted(
-                        f"stopped by signal {stop['signal']} after iteration {done}; resume "
-                        f"with: python train.py resume={out_dir}")
-    finally:
-        bar.close()
-        logger.close()
-    wall = wall_before + time.perf_counter() - t0
-    checkpoint(iterations, wall)
-    final = last_eval or evaluator(algo)
-    summary: dict[str, Any] = {
-        **evaluator.summary(final), "iterations": iterations, "wall_s": wall,
-        "algo": cfg.algo.name, "env": cfg.env.name, "R": float(cfg.R),
-        "train_R": float(cfg.algo.train_R), "seed": int(cfg.seed)}
-    _finish(out_dir, run, cfg, summary)
-    return summary
+    session = _Run(*_prepare(cfg, out_dir), out_dir)
+    return session.finish(session.loop())
 
 
 def _flatten(d: Any, prefix: str = "") -> dict[str, Any]:
