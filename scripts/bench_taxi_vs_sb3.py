@@ -51,7 +51,9 @@ class Race:
 
     name: str
     seconds_to_target: float | None = None
-    train_seconds: float = 0.0
+    train_seconds: float = 0.0  # wall-clock
+    cpu_to_target: float | None = None
+    cpu_seconds: float = 0.0  # this process's CPU time (stable on a shared machine)
     best_score: float = float("-inf")
     steps: int = 0  # iterations (ours) or env timesteps (SB3) trained
     steps_to_target: int | None = None
@@ -63,8 +65,18 @@ class Race:
         self.best_score = max(self.best_score, score)
         if score >= target and self.seconds_to_target is None:
             self.seconds_to_target = self.train_seconds
+            self.cpu_to_target = self.cpu_seconds
             self.steps_to_target = self.steps
         return self.seconds_to_target is not None
+
+    def start(self) -> None:
+        """Start the clocks (training begins)."""
+        self._wall, self._cpu = time.perf_counter(), time.process_time()
+
+    def stop(self) -> None:
+        """Add the time since ``start`` to the training time."""
+        self.train_seconds += time.perf_counter() - self._wall
+        self.cpu_seconds += time.process_time() - self._cpu
 
 
 def taxi_config(R: float, seed: int, overrides: Sequence[str]) -> Any:
@@ -88,11 +100,11 @@ def run_ours(name: str, overrides: Sequence[str], R: float, target: float, cap_s
                 f"critic, {cfg.env.observation} obs)")
     race.record(evaluator(run.algorithm.tables()["policy"])["robust/normalized_score"], target)
     while race.train_seconds < cap_s:
-        start = time.perf_counter()
+        race.start()
         for _ in range(eval_every):
             run.algorithm.update(race.steps)
             race.steps += 1
-        race.train_seconds += time.perf_counter() - start
+        race.stop()
         score = evaluator(run.algorithm.tables()["policy"])["robust/normalized_score"]
         if race.record(score, target):
             break
@@ -122,13 +134,12 @@ def run_sb3(algo: str, mdp: TabularMDP, R: float, target: float, cap_s: float,
         def __init__(self) -> None:
             super().__init__()
             self.last_eval, self.stop = -eval_every, False
-            self.clock = time.perf_counter()
 
         def _on_training_start(self) -> None:
-            self.clock = time.perf_counter()
+            race.start()
 
         def _on_rollout_start(self) -> None:
-            race.train_seconds += time.perf_counter() - self.clock
+            race.stop()
             race.steps = self.num_timesteps
             if self.num_timesteps - self.last_eval >= eval_every:
                 self.last_eval = self.num_timesteps
@@ -139,7 +150,7 @@ def run_sb3(algo: str, mdp: TabularMDP, R: float, target: float, cap_s: float,
                 score = evaluator(probs.to(torch.float64).cpu())["robust/normalized_score"]
                 self.stop = race.record(score, target)
             self.stop = self.stop or race.train_seconds >= cap_s
-            self.clock = time.perf_counter()
+            race.start()
 
         def _on_step(self) -> bool:
             return not self.stop
@@ -157,21 +168,30 @@ def _reached(race: Race) -> str:
     return f"{race.seconds_to_target:.1f} s"
 
 
+def _ratio(ppo: Race, race: Race, cpu: bool) -> str:
+    mine = race.cpu_to_target if cpu else race.seconds_to_target
+    if race is ppo or not mine:
+        return "-"
+    theirs = ppo.cpu_to_target if cpu else ppo.seconds_to_target
+    if theirs is not None:
+        return f"{theirs / mine:.1f}x"
+    return f"> {(ppo.cpu_seconds if cpu else ppo.train_seconds) / mine:.1f}x (PPO capped)"
+
+
 def report(races: dict[str, Race], target: float) -> str:
-    """A markdown table: seconds to target, best score, and PPO's time over each learner's."""
+    """A markdown table: wall-clock and CPU seconds of training to the target, best score,
+    and PPO's time over each learner's (wall-clock, CPU)."""
     ppo = races.get("ppo")
-    lines = [f"| learner | training s to score {target:g} | steps to target | best score | "
-             "PPO s / learner s |", "|---|---|---|---|---|"]
+    lines = [f"| learner | training s to score {target:g} (wall) | CPU s | steps to target | "
+             "best score | PPO / learner (wall) | PPO / learner (CPU) |",
+             "|---|---|---|---|---|---|---|"]
     for race in races.values():
-        ratio = "-"
-        if ppo is not None and race is not ppo and race.seconds_to_target:
-            if ppo.seconds_to_target is not None:
-                ratio = f"{ppo.seconds_to_target / race.seconds_to_target:.1f}x"
-            else:
-                ratio = f"> {ppo.train_seconds / race.seconds_to_target:.1f}x (PPO capped)"
+        cpu = "-" if race.cpu_to_target is None else f"{race.cpu_to_target:.1f}"
         steps = "-" if race.steps_to_target is None else str(race.steps_to_target)
-        lines.append(f"| {race.name} | {_reached(race)} | {steps} | {race.best_score:.4f} | "
-                     f"{ratio} |")
+        ratios = ("-", "-") if ppo is None else (_ratio(ppo, race, False),
+                                                 _ratio(ppo, race, True))
+        lines.append(f"| {race.name} | {_reached(race)} | {cpu} | {steps} | "
+                     f"{race.best_score:.4f} | {ratios[0]} | {ratios[1]} |")
     return "\n".join(lines)
 
 

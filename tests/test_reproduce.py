@@ -249,3 +249,34 @@ def test_quick_reproduction_end_to_end(tmp_path: Path) -> None:
             assert np.isfinite([row["J_median"], row["J_p5"], row["J_p95"],
                                 row["J_star_median"], row["score_median"]]).all()
     assert (out / "results.md").read_text().count("![fig") == len(data["results"])
+
+
+# ---------------------------------------------------------------- the Taxi benchmark
+
+def _load_bench() -> ModuleType:
+    path = ROOT / "scripts" / "bench_taxi_vs_sb3.py"
+    spec = importlib.util.spec_from_file_location("bench_taxi_vs_sb3", path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["bench_taxi_vs_sb3"] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_taxi_benchmark_wires_our_run_by_build_and_reports_ratios(one_thread: None) -> None:
+    bench = _load_bench()
+    race, mdp = bench.run_ours("mlp_tabular", ["model=mlp_tabular"], R=0.1, target=2.0,
+                               cap_s=1e-9, eval_every=1, seed=0)
+    assert mdp.n_states == 500 and mdp.n_actions == 6 and race.steps == 1
+    assert len(race.curve) == 2 and race.seconds_to_target is None  # 2.0: never reached
+    assert "tabular critic" in race.name
+    ppo, ours, slow = (bench.Race("ppo"), bench.Race("ours"), bench.Race("slow"))
+    for r, wall in ((ppo, 10.0), (ours, 2.0)):
+        r.train_seconds = r.cpu_seconds = wall
+        r.record(0.95, 0.9)
+    slow.record(0.5, 0.9)
+    table = bench.report({"ppo": ppo, "ours": ours, "slow": slow}, 0.9)
+    assert "| ours | 2.0 s | 2.0 | 0 | 0.9500 | 5.0x | 5.0x |" in table
+    assert "not reached in 0.0 s" in table
+    ppo.seconds_to_target = ppo.cpu_to_target = None  # PPO capped: a lower bound
+    assert "> 5.0x (PPO capped)" in bench.report({"ppo": ppo, "ours": ours}, 0.9)
