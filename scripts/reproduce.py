@@ -15,6 +15,10 @@ or hydra-ray-launcher instead: ``pip install -e ".[cluster]"`` or ``".[ray]"``; 
 ``launcher_overrides``). A failed job writes ``error.txt`` in its run dir and the
 sweep goes on: the figure is drawn from the finished runs and the failures are listed.
 
+Each figure's grid (panels R, curves, seeds, env) is read from its
+``configs/experiment/<fig>.yaml``; its caption, plot and table are ``scripts/reproduction/``'s
+(imported by path, next to this file); runs and seed bands are ``robust_ac.plotting``'s.
+
 Outputs under ``--out`` (default ``runs/reproduce``, ``runs/reproduce_quick`` with
 ``--quick``): the sweeps, ``figures/<fig>[_random].png``, ``results.md`` and ``results.json``.
 ``--docs`` (the default for a full ``all`` run) also copies the figures to ``docs/figures/``

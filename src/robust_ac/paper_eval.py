@@ -21,7 +21,9 @@ With 200 samples a tabular Q is far from converged on any but the smallest MDPs 
 paper's protocol, reported as such next to our exact evaluation (``robust_ac.evaluation``).
 
 Everything is batched: all policies × all repeats advance as one batch of chains, with
-tensor ops only (one Python loop over the ``samples`` time steps).
+tensor ops only (one Python loop over the ``samples`` time steps). ``estimate_run`` applies
+it to the policies a run saved (``save_policies=true``), cached in the run dir;
+``estimate_runs`` to several runs in parallel.
 """
 
 from __future__ import annotations
