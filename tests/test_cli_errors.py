@@ -164,6 +164,12 @@ CASES: dict[str, tuple[list[str], dict[str, str]]] = {
     "wrong_type": (["algo=rpg", "R=abc"], {}),
     "no_run_to_resume": (["algo=rpg", "resume=no/such/run"], {}),
     "full_error": (["algo=rpg", "R=1.5"], {"HYDRA_FULL_ERROR": "1"}),
+    # keys that would do nothing, and names that are not choices
+    "plus_algo_key": (["algo=rpg", "+algo.lrr=1"], {}),
+    "plus_top_key": (["algo=rpg", "+foo=1"], {}),
+    "plus_env_key": (["algo=rpg", "+env.foo=1"], {}),
+    "garnet_key_on_taxi": (["algo=rpg", "env=taxi", "env.n_states=7"], {}),
+    "schema_name": (["algo=rpg_schema"], {}),  # any unknown name: the same path
 }
 
 
@@ -210,8 +216,13 @@ def test_invalid_value_exits_2_with_one_line(
 
 
 @pytest.mark.parametrize(("name", "expected"), [
-    ("mistyped_key", ["algo.lrr is not a key"]),
+    ("mistyped_key", ["algo.lrr is not a key of algo.name='rpg'", "allowed: the keys of"]),
     ("wrong_type", ["R='abc'", "allowed: a number"]),
+    ("plus_algo_key", ["algo.lrr is not a key of algo.name='rpg'", "lr"]),
+    ("plus_top_key", ["foo is not a key of the top level", "allowed: env, algo"]),
+    ("plus_env_key", ["env.foo is not a key of env=garnet", "only under env.kwargs"]),
+    ("garnet_key_on_taxi", ["env.n_states is not a key of env=", "only under env.kwargs"]),
+    ("schema_name", ["invalid config: algo='rpg_schema'; allowed: ", "robust_ac, rpg"]),
 ])
 def test_hydra_errors_are_short(cli: CliRuns,
                                 name: str, expected: list[str]) -> None:
@@ -220,7 +231,7 @@ def test_hydra_errors_are_short(cli: CliRuns,
     assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
     for piece in expected:
         assert piece in proc.stderr, proc.stderr
-    assert "Traceback" not in proc.stderr
+    assert "Traceback" not in proc.stderr and proc.stderr.startswith("error: ")
     _no_result_left(run_dir)
 
 
@@ -233,5 +244,7 @@ def test_hydra_full_error_shows_the_traceback(
 
 
 def test_cases_are_all_checked() -> None:
-    checked: set[str] = {*ONE_LINE, "mistyped_key", "wrong_type", "full_error"}
+    checked: set[str] = {*ONE_LINE, "mistyped_key", "wrong_type", "full_error",
+                         "plus_algo_key", "plus_top_key", "plus_env_key", "garnet_key_on_taxi",
+                         "schema_name"}
     assert checked == set(CASES)

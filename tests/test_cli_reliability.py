@@ -35,8 +35,15 @@ from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
 from robust_ac.build import validate
-from robust_ac.checkpoint import CHECKPOINT, rng_state, save_checkpoint
-from robust_ac.cli import CONFIG_DIR, LOCK, mem_available
+from robust_ac.checkpoint import (
+    CHECKPOINT,
+    RUN_KEYS,
+    CheckpointError,
+    load_checkpoint,
+    rng_state,
+    save_checkpoint,
+)
+from robust_ac.cli import CONFIG_DIR, LOCK, FailureReport, RunDirError, claim, mem_available
 
 REPO = Path(__file__).resolve().parents[1]
 TRAIN = str(REPO / "train.py")
@@ -96,18 +103,26 @@ def compose_cfg(*overrides: str) -> Any:
 # ----------------------------------------------------------------------------------------
 
 
-def _together(cmds: list[list[str]], cwd: Path) -> list[Proc]:
+def _together(cmds: list[list[str]], cwd: Path, env: dict[str, str] | None = None
+              ) -> list[Proc]:
     """Start every command at once; wait for all."""
-    procs = [subprocess.Popen(c, cwd=cwd, env=child_env(), stdout=subprocess.PIPE,
+    procs = [subprocess.Popen(c, cwd=cwd, env=env or child_env(), stdout=subprocess.PIPE,
                               stderr=subprocess.PIPE, text=True) for c in cmds]
     outs = [p.communicate(timeout=TIMEOUT) for p in procs]
     return [Proc(p.returncode, o, e, {}) for p, (o, e) in zip(procs, outs, strict=True)]
 
 
+# Monte-Carlo evaluation on a Garnet (a cheap one), with a low memory-warning threshold
+MC = [*TINY, "eval.method=mc", "eval.episodes=4", "eval.rollouts=2", "eval.starts=8",
+      "eval.candidates=8", "eval.max_steps=50"]
+
+
 def _twins(base: Path) -> list[Proc]:
+    """Two identical commands (default run dirs) started at once."""
     cwd = base / "twins"
     cwd.mkdir()
-    return _together([[sys.executable, TRAIN, *TINY]] * 2, cwd)
+    return _together([[sys.executable, TRAIN, *MC]] * 2, cwd,
+                     child_env(ROBUST_AC_MEMORY_WARN_GB="0.01"))
 
 
 def _same_dir(base: Path) -> list[Proc]:
@@ -234,22 +249,17 @@ def _ray_sweep(base: Path) -> Proc:
         shutil.rmtree(temp, ignore_errors=True)
 
 
+ONLY = os.environ.get("CLI_RELIABILITY_ONLY")  # a comma list of job names (debugging)
+
+
 def _jobs(base: Path) -> dict[str, Callable[[], Any]]:
-    afile = base / "afile"
-    afile.write_text("not a directory")
     taken = _saved_run(base / "taken", None)
     real = _real_checkpoint_bytes(base)
-    bad = {"empty": b"", "truncated": real[: len(real) // 2],
-           "random": bytes(range(7, 256)) * 40}
-    for name, data in bad.items():
-        _saved_run(base / f"ckpt_{name}", data)
+    _saved_run(base / "ckpt_truncated", real[: len(real) // 2])
     readonly = base / "readonly"
     readonly.mkdir()
-    readonly.chmod(0o555)
+    readonly.chmod(0o555)  # root ignores it: the job runs only for other users
     (base / "full.py").write_text(FULL_DISK)
-    stale = base / "stale_sweep" / "0_rpg_R0.15_s0"
-    stale.mkdir(parents=True)
-    (stale / "summary.json").write_text("{}")
     jobs: dict[str, Callable[[], Any]] = {
         # the long chains first
         "once": lambda: _interrupted_once(base),
@@ -257,10 +267,7 @@ def _jobs(base: Path) -> dict[str, Callable[[], Any]]:
         "twins": lambda: _twins(base),
         "same_dir": lambda: _same_dir(base),
         "taken": lambda: train(*TINY, f"hydra.run.dir={taken}", cwd=base),
-        "under_a_file": lambda: train(*TINY, f"hydra.run.dir={afile / 'run'}", cwd=base),
-        "name_is_a_file": lambda: train(*TINY, f"hydra.run.dir={afile}", cwd=base),
         "sysfs": lambda: train(*TINY, "hydra.run.dir=/sys/robust_ac_test_run", cwd=base),
-        "readonly": lambda: train(*TINY, f"hydra.run.dir={readonly / 'run'}", cwd=base),
         "full": lambda: run([sys.executable, str(base / "full.py"), *TINY,
                              f"hydra.run.dir={base / 'full'}"], base),
         "fsize": lambda: train("algo=rpg", "iterations=3", "env.n_states=60", "progress=false",
@@ -268,27 +275,23 @@ def _jobs(base: Path) -> dict[str, Callable[[], Any]]:
                                preexec=_limit_file_size),
         "memory": lambda: train(*TINY, "env.n_states=100000", f"hydra.run.dir={base / 'mem'}",
                                 cwd=base),
-        # Monte-Carlo evaluation on a Garnet, with a low warning threshold
-        "mc_warn": lambda: train(*TINY, "eval.method=mc", "eval.episodes=4", "eval.rollouts=2",
-                                 "eval.starts=8", "eval.candidates=8", "eval.max_steps=50",
-                                 f"hydra.run.dir={base / 'mc'}", cwd=base,
-                                 env=child_env(ROBUST_AC_MEMORY_WARN_GB="0.01")),
         "frozenlake": lambda: train(*TINY, "env=frozenlake", "+env.kwargs.map_name=9x9",
                                     f"hydra.run.dir={base / 'frozen'}", cwd=base),
-        "stale_sweep": lambda: train("-m", *TINY, f"hydra.sweep.dir={base / 'stale_sweep'}",
-                                     cwd=base),
         "diagnose_help": lambda: run([sys.executable, "-m", "robust_ac.diagnose", "--help"],
                                      base),
         "train_help": lambda: train("--help", cwd=base),
     }
-    for name in bad:
-        jobs[f"ckpt_{name}"] = lambda n=name: train(f"resume={base / f'ckpt_{n}'}", cwd=base)
+    if os.geteuid() != 0:
+        jobs["readonly"] = lambda: train(*TINY, f"hydra.run.dir={readonly / 'run'}", cwd=base)
+    jobs["ckpt_truncated"] = lambda: train(f"resume={base / 'ckpt_truncated'}", cwd=base)
     if HAS_SUBMITIT:
         jobs["submitit"] = lambda: train("-m", "hydra/launcher=submitit_local", *TINY,
                                          "env.n_states=6,0",
                                          f"hydra.sweep.dir={base / 'submitit'}", cwd=base)
     if HAS_RAY:
         jobs["ray"] = lambda: _ray_sweep(base)
+    if ONLY:
+        jobs = {k: v for k, v in jobs.items() if k in ONLY.split(",")}
     return jobs
 
 
@@ -296,9 +299,20 @@ def _jobs(base: Path) -> dict[str, Callable[[], Any]]:
 def cli(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Any]]:
     base = tmp_path_factory.mktemp("cli_reliability")
     jobs = _jobs(base)
+    t0 = time.monotonic()
+    done: dict[str, float] = {}
+
+    def timed(name: str) -> Any:
+        try:
+            return jobs[name]()
+        finally:
+            done[name] = time.monotonic() - t0
+
     with ThreadPoolExecutor(max_workers=len(jobs)) as pool:
-        futures: dict[str, Future[Any]] = {k: pool.submit(f) for k, f in jobs.items()}
+        futures: dict[str, Future[Any]] = {k: pool.submit(timed, k) for k in jobs}
         results = {k: f.result() for k, f in futures.items()}
+    print("\njobs done at (s):", ", ".join(f"{k} {v:.0f}" for k, v in
+                                           sorted(done.items(), key=lambda kv: kv[1])))
     results["base"] = base
     yield results
     (base / "readonly").chmod(0o755)
@@ -318,7 +332,7 @@ def test_two_identical_commands_started_together_get_two_dirs(cli: dict[str, Any
     assert [p.rc for p in procs] == [0, 0], [p.err for p in procs]
     dirs = sorted((cli["base"] / "twins" / "outputs").glob("*/*"))
     assert len(dirs) == 2, dirs
-    pattern = r"\d{2}-\d{2}-\d{2}\.\d{6}_rpg_garnet_R0\.15_s0_[0-9a-f]{4}"
+    pattern = r"\d{2}-\d{2}-\d{2}\.\d{6}_rpg_garnet_R0\.15_s0_[0-9a-f]{4}"  # time.µs_..._uid
     for d in dirs:
         assert re.fullmatch(pattern, d.name), d.name
         assert len(list((d / "tb").glob("events.out.tfevents.*"))) == 1
@@ -359,18 +373,32 @@ def test_an_explicit_dir_holding_a_run_is_refused(cli: dict[str, Any]) -> None:
 # ----------------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize(("name", "reason"), [
-    ("empty", "the file is empty"),
-    ("truncated", "a truncated or damaged torch.save archive"),
-    ("random", "bytes that torch.save did not write"),
+def test_an_unreadable_checkpoint_is_one_line(cli: dict[str, Any]) -> None:
+    run_dir = cli["base"] / "ckpt_truncated"
+    line = one_line(cli["ckpt_truncated"])
+    assert line == (f"error: checkpoint {run_dir / CHECKPOINT} is unreadable (a truncated or "
+                    f"damaged torch.save archive of {(run_dir / CHECKPOINT).stat().st_size} "
+                    "bytes)"), line
+    assert _listing(run_dir) == ["checkpoint.pt", "config.yaml"]  # no .hydra, no lock
+
+
+@pytest.mark.parametrize(("data", "reason"), [
+    (b"", "the file is empty"),
+    (bytes(range(7, 256)) * 40, "9960 bytes that torch.save did not write"),
+    (None, "it holds a list, not a checkpoint dict"),
+    ({"iteration": 3}, "not a run checkpoint: no wall_s, rng, algorithm"),
 ])
-def test_an_unreadable_checkpoint_is_one_line(cli: dict[str, Any], name: str,
-                                              reason: str) -> None:
-    run_dir = cli["base"] / f"ckpt_{name}"
-    line = one_line(cli[f"ckpt_{name}"])
-    assert line.startswith(f"error: checkpoint {run_dir / CHECKPOINT} is unreadable ("), line
-    assert reason in line, line
-    assert _listing(run_dir) == ["checkpoint.pt", "config.yaml"]
+def test_every_unreadable_checkpoint_names_its_reason(tmp_path: Path, data: Any,
+                                                      reason: str) -> None:
+    """The other unreadable files (the CLI prints this message as the truncated one)."""
+    path = tmp_path / CHECKPOINT
+    if isinstance(data, bytes):
+        path.write_bytes(data)
+    else:
+        torch.save([1, 2] if data is None else data, path)
+    with pytest.raises(CheckpointError) as info:
+        load_checkpoint(path, RUN_KEYS)
+    assert str(info.value) == f"checkpoint {path} is unreadable ({reason})"
 
 
 def test_frozenlake_with_an_unknown_map_is_one_line(cli: dict[str, Any]) -> None:
@@ -380,8 +408,6 @@ def test_frozenlake_with_an_unknown_map_is_one_line(cli: dict[str, Any]) -> None
 
 
 @pytest.mark.parametrize(("name", "piece"), [
-    ("under_a_file", "afile is a file, not a directory"),
-    ("name_is_a_file", "a file of that name exists"),
     ("sysfs", "cannot write the run directory /sys/robust_ac_test_run"),
     ("readonly", "Permission denied"),
     ("full", "has 0 MB free"),
@@ -389,15 +415,14 @@ def test_frozenlake_with_an_unknown_map_is_one_line(cli: dict[str, Any]) -> None
 def test_an_unwritable_or_full_output_dir_is_one_line(cli: dict[str, Any], name: str,
                                                       piece: str) -> None:
     """Root ignores permissions: ``readonly`` (chmod 555) is checked only as another user;
-    a path under a file, a file of the run dir's name and sysfs fail for root too."""
+    a path under a file, sysfs (mounted read-only) and a full disk fail for root too."""
     if name == "readonly" and os.geteuid() == 0:
         pytest.skip("root bypasses permissions (the other cases cover root)")
-    if name == "sysfs" and (not Path("/sys").is_dir() or os.access("/sys", os.W_OK)):
-        pytest.skip("no read-only /sys here")
+    if name == "sysfs" and not Path("/sys").is_dir():
+        pytest.skip("no sysfs (it refuses new directories, even to root)")
     line = one_line(cli[name])
     assert "cannot write the run directory" in line and piece in line, line
     base = cli["base"]
-    assert (base / "afile").is_file()
     assert not Path("/sys/robust_ac_test_run").exists()
     assert not (base / "full").exists() and _listing(base / "readonly") == []
 
@@ -418,9 +443,21 @@ def test_a_garnet_beyond_the_memory_is_refused_before_building(cli: dict[str, An
 
 
 def test_a_large_run_warns_and_runs(cli: dict[str, Any]) -> None:
-    proc = cli["mc_warn"]
-    assert proc.rc == 0, proc.err
-    assert "warning: this run needs about" in proc.err, proc.err
+    for proc in cli["twins"]:  # ROBUST_AC_MEMORY_WARN_GB=0.01: every run is "large"
+        assert proc.rc == 0, proc.err
+        assert proc.err.startswith("warning: this run needs about"), proc.err
+
+
+@pytest.mark.parametrize(("where", "reason"), [
+    ("run", "(a file of that name exists)"),
+    ("run/sub", "run is a file, not a directory)"),
+])
+def test_a_file_in_the_way_of_the_run_dir(tmp_path: Path, where: str, reason: str) -> None:
+    (tmp_path / "run").write_text("")
+    with pytest.raises(RunDirError) as info:
+        claim(tmp_path / where)
+    assert str(info.value).startswith(f"cannot write the run directory {tmp_path / where} ")
+    assert reason in str(info.value) and (tmp_path / "run").is_file()
 
 
 def test_diagnose_help_prints_usage(cli: dict[str, Any]) -> None:
@@ -487,7 +524,7 @@ def test_second_ctrl_c_stops_at_once_in_one_line(cli: dict[str, Any]) -> None:
 
 
 def test_the_end_of_run_block_shows_the_headline_numbers(cli: dict[str, Any]) -> None:
-    proc = cli["twins"][0]
+    proc = min(cli["same_dir"], key=lambda p: p.rc)  # exact evaluation
     run_dir = Path(re.search(r"run dir\s+(\S+)", proc.out)[1])  # type: ignore[index]
     summary = json.loads((run_dir / "summary.json").read_text())
     block = proc.out[proc.out.index("run finished"):]
@@ -498,8 +535,9 @@ def test_the_end_of_run_block_shows_the_headline_numbers(cli: dict[str, Any]) ->
 
 
 def test_the_end_of_run_block_of_a_monte_carlo_run(cli: dict[str, Any]) -> None:
-    proc = cli["mc_warn"]
-    summary = json.loads((cli["base"] / "mc" / "summary.json").read_text())
+    proc = cli["twins"][0]
+    run_dir = Path(re.search(r"run dir\s+(\S+)", proc.out)[1])  # type: ignore[index]
+    summary = json.loads((run_dir / "summary.json").read_text())
     block = proc.out[proc.out.index("run finished"):]
     for key in ("worst_case_J", "worst_case_J_ci", "nominal_return_mean"):
         assert key in summary and re.search(rf"^  {key}\s", block, re.M), (key, block)
@@ -537,10 +575,18 @@ def test_ray_cluster_runs_a_sweep_and_collects_failures(cli: dict[str, Any]) -> 
     _check_sweep(proc, cli["base"] / "ray_sweep")
 
 
-def test_a_sweep_dir_holding_runs_is_refused(cli: dict[str, Any]) -> None:
-    line = one_line(cli["stale_sweep"])
-    assert "already holds runs (0_rpg_R0.15_s0/...)" in line, line
-    assert _listing(cli["base"] / "stale_sweep") == ["0_rpg_R0.15_s0"]
+def test_a_sweep_dir_holding_runs_is_refused(tmp_path: Path,
+                                            capsys: pytest.CaptureFixture[str]) -> None:
+    (tmp_path / "0_rpg_R0.15_s0").mkdir()
+    (tmp_path / "0_rpg_R0.15_s0" / "summary.json").write_text("{}")
+    cfg = compose_cfg(*TINY, f"hydra.sweep.dir={tmp_path}")
+    with pytest.raises(SystemExit) as info:
+        FailureReport().on_multirun_start(cfg)
+    assert info.value.code == 2
+    line = capsys.readouterr().err.strip()
+    assert line == (f"error: hydra.sweep.dir={tmp_path} already holds runs (0_rpg_R0.15_s0/...);"
+                    " use another directory, or leave hydra.sweep.dir unset for a new one")
+    FailureReport().on_multirun_start(compose_cfg(*TINY, f"hydra.sweep.dir={tmp_path / 'new'}"))
 
 
 @pytest.mark.skipif(not HAS_SUBMITIT, reason="pip install hydra-submitit-launcher")
@@ -564,7 +610,11 @@ def test_reproduce_launcher_option() -> None:
     spec = importlib.util.spec_from_file_location("reproduce", REPO / "scripts/reproduce.py")
     assert spec is not None and spec.loader is not None
     reproduce = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(reproduce)
+    sys.modules["reproduce"] = reproduce  # its dataclasses look their module up
+    try:
+        spec.loader.exec_module(reproduce)
+    finally:
+        del sys.modules["reproduce"]
     assert set(reproduce.LAUNCHERS) >= {"joblib", "submitit_local", "slurm", "ray"}
     assert reproduce.launcher_overrides("submitit_local", 2) == ["hydra/launcher=submitit_local"]
     assert reproduce.launcher_overrides("slurm", 2) == ["hydra/launcher=slurm"]
