@@ -26,6 +26,19 @@ def _train(tmp_path: Path, *overrides: str) -> Path:
     return tmp_path
 
 
+def test_gaussian_policy_runs_on_gymnasiums_pendulum(tmp_path: Path) -> None:
+    run = _train(tmp_path, "env=pendulum", "algo=ac", "algo.pairs=8")
+    policy = load_policy(run)
+    env = gym.make("Pendulum-v1")
+    obs, _ = env.reset(seed=0)
+    for _ in range(5):
+        action, _ = policy.predict(obs, deterministic=True)
+        assert action.shape == (1,) and env.action_space.contains(action)
+        obs, *_ = env.step(action)
+    batch, _ = policy.predict(np.zeros((4, 3), dtype=np.float32), deterministic=False)
+    assert batch.shape == (4, 1) and np.abs(batch).max() <= 2.0
+
+
 @pytest.mark.parametrize("overrides", [["env=cartpole"], ["env=acrobot"],
                                        ["env=taxi"], ["env=taxi", "env.observation=features"]],
                          ids=["cartpole", "acrobot", "taxi-index", "taxi-features"])

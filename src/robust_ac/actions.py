@@ -14,7 +14,7 @@ from torch import Tensor
 
 from robust_ac.critics import Critic
 from robust_ac.envs.protocol import BatchedEnv, Enumerable
-from robust_ac.policies import Policy
+from robust_ac.policies import GaussianPolicy, Policy
 
 
 def cdf_table(probs: Tensor) -> Tensor:
@@ -70,7 +70,8 @@ class FrozenPolicy:
         self.policy, self.env = policy, env
         self.table: Tensor | None = None
         self.cdf: Tensor | None = None
-        if table is not None or is_tabular(env):
+        self.continuous = policy is not None and policy.continuous
+        if not self.continuous and (table is not None or is_tabular(env)):
             if table is None:
                 assert policy is not None
                 with torch.no_grad():
@@ -86,7 +87,35 @@ class FrozenPolicy:
             return self.policy.probs(self.env.observe(states)).detach()
 
     def sample(self, states: Tensor, generator: torch.Generator) -> Tensor:
-        """``a ~ π(.|s)`` for each state."""
+        """``a ~ π(.|s)`` for each state (continuous: clipped to the Box, as executed)."""
         if self.cdf is not None:
             return sample_actions(self.cdf, states, generator)
+        if self.continuous:
+            policy = self.policy
+            assert isinstance(policy, GaussianPolicy)
+            return policy.clip(policy.sample_raw(self.env.observe(states), generator)[0])
         return sample_from_cdf(cdf_table(self.probs(states)), generator)
+
+    def greedy(self, states: Tensor) -> Tensor:
+        """The most likely action (continuous: the mean, clipped)."""
+        if self.continuous:
+            policy = self.policy
+            assert isinstance(policy, GaussianPolicy)
+            with torch.no_grad():
+                return policy.clip(policy.mean(self.env.observe(states)))
+        return self.probs(states).argmax(-1)
+
+
+def state_values(policy: Policy, critic: Critic, obs: Tensor, generator: torch.Generator,
+                 samples: int = 16) -> Tensor:
+    """``V(s) = Σ_a π(a|s) Q(s,a)`` (B,); for continuous actions a Monte-Carlo average over
+    ``samples`` clipped draws ``a ~ π(.|s)`` (no gradient)."""
+    with torch.no_grad():
+        if not policy.continuous:
+            return (policy.probs(obs) * critic.q(obs)).sum(-1)
+        assert isinstance(policy, GaussianPolicy)
+        raw = policy.sample_raw(obs, generator, samples)  # (K, B, d)
+        k, b = raw.shape[0], raw.shape[1]
+        rep = obs.unsqueeze(0).expand(k, *obs.shape).reshape(k * b, *obs.shape[1:])
+        q = critic.q_sa(rep, policy.clip(raw).reshape(k * b, -1))
+        return q.view(k, b).mean(0)

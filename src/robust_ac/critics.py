@@ -20,6 +20,7 @@ class Critic(nn.Module):
     features (the number of states for index observations) and ``n_actions``."""
 
     index_input: bool = True
+    continuous: bool = False  # Q(o, a) of a continuous action (ContinuousCritic)
 
     def __init__(self, n_inputs: int, n_actions: int, dtype: torch.dtype = torch.float64):
         super().__init__()
@@ -28,6 +29,10 @@ class Critic(nn.Module):
     def q(self, obs: Tensor) -> Tensor:
         """``Q_ζ(o, ·)`` for each observation in ``obs`` (B,) or (B, n_inputs), shape (B, A)."""
         raise NotImplementedError
+
+    def q_sa(self, obs: Tensor, actions: Tensor) -> Tensor:
+        """``Q_ζ(o, a)`` (B,) for one action per observation."""
+        return self.q(obs).gather(1, actions[:, None]).squeeze(1)
 
     def forward(self, obs: Tensor) -> Tensor:
         return self.q(obs)
@@ -78,11 +83,35 @@ class MLPCritic(Critic):
         return self.net.one_hot_forward(states)
 
 
+class ContinuousCritic(Critic):
+    """``Q_ζ(o, a) = MLP([o, a])`` for a Box action space of ``n_actions`` dimensions."""
+
+    continuous = True
+
+    def __init__(self, n_inputs: int, n_actions: int, hidden: tuple[int, ...] = (64, 64),
+                 activation: str = "tanh", dtype: torch.dtype = torch.float64):
+        super().__init__(n_inputs, n_actions, dtype)
+        self.index_input = False
+        self.net = ObsMLP(n_inputs + n_actions, 1, tuple(hidden), activation, dtype)
+
+    def q_sa(self, obs: Tensor, actions: Tensor) -> Tensor:
+        x = torch.cat([obs.to(self.dtype), actions.to(self.dtype).reshape(obs.shape[0], -1)],
+                      dim=-1)
+        return self.net(x).squeeze(-1)
+
+    def q(self, obs: Tensor) -> Tensor:
+        raise ValueError("a critic of continuous actions has no per-action table: use q_sa")
+
+
 def make_critic(kind: str, n_inputs: int, n_actions: int, hidden: tuple[int, ...] = (20,),
                 activation: str = "tanh", dtype: torch.dtype = torch.float64,
-                index_input: bool = True) -> Critic:
+                index_input: bool = True, continuous: bool = False) -> Critic:
     """A critic of class ``kind`` in ``CRITICS`` (``hidden``/``activation``: the MLP only;
-    the Q table needs index observations)."""
+    the Q table needs index observations; ``continuous``: ``Q(o, a)`` of a Box action)."""
+    if continuous:
+        if kind != "mlp" or index_input:
+            raise ValueError("continuous actions need the mlp critic over feature observations")
+        return ContinuousCritic(n_inputs, n_actions, tuple(hidden), activation, dtype)
     if kind == "tabular" and not index_input:
         raise ValueError("critic 'tabular' is a table over states; this env's observations "
                          "are features: use the mlp critic")

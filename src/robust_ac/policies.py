@@ -9,6 +9,7 @@ constrained (each row in the simplex); ``project_`` restores that after a gradie
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import torch
@@ -34,6 +35,7 @@ class Policy(nn.Module):
     (the number of states for index observations) and ``n_actions`` discrete actions."""
 
     constrained: bool = False
+    continuous: bool = False  # a Box action space (GaussianPolicy)
     index_input: bool = True  # observations are state indices (a Discrete space)
     spec: dict[str, Any]  # make_policy's arguments, set by make_policy
 
@@ -110,13 +112,74 @@ class MLPPolicy(Policy):
         return torch.softmax(self.net(), dim=-1)
 
 
+class GaussianPolicy(Policy):
+    """``π(.|o) = N(MLP(o), diag(exp(log_std))^2)`` over a Box of ``n_actions`` dimensions:
+    a state-dependent mean and a learned state-independent log-std (SB3's and CleanRL's
+    default, initialised to 0). A draw is CLIPPED to ``[low, high]`` before it reaches the
+    env (as SB3's PPO and CleanRL do; no tanh squashing), and the critic is fitted to the
+    clipped action; ``log_prob`` is that of the unclipped draw (the likelihood-ratio
+    estimator's score, docs/method.md §5)."""
+
+    continuous = True
+
+    def __init__(self, n_inputs: int, n_actions: int, hidden: tuple[int, ...] = (64, 64),
+                 activation: str = "tanh", dtype: torch.dtype = torch.float64,
+                 index_input: bool = False, low: list[float] | None = None,
+                 high: list[float] | None = None, log_std_init: float = 0.0):
+        super().__init__(n_inputs, n_actions, dtype)
+        self.index_input = index_input
+        self.net = ObsMLP(n_inputs, n_actions, tuple(hidden), activation, dtype, index_input)
+        self.log_std = nn.Parameter(torch.full((n_actions,), float(log_std_init), dtype=dtype))
+        inf = float("inf")
+        self.register_buffer("low", torch.tensor(low or [-inf] * n_actions, dtype=dtype))
+        self.register_buffer("high", torch.tensor(high or [inf] * n_actions, dtype=dtype))
+
+    def mean(self, obs: Tensor) -> Tensor:
+        """The mean action (B, n_actions) (unclipped)."""
+        return self.net(obs)
+
+    def clip(self, actions: Tensor) -> Tensor:
+        """Actions clipped to the Box, as the env receives them."""
+        return torch.maximum(torch.minimum(actions, self.high), self.low)
+
+    def sample_raw(self, obs: Tensor, generator: torch.Generator, size: int = 1) -> Tensor:
+        """``size`` unclipped draws per observation, (size, B, n_actions), no gradient."""
+        with torch.no_grad():
+            mean = self.mean(obs)
+            eps = torch.randn((size, *mean.shape), generator=generator, dtype=mean.dtype,
+                              device=mean.device)
+            return mean + self.log_std.exp() * eps
+
+    def log_prob(self, obs: Tensor, raw_actions: Tensor) -> Tensor:
+        """``log π(a|o)`` of unclipped actions (..., B, n_actions) -> (..., B)."""
+        mean, log_std = self.mean(obs), self.log_std
+        z = (raw_actions - mean) / log_std.exp()
+        return (-0.5 * z * z - log_std - 0.5 * math.log(2 * math.pi)).sum(-1)
+
+    def probs(self, obs: Tensor) -> Tensor:
+        raise ValueError("a Gaussian policy has no action probabilities (continuous actions)")
+
+
 POLICIES = ("direct", "softmax", "mlp")
 
 
 def make_policy(kind: str, n_inputs: int, n_actions: int, hidden: tuple[int, ...] = (15,),
                 activation: str = "tanh", dtype: torch.dtype = torch.float64,
-                index_input: bool = True) -> Policy:
-    """A policy of class ``kind`` in ``POLICIES`` (direct and softmax: index input only)."""
+                index_input: bool = True, box: tuple[list[float], list[float]] | None = None
+                ) -> Policy:
+    """A policy of class ``kind`` in ``POLICIES`` (direct and softmax: index input only).
+    With ``box = (low, high)`` (a Box action space of ``n_actions`` dimensions) ``mlp`` is
+    the ``GaussianPolicy``."""
+    if box is not None:
+        if kind != "mlp":
+            raise ValueError(f"policy {kind!r} needs discrete actions; this env's actions are "
+                             "continuous: use the mlp policy (Gaussian)")
+        gauss = GaussianPolicy(n_inputs, n_actions, tuple(hidden), activation, dtype,
+                               index_input, box[0], box[1])
+        gauss.spec = {"kind": "gaussian", "n_inputs": n_inputs, "n_actions": n_actions,
+                      "hidden": list(hidden), "activation": activation,
+                      "index_input": index_input, "box": [list(box[0]), list(box[1])]}
+        return gauss
     if kind in ("direct", "softmax") and not index_input:
         raise ValueError(f"policy {kind!r} is a table over states; this env's observations "
                          "are features: use the mlp policy")

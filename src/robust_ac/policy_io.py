@@ -20,7 +20,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from robust_ac.policies import Policy, make_policy
+from robust_ac.policies import GaussianPolicy, Policy, make_policy
 
 POLICY_FILE = "policy.pt"
 
@@ -62,8 +62,11 @@ class LoadedPolicy:
 
     def predict(self, obs: Any, state: Any = None, episode_start: Any = None,
                 deterministic: bool = True) -> tuple[Any, None]:
-        """The action for ``obs`` (the most likely one when ``deterministic``, else a draw
-        from numpy's global generator), as SB3's ``predict``: ``(action, None)``."""
+        """The action for ``obs`` (the most likely one, or the clipped mean of a Gaussian
+        policy, when ``deterministic``; else a draw seeded from numpy's global generator),
+        as SB3's ``predict``: ``(action, None)``."""
+        if self.policy.continuous:
+            return self._predict_continuous(obs, deterministic), None
         probs = np.atleast_2d(self.action_probs(obs))
         if deterministic:
             actions = probs.argmax(-1)
@@ -76,6 +79,20 @@ class LoadedPolicy:
         return (actions[0] if single else actions), None
 
 
+    def _predict_continuous(self, obs: Any, deterministic: bool) -> np.ndarray:
+        policy = self.policy
+        assert isinstance(policy, GaussianPolicy)
+        x, single = self._obs(obs)
+        with torch.no_grad():
+            if deterministic:
+                actions = policy.clip(policy.mean(x))
+            else:
+                gen = torch.Generator().manual_seed(int(np.random.randint(2**31)))
+                actions = policy.clip(policy.sample_raw(x, gen)[0])
+        out = actions.numpy().astype(np.float32)
+        return out[0] if single else out
+
+
 def load_policy(run_dir: str | Path) -> LoadedPolicy:
     """The policy a run saved (``<run_dir>/policy.pt``); raises ``FileNotFoundError``."""
     path = Path(run_dir) / POLICY_FILE
@@ -84,8 +101,10 @@ def load_policy(run_dir: str | Path) -> LoadedPolicy:
                                 "finished run directory?")
     payload = torch.load(path, map_location="cpu", weights_only=False)
     spec = payload["spec"]
-    policy = make_policy(spec["kind"], spec["n_inputs"], spec["n_actions"],
-                         tuple(spec["hidden"]), spec["activation"],
-                         index_input=spec["index_input"])
+    box = spec.get("box")
+    policy = make_policy("mlp" if spec["kind"] == "gaussian" else spec["kind"],
+                         spec["n_inputs"], spec["n_actions"], tuple(spec["hidden"]),
+                         spec["activation"], index_input=spec["index_input"],
+                         box=None if box is None else (box[0], box[1]))
     policy.load_state_dict(payload["state_dict"])
     return LoadedPolicy(policy, payload["env_id"], payload["features"])

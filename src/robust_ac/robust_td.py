@@ -21,10 +21,11 @@ from typing import Any
 import torch
 from torch import Tensor
 
-from robust_ac.actions import FrozenPolicy, critic_table, is_tabular
+from robust_ac.actions import FrozenPolicy, critic_table, is_tabular, state_values
 from robust_ac.critics import Critic
 from robust_ac.envs.protocol import BatchedEnv, Enumerable
 from robust_ac.optim import make_optimizer
+from robust_ac.policies import GaussianPolicy
 from robust_ac.uncertainty import RContamination, check_sigma, soft_min
 from robust_ac.worst_states import WorstStateMemory
 
@@ -76,6 +77,9 @@ class RobustTD:
     def _q(self, states: Tensor) -> Tensor:
         return self.critic.q(self.env.observe(states))
 
+    def _q_sa(self, states: Tensor, actions: Tensor) -> Tensor:
+        return self.critic.q_sa(self.env.observe(states), actions)
+
     def worst_value(self, policy: Tensor | FrozenPolicy,
                     visited: Tensor | None = None) -> Tensor:
         """``V* = smin_σ(Σ_a π(a|s) Q(s,a))`` over all states, the ``visited`` ones, or W
@@ -87,9 +91,10 @@ class RobustTD:
                 states = torch.unique(visited)
                 V = (policy.probs(states) * self._q(states)).sum(-1)
             elif self.worst_over == "memory":
-                assert self.memory is not None
+                assert self.memory is not None and policy.policy is not None
                 W = self.memory.states
-                V = (policy.probs(W) * self._q(W)).sum(-1)
+                V = state_values(policy.policy, self.critic, self.env.observe(W),
+                                 self.generator)
             else:
                 assert policy.table is not None
                 V = (policy.table * critic_table(self.critic, self.env)).sum(-1)
@@ -110,9 +115,9 @@ class RobustTD:
                     v_star = self.worst_value(policy, torch.cat([states, next_states]))
                 else:
                     assert pi_worst is not None and obs_worst is not None
-                    V = (pi_worst * self.critic.q(obs_worst)).sum(-1)
+                    V = _worst_values(self.critic, pi_worst, obs_worst)
                     v_star = soft_min(V, self.sigma, self.can_terminate)
-                q_next = self._q(next_states).gather(1, next_actions[:, None]).squeeze(1)
+                q_next = self._q_sa(next_states, next_actions)
             q_next = torch.where(terminated, torch.zeros_like(q_next), q_next)
             return rewards + self.gamma * (1.0 - self.R) * q_next + self.gamma * self.R * v_star
 
@@ -132,8 +137,7 @@ class RobustTD:
         pi_worst = obs_worst = None
         if self.worst_over == "memory":
             assert self.memory is not None
-            W = self.memory.states
-            pi_worst, obs_worst = policy.probs(W), self.env.observe(W)
+            pi_worst, obs_worst = _worst_inputs(policy, self.memory.states, self.generator)
         s = self.states
         a = policy.sample(s, self.generator)
         total = torch.zeros((), dtype=torch.float64, device=s.device)
@@ -148,11 +152,12 @@ class RobustTD:
             if bool(step.truncated.any()):  # bootstrap from the pre-reset successor
                 cut = step.truncated
                 boot_s = torch.where(_rows(cut, s_next), step.final_states, s_next)
-                boot_a = torch.where(cut, policy.sample(boot_s, self.generator), a_next)
+                fresh_a = policy.sample(boot_s, self.generator)
+                boot_a = torch.where(_rows(cut, a_next), fresh_a, a_next)
             target = self.targets(policy, step.rewards, boot_s, boot_a, step.terminated, s,
                                   pi_worst, obs_worst)
             # ALGO LOGIC: ζ ← ζ - β mean δ ∇Q(s,a) (semi-gradient)
-            delta = self._q(s).gather(1, a[:, None]).squeeze(1) - target
+            delta = self._q_sa(s, a) - target
             self.optimizer.zero_grad(set_to_none=True)
             squared = (delta * delta).mean()
             (0.5 * squared).backward()
@@ -202,7 +207,7 @@ class RobustTD:
         fresh_a = policy.sample(fresh, self.generator)
         self._return = self._return.masked_fill(jump, 0.0)
         self._length = self._length.masked_fill(jump, 0)
-        return torch.where(_rows(jump, s), fresh, s), torch.where(jump, fresh_a, a)
+        return torch.where(_rows(jump, s), fresh, s), torch.where(_rows(jump, a), fresh_a, a)
 
     def state_dict(self) -> dict[str, Any]:
         """The chains' states and the critic optimiser (the critic is saved by its owner)."""
@@ -218,6 +223,29 @@ class RobustTD:
         self.optimizer.load_state_dict(state["optimizer"])
         if "episode" in state:
             self._return, self._length = (t.to(states.device) for t in state["episode"])
+
+
+def _worst_inputs(policy: FrozenPolicy, states: Tensor,
+                  generator: torch.Generator, samples: int = 4) -> tuple[Tensor, Tensor]:
+    """What ``V`` over W needs during one TD run (π fixed): ``(π(.|s) (|W|, A), obs)`` for
+    discrete actions; for continuous ones ``samples`` clipped draws per state and the
+    observations repeated to match ((K, |W|, d), (K |W|, ...))."""
+    obs = policy.env.observe(states)
+    if not policy.continuous:
+        return policy.probs(states), obs
+    gauss = policy.policy
+    assert isinstance(gauss, GaussianPolicy)
+    raw = gauss.sample_raw(obs, generator, samples)
+    rep = obs.unsqueeze(0).expand(samples, *obs.shape).reshape(-1, *obs.shape[1:])
+    return gauss.clip(raw), rep
+
+
+def _worst_values(critic: Critic, pi_worst: Tensor, obs_worst: Tensor) -> Tensor:
+    """``V(s) = E_{a~π} Q(s, a)`` over W from ``_worst_inputs``."""
+    if not critic.continuous:
+        return (pi_worst * critic.q(obs_worst)).sum(-1)
+    k, w = pi_worst.shape[0], pi_worst.shape[1]
+    return critic.q_sa(obs_worst, pi_worst.reshape(k * w, -1)).view(k, w).mean(0)
 
 
 def _rows(mask: Tensor, like: Tensor) -> Tensor:

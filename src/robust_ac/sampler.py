@@ -24,9 +24,9 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor
 
-from robust_ac.actions import FrozenPolicy
+from robust_ac.actions import FrozenPolicy, cdf_table, sample_from_cdf
 from robust_ac.envs.protocol import BatchedEnv, Enumerable
-from robust_ac.policies import Policy
+from robust_ac.policies import GaussianPolicy, Policy
 from robust_ac.uncertainty import check_sigma, d_term_coefficient, min_weights
 
 
@@ -101,15 +101,20 @@ def sample_robust_gradient(policy: Policy, Q: Tensor | QFunction, env: BatchedEn
                            measure: Tensor | None = None,
                            worst: tuple[Tensor, Tensor] | None = None,
                            frozen: FrozenPolicy | None = None,
-                           starts: Tensor | None = None) -> GradientSample:
+                           starts: Tensor | None = None,
+                           likelihood_ratio: bool | None = None) -> GradientSample:
     """Estimate ``∇J_μ`` from ``pairs`` trajectory pairs (paper Alg. 4 lines 5-15; Alg. 6).
 
-    ``Q`` is the critic, treated as a constant: its (n, A) table on a tabular env, or a
-    function ``states -> Q(s, ·)``. ``worst = (W, V_W)``: nature's candidate states and their
-    values ``V(s) = Σ_a π(a|s) Q(s,a)`` (the worst-state memory); ``None`` on a tabular env
-    means every state. ``measure`` is the optimisation measure μ over the states of a
-    tabular env that ``s_0`` is drawn from (paper §3; ``None``: ``ρ``, as Alg. 4); ``starts``
-    (pairs states), if given, are the ``s_0`` themselves (drawn by the caller from its μ).
+    ``Q`` is the critic, treated as a constant: its (n, A) table on a tabular env, a
+    function ``states -> Q(s, ·)``, or for a continuous-action (Gaussian) policy a function
+    ``(states, actions) -> Q(s, a)``; the B and D terms then take the likelihood-ratio form
+    with a leave-one-out baseline (``_likelihood_ratio_surrogate``). ``worst = (W, V_W)``
+    are nature's candidate states and their values ``V(s) = Σ_a π(a|s) Q(s,a)`` (the
+    worst-state memory); ``None`` on a tabular env means every state. ``measure`` is the
+    optimisation measure μ over the states of a tabular env that ``s_0`` is drawn from
+    (paper §3; ``None``: ``ρ``, as Alg. 4); ``starts`` (``pairs`` states), if given, are
+    the ``s_0`` themselves (drawn by the caller from its μ). ``likelihood_ratio`` picks the
+    estimator (``None``: likelihood ratio for continuous actions, all actions otherwise).
     Pair ``j`` shares its horizon ``T^j`` between the trajectory from ``s_0`` and the one
     from ``x_0`` (hard: ``argmin_W V``; smoothed: ``x_0 ~ softmin(σ, V)`` normalised, the D
     term multiplied by the weights' mass). ``g`` is the autograd of the all-actions surrogate
@@ -137,11 +142,19 @@ def sample_robust_gradient(policy: Policy, Q: Tensor | QFunction, env: BatchedEn
             x0 = W[_draw(w / mass, pairs, generator)]
         starts, horizons = torch.cat([starts, x0]), torch.cat([horizons, horizons])
     end, alive, transitions = rollout(env, frozen, starts, horizons, generator)
-    # ALGO LOGIC: the surrogate Σ_a π(a|S_T) Q(S_T, a) of the live trajectories
-    with torch.no_grad():
-        q_end = q_of(end).detach()
-    live = alive.to(q_end.dtype)
-    per_traj = (policy.probs(env.observe(end)) * q_end).sum(-1) * live / (c * pairs)
+    # ALGO LOGIC: the surrogate Σ_a π(a|S_T) Q(S_T, a) of the live trajectories (discrete),
+    # or its likelihood-ratio form (continuous, docs/method.md §5)
+    live = alive.to(torch.float64)
+    obs_end = env.observe(end)
+    if likelihood_ratio is None:
+        likelihood_ratio = policy.continuous
+    if likelihood_ratio:
+        surrogate = _likelihood_ratio_surrogate(policy, q_of, end, obs_end, generator)
+    else:
+        with torch.no_grad():
+            q_end = q_of(end).detach()
+        surrogate = (policy.probs(obs_end) * q_end).sum(-1)
+    per_traj = surrogate * live / (c * pairs)
     params = [p for p in policy.parameters() if p.requires_grad]
     B = list(torch.autograd.grad(per_traj[:pairs].sum(), params, retain_graph=with_d))
     alive_rho = float(live[:pairs].mean())
@@ -162,6 +175,34 @@ def _draw(weights: Tensor, size: int, generator: torch.Generator) -> Tensor:
     cum = cum / cum[-1]
     u = torch.rand(size, generator=generator, device=weights.device, dtype=torch.float64)
     return torch.searchsorted(cum, u, right=True).clamp_(max=weights.shape[0] - 1)
+
+
+LR_SAMPLES = 4  # actions per state of the likelihood-ratio estimator (leave-one-out baseline)
+
+
+def _likelihood_ratio_surrogate(policy: Policy, q_of: Callable[..., Tensor], states: Tensor,
+                                obs: Tensor, generator: torch.Generator,
+                                samples: int = LR_SAMPLES) -> Tensor:
+    """``mean_k log π(A_k|S) (Q(S, A_k) - b_k(S))`` (B,), ``A_k ~ π(.|S)`` i.i.d.; its
+    gradient is unbiased for ``∇ E_{a~π} Q(S, a)``: the baseline ``b_k`` is the mean of the
+    other draws' Q, which does not depend on ``A_k`` (the leave-one-out baseline)."""
+    if not policy.continuous:  # discrete: draws from π(.|S), Q from its (B, A) rows
+        probs = policy.probs(obs)
+        cum = cdf_table(probs)
+        actions = torch.stack([sample_from_cdf(cum, generator) for _ in range(samples)])
+        with torch.no_grad():
+            q = q_of(states).detach().gather(1, actions.T).T  # (K, B)
+            baseline = (q.sum(0, keepdim=True) - q) / (samples - 1)
+        logp = torch.log(probs.gather(1, actions.T).T)
+        return (logp * (q - baseline)).mean(0)
+    assert isinstance(policy, GaussianPolicy)
+    raw = policy.sample_raw(obs, generator, samples)  # (K, B, d), unclipped
+    k, b = raw.shape[0], raw.shape[1]
+    with torch.no_grad():
+        rep = states.unsqueeze(0).expand(k, *states.shape).reshape(k * b, *states.shape[1:])
+        q = q_of(rep, policy.clip(raw).reshape(k * b, -1)).view(k, b)
+        baseline = (q.sum(0, keepdim=True) - q) / (k - 1)
+    return (policy.log_prob(obs, raw) * (q - baseline)).mean(0)
 
 
 def _all_states(env: BatchedEnv, Q: Tensor | QFunction,

@@ -14,10 +14,17 @@ from __future__ import annotations
 import time
 from typing import Any
 
+import numpy as np
 import torch
 from torch import Tensor
 
-from robust_ac.actions import FrozenPolicy, critic_table, is_tabular, policy_table
+from robust_ac.actions import (
+    FrozenPolicy,
+    critic_table,
+    is_tabular,
+    policy_table,
+    state_values,
+)
 from robust_ac.algos.base import Algorithm
 from robust_ac.critics import Critic, make_critic
 from robust_ac.envs.protocol import BatchedEnv, Enumerable, obs_dim
@@ -67,17 +74,24 @@ def build_modules(env: BatchedEnv, model: Any, seed: int,
 
     index_input = isinstance(env.observation_space, gym.spaces.Discrete)
     n_in = obs_dim(env.observation_space)
-    if n_actions is None:
-        assert isinstance(env.action_space, gym.spaces.Discrete)
-        n_actions = int(env.action_space.n)
+    space = env.action_space
+    box = None
+    if isinstance(space, gym.spaces.Box):  # continuous actions: Gaussian policy, Q(s, a)
+        box = ([float(x) for x in space.low.reshape(-1)], [float(x) for x in
+                                                            space.high.reshape(-1)])
+        n_actions = int(np.prod(space.shape))
+    elif n_actions is None:
+        assert isinstance(space, gym.spaces.Discrete)
+        n_actions = int(space.n)
     with torch.random.fork_rng(devices=[]):  # module initialisation from the seed only
         torch.manual_seed(seed)
         policy = make_policy(model.policy, n_in, n_actions,
                              tuple(model.policy_hidden), model.activation,
-                             index_input=index_input).to(env.device)
+                             index_input=index_input, box=box).to(env.device)
         critic = make_critic(model.critic, n_in, n_actions,
                              tuple(model.critic_hidden), model.activation,
-                             index_input=index_input).to(env.device)
+                             index_input=index_input, continuous=box is not None
+                             ).to(env.device)
     return policy, critic
 
 
@@ -101,8 +115,8 @@ class ActorCriticLearner:
         self.fitted: dict[str, Tensor] = {}  # the last iteration's π_t and Q_t (tabular)
 
     def _value(self, states: Tensor) -> Tensor:
-        obs = self.env.observe(states)
-        return (self.policy.probs(obs) * self.critic.q(obs)).sum(-1)
+        return state_values(self.policy, self.critic, self.env.observe(states),
+                            self.env.generator)
 
     def iteration(self) -> tuple[dict[str, float], GradientSample]:
         """Critic, then actor; returns the TD statistics and the gradient sample."""
@@ -123,8 +137,13 @@ class ActorCriticLearner:
             with torch.no_grad():
                 worst = (W, self._value(W))
 
-            def Q(states: Tensor) -> Tensor:
-                return self.critic.q(self.env.observe(states))
+            critic, observe = self.critic, self.env.observe
+            if critic.continuous:
+                def Q(states: Tensor, actions: Tensor) -> Tensor:
+                    return critic.q_sa(observe(states), actions)
+            else:
+                def Q(states: Tensor) -> Tensor:  # type: ignore[misc]
+                    return critic.q(observe(states))
         starts = None
         if self.cfg.mu == "uniform" and self.measure is None:  # no state table: μ = visited
             chains = self.td.states

@@ -423,7 +423,7 @@ class MonteCarloEvaluator:
             return frozen.sample(states, gen)
 
         def greedy(states: Tensor) -> Tensor:
-            return frozen.probs(states).argmax(-1)
+            return frozen.greedy(states)
 
         res = mc_worst_case(self.env, act, self.R, starts=self.starts, rollouts=self.rollouts,
                             candidates=memory_states, sampled_candidates=self.candidates,

@@ -1,0 +1,139 @@
+"""Continuous actions: the Gaussian policy, Q(s, a), and the likelihood-ratio B/D terms
+against exact gradients (docs/method.md §5)."""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+from torch import Tensor
+
+from robust_ac.actions import FrozenPolicy, state_values
+from robust_ac.critics import ContinuousCritic
+from robust_ac.envs import BatchedSimulator, Transition
+from robust_ac.policies import GaussianPolicy, SoftmaxPolicy, make_policy
+from robust_ac.sampler import sample_robust_gradient
+
+
+class OneStep:
+    """A one-step problem: s ~ N(0, 1) (1-d observation); the sampler at γ = 0 never steps."""
+
+    gamma, can_terminate = 0.0, True
+    observation_space = gym.spaces.Box(-np.inf, np.inf, (1,), np.float64)
+    action_space = gym.spaces.Box(-np.inf, np.inf, (1,), np.float64)
+    device = torch.device("cpu")
+
+    def __init__(self, seed: int) -> None:
+        self.generator = torch.Generator().manual_seed(seed)
+
+    def reset(self, size: int) -> Tensor:
+        return torch.randn(size, 1, generator=self.generator, dtype=torch.float64)
+
+    def step(self, states: Tensor, actions: Tensor) -> Transition:
+        raise AssertionError("a one-step problem at gamma = 0 is never stepped")
+
+    def observe(self, states: Tensor) -> Tensor:
+        return states
+
+
+def q_quadratic(states: Tensor, actions: Tensor) -> Tensor:
+    """r(s, a) = -(a - s)^2 (= Q at γ = 0)."""
+    return -((actions - states) ** 2).sum(-1)
+
+
+def test_likelihood_ratio_gradient_matches_the_closed_form() -> None:
+    """Linear-Gaussian policy a ~ N(w s + b, σ²), s ~ N(0, 1), reward -(a - s)²:
+    J = -(w - 1)² - b² - σ², so ∇J = (-2(w - 1), -2b, -2σ²) for (w, b, log σ)."""
+    env = OneStep(0)
+    policy = GaussianPolicy(1, 1, hidden=())
+    with torch.no_grad():
+        policy.net[0].weight.fill_(0.4)
+        policy.net[0].bias.fill_(0.3)
+        policy.log_std.fill_(math.log(0.8))
+    w, b, sigma2 = 0.4, 0.3, 0.64
+    dummy = (env.reset(2), torch.zeros(2, dtype=torch.float64))
+    sample = sample_robust_gradient(policy, q_quadratic, env, 0.0, 0.0, math.inf, 400_000,
+                                    env.generator, worst=dummy)
+    g_w, g_b, g_logstd = _by_name(policy, sample.grads)
+    assert g_w == pytest.approx(-2 * (w - 1), abs=0.03)
+    assert g_b == pytest.approx(-2 * b, abs=0.03)
+    assert g_logstd == pytest.approx(-2 * sigma2, abs=0.03)
+
+
+def _by_name(policy: GaussianPolicy, grads: list[Tensor]) -> tuple[float, float, float]:
+    named = dict(zip([n for n, p in policy.named_parameters() if p.requires_grad], grads,
+                     strict=True))
+    return (float(named["net.0.weight"].sum()), float(named["net.0.bias"].sum()),
+            float(named["log_std"].sum()))
+
+
+def test_all_actions_and_likelihood_ratio_agree_on_a_tabular_env(make_mdp) -> None:
+    """Same expectation, different estimators: the discrete all-actions surrogate and the
+    likelihood-ratio one with a leave-one-out baseline, on a terminating random MDP."""
+    mdp = make_mdp(n=5, A=3, terminate=True, seed=4)
+    policy = SoftmaxPolicy(5, 3)
+    rng = np.random.default_rng(1)
+    with torch.no_grad():
+        policy.logits.copy_(torch.as_tensor(rng.normal(size=(5, 3))))
+    Q = torch.as_tensor(rng.normal(size=(5, 3)))
+    grads = []
+    for lr in (False, True):
+        env = BatchedSimulator(mdp, torch.Generator().manual_seed(7))
+        grads.append(sample_robust_gradient(policy, Q, env, mdp.gamma, 0.2, math.inf, 200_000,
+                                            env.generator, likelihood_ratio=lr).grads[0])
+    assert torch.allclose(grads[0], grads[1], atol=0.02), (grads[0], grads[1])
+    assert float(grads[0].abs().max()) > 0.05  # a real gradient, not zero vs zero
+
+
+def test_gaussian_policy_clips_to_the_box_and_logs_unclipped_draws() -> None:
+    policy = make_policy("mlp", 3, 1, (8,), "tanh", index_input=False,
+                         box=([-2.0], [2.0]))
+    assert isinstance(policy, GaussianPolicy) and policy.spec["kind"] == "gaussian"
+    with torch.no_grad():
+        policy.log_std.fill_(math.log(5.0))  # wide: many draws fall outside the Box
+    obs = torch.zeros(1000, 3, dtype=torch.float64)
+    gen = torch.Generator().manual_seed(0)
+    raw = policy.sample_raw(obs, gen)[0]
+    assert (raw.abs() > 2).any()
+    clipped = policy.clip(raw)
+    assert clipped.min() >= -2 and clipped.max() <= 2
+    mean = policy.mean(obs)
+    expected = (-0.5 * ((raw - mean) / 5.0) ** 2 - math.log(5.0)
+                - 0.5 * math.log(2 * math.pi)).sum(-1)
+    assert torch.allclose(policy.log_prob(obs, raw), expected)
+
+
+def test_state_values_average_q_over_the_policy() -> None:
+    """V(s) = E_{a~π} Q(s, a): for Q(s, a) = -a² and a ~ N(m, σ²), V = -(m² + σ²)."""
+    policy = GaussianPolicy(1, 1, hidden=())
+    with torch.no_grad():
+        policy.net[0].weight.zero_()
+        policy.net[0].bias.fill_(0.5)
+        policy.log_std.fill_(math.log(0.3))
+    critic = ContinuousCritic(1, 1, hidden=())
+
+    def q_sa(obs: Tensor, actions: Tensor) -> Tensor:
+        return -(actions ** 2).sum(-1)
+
+    critic.q_sa = q_sa  # type: ignore[method-assign]
+    V = state_values(policy, critic, torch.zeros(4, 1, dtype=torch.float64),
+                     torch.Generator().manual_seed(0), samples=200_000)
+    assert torch.allclose(V, torch.full((4,), -(0.25 + 0.09), dtype=torch.float64), atol=3e-3)
+
+
+def test_frozen_policy_samples_and_greedy_on_pendulum() -> None:
+    from robust_ac.envs.classic import BatchedPendulum
+
+    env = BatchedPendulum(generator=torch.Generator().manual_seed(0))
+    policy = make_policy("mlp", 3, 1, (16,), "tanh", index_input=False, box=([-2.0], [2.0]))
+    frozen = FrozenPolicy(policy, env)
+    states = env.reset(64)
+    a = frozen.sample(states, env.generator)
+    assert a.shape == (64, 1) and a.abs().max() <= 2
+    g = frozen.greedy(states)
+    assert torch.allclose(g, policy.clip(policy.mean(env.observe(states))).detach())
+    step = env.step(states, a)
+    assert step.rewards.shape == (64,)
