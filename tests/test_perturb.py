@@ -114,7 +114,7 @@ def _trajectory(env: Any, start: torch.Tensor, env_id: str, steps: int = 12) -> 
 def test_every_parameter_changes_the_dynamics(env_id: str, param: str) -> None:
     """From one state under the same actions, the copy at 1.5x the nominal value moves
     differently; the nominal copy of the same batch is the plain env's, bit for bit."""
-    cls = CLASSIC[env_id]
+    cls: Any = CLASSIC[env_id]
     nominal = cls.DEFAULTS[param]
     per_copy = torch.tensor([nominal, 1.5 * nominal], dtype=torch.float64)
     batched = cls(max_episode_steps=None, **{param: per_copy})
@@ -132,17 +132,25 @@ def _balance(states: torch.Tensor) -> torch.Tensor:
     return (states[:, 2] + 0.5 * states[:, 3] > 0).long()
 
 
-def test_batched_values_equal_separate_envs() -> None:
+def _zero_torque(states: torch.Tensor) -> torch.Tensor:
+    return torch.zeros(states.shape[0], 1, dtype=torch.float64)
+
+
+@pytest.mark.parametrize("env_id, param, values, act, steps", [
+    ("CartPole-v1", "force_mag", [0.5, 2.0, 10.0], _balance, 120),
+    ("Pendulum-v1", "g", [5.0, 10.0, 20.0], _zero_torque, 200)], ids=["cartpole", "pendulum"])
+def test_batched_values_equal_separate_envs(env_id: str, param: str, values: list[float],
+                                            act: Any, steps: int) -> None:
     """Each row of the batch over values is ``nominal_returns`` at that value (same seed)."""
-    values = [0.5, 2.0, 10.0]
-    got = perturbed_returns(BatchedCartPole(), _balance, "force_mag", values, 6, 120,
+    cls: Any = CLASSIC[env_id]
+    got = perturbed_returns(cls(), act, param, values, 6, steps,
                             torch.Generator().manual_seed(3))
     assert got.shape == (3, 6)
     for row, v in zip(got, values, strict=True):
-        want = nominal_returns(BatchedCartPole(force_mag=v), _balance, 6, 120,
+        want = nominal_returns(cls(**{param: v}), act, 6, steps,
                                torch.Generator().manual_seed(3))
         assert torch.equal(row, want)
-    assert len({tuple(r.tolist()) for r in got}) > 1  # the force matters to this controller
+    assert len({tuple(r.tolist()) for r in got}) > 1  # the parameter matters here
 
 
 def test_nominal_value_is_the_plain_evaluation(runs: dict[str, Path]) -> None:
@@ -179,6 +187,25 @@ def test_grids_include_both_ends_and_fit_their_env() -> None:
     assert not parse(["run=a", "param=length", "values=0.5,1"]).scale  # absolute by default
     with pytest.raises(ConfigError, match="linspace"):
         parse(["run=a", "param=length", "values=range(1,3)"])
+
+
+def test_scale_is_relative_to_the_runs_own_value(runs: dict[str, Path],
+                                                 tmp_path: Path) -> None:
+    """A run trained at length 0.75 (env.params): factors multiply 0.75, and the other
+    parameters keep the run's values."""
+    run = tmp_path / "run"
+    shutil.copytree(runs["s0"], run)
+    cfg = OmegaConf.load(run / "config.yaml")
+    cfg.env.params = {"length": 0.75, "masscart": 2.0}
+    (run / "config.yaml").write_text(OmegaConf.to_yaml(cfg))
+    res = perturb_run(run, "length", [1.0, 2.0], scale=True, episodes=4, max_steps=30)
+    assert res.nominal == 0.75 and res.values.tolist() == [0.75, 1.5]
+    assert res.factors.tolist() == [1.0, 2.0]
+    frozen = FrozenPolicy(load_policy(run).policy, BatchedCartPole())
+    want = nominal_returns(BatchedCartPole(length=0.75, masscart=2.0),
+                           lambda s: frozen.probs(s).argmax(-1), 4, 30,
+                           torch.Generator().manual_seed(0))
+    assert np.array_equal(res.returns[0], want.numpy())
 
 
 def _outputs(*dirs: Path) -> list[Path]:

@@ -256,6 +256,10 @@ def prepare(run_dir: str | Path, param: str, values: Sequence[float], scale: boo
             shown = f"{given!r} (x {nominal:g} = {v!r})" if scale else f"{given!r}"
             raise ConfigError(f"invalid config: values: {param}={shown} for run="
                               f"{str(run)!r}: {err}") from None
+    if not isinstance(env.action_space, gym.spaces.Discrete):
+        raise ConfigError(f"invalid config: run={str(run)!r}: {env.name} has continuous "
+                          "actions; allowed: a discrete-action run (continuous-action "
+                          "policies are not supported by perturb yet)")
     try:
         loaded = load_policy(run)
     except FileNotFoundError as err:
