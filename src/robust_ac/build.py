@@ -116,7 +116,7 @@ def validate(cfg: Any) -> DictConfig:
             from err
     assert isinstance(obj, Config)
     for part in (obj, obj.env, obj.model, obj.eval, obj.algo):
-        part.check()  # type: ignore[attr-defined]
+        part.check()
     if obj.env.kind not in ("garnet", "npz"):  # the others are gymnasium ids
         _check_registered(obj.env.name)
     assert isinstance(typed, DictConfig)

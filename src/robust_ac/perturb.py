@@ -53,7 +53,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 import torch
 import yaml
@@ -61,7 +60,7 @@ from torch import Tensor
 
 from robust_ac.actions import FrozenPolicy, cdf_table, sample_from_cdf
 from robust_ac.config import ConfigError
-from robust_ac.envs.classic import CLASSIC, _ClassicEnv
+from robust_ac.envs.classic import CLASSIC, ClassicEnv
 
 Act = Callable[[Tensor], Tensor]  # states (B, d + 1) -> actions (B, ...)
 
@@ -86,22 +85,22 @@ def linspace(start: float, stop: float, num: int) -> list[float]:
     return [float(v) for v in np.linspace(float(start), float(stop), num)]
 
 
-def _like(env: _ClassicEnv, generator: torch.Generator | None, **params: Any) -> _ClassicEnv:
+def _like(env: ClassicEnv, generator: torch.Generator | None, **params: Any) -> ClassicEnv:
     """A new env of ``env``'s class, discount, device and time limit with ``params``."""
     cls: Any = type(env)
-    made: _ClassicEnv = cls(gamma=env.gamma, generator=generator, device=env.device,
+    made: ClassicEnv = cls(gamma=env.gamma, generator=generator, device=env.device,
                             max_episode_steps=env.max_episode_steps, **params)
     return made
 
 
-def check_values(env: _ClassicEnv, param: str, values: Sequence[float]) -> None:
+def check_values(env: ClassicEnv, param: str, values: Sequence[float]) -> None:
     """Raise ``ValueError`` (the env's message) unless every value of ``param`` is allowed."""
     probe = _like(env, None, **env.params)
     for v in values:  # validation only: the simulation is batched over values
         probe.set_params(**{param: float(v)})
 
 
-def perturbed_returns(env: _ClassicEnv, act: Act, param: str, values: Sequence[float] | Tensor,
+def perturbed_returns(env: ClassicEnv, act: Act, param: str, values: Sequence[float] | Tensor,
                       episodes: int, max_steps: int, generator: torch.Generator) -> Tensor:
     """The undiscounted return ``(V, episodes)`` of one episode per copy at each of the ``V``
     values of ``param``, every other parameter as in ``env``.
@@ -139,17 +138,16 @@ def perturbed_returns(env: _ClassicEnv, act: Act, param: str, values: Sequence[f
     return ret.reshape(vals.numel(), episodes)
 
 
-def policy_actor(policy: Any, env: _ClassicEnv, deterministic: bool,
+def policy_actor(policy: Any, env: ClassicEnv, deterministic: bool,
                  generator: torch.Generator) -> Act:
-    """States -> actions of a saved discrete-action policy: the arg-max action where
-    ``deterministic`` (as the evaluator's greedy return), else a draw from π (inverse CDF,
-    one uniform per copy from ``generator``)."""
-    if not isinstance(env.action_space, gym.spaces.Discrete):
-        raise ConfigError(f"invalid config: {env.name} has continuous actions; allowed: a "
-                          "discrete-action policy (continuous policies are not supported yet)")
+    """States -> actions of a saved policy: the most likely action (a Gaussian policy's
+    clipped mean) where ``deterministic`` (as the evaluator's greedy return), else a draw
+    from π (one uniform per copy from ``generator``, or Gaussian noise for Box actions)."""
     frozen = FrozenPolicy(policy, env)
     if deterministic:
-        return lambda states: frozen.probs(states).argmax(-1)
+        return frozen.greedy
+    if frozen.continuous:
+        return lambda states: frozen.sample(states, generator)
     return lambda states: sample_from_cdf(cdf_table(frozen.probs(states)), generator)
 
 
@@ -221,7 +219,7 @@ class Prepared:
     """A run dir checked and loaded: its env, policy and the absolute values to try."""
 
     run: Path
-    env: _ClassicEnv
+    env: ClassicEnv
     policy: Any
     nominal: float
     values: list[float]  # absolute
@@ -240,7 +238,7 @@ def prepare(run_dir: str | Path, param: str, values: Sequence[float], scale: boo
     run = Path(run_dir)
     env_cfg, gamma, eval_steps = _run_env(run)
     env = make(env_cfg, gamma, torch.Generator()).env
-    assert isinstance(env, _ClassicEnv)
+    assert isinstance(env, ClassicEnv)
     if env_id is not None and env.name != env_id:
         raise ConfigError(f"invalid config: the grid is for {env_id}; run={str(run)!r} "
                           f"trained on {env.name}")
@@ -256,10 +254,6 @@ def prepare(run_dir: str | Path, param: str, values: Sequence[float], scale: boo
             shown = f"{given!r} (x {nominal:g} = {v!r})" if scale else f"{given!r}"
             raise ConfigError(f"invalid config: values: {param}={shown} for run="
                               f"{str(run)!r}: {err}") from None
-    if not isinstance(env.action_space, gym.spaces.Discrete):
-        raise ConfigError(f"invalid config: run={str(run)!r}: {env.name} has continuous "
-                          "actions; allowed: a discrete-action run (continuous-action "
-                          "policies are not supported by perturb yet)")
     try:
         loaded = load_policy(run)
     except FileNotFoundError as err:

@@ -121,6 +121,8 @@ class GaussianPolicy(Policy):
     estimator's score, docs/method.md §5)."""
 
     continuous = True
+    low: Tensor
+    high: Tensor
 
     def __init__(self, n_inputs: int, n_actions: int, hidden: tuple[int, ...] = (64, 64),
                  activation: str = "tanh", dtype: torch.dtype = torch.float64,

@@ -142,7 +142,7 @@ class ActorCriticLearner:
                 def Q(states: Tensor, actions: Tensor) -> Tensor:
                     return critic.q_sa(observe(states), actions)
             else:
-                def Q(states: Tensor) -> Tensor:  # type: ignore[misc]
+                def Q(states: Tensor) -> Tensor:
                     return critic.q(observe(states))
         starts = None
         if self.cfg.mu == "uniform" and self.measure is None:  # no state table: μ = visited

@@ -468,5 +468,15 @@ CLASSIC: dict[str, type[_ClassicEnv]] = {
                               BatchedPendulum)
 }
 
-__all__ = ["CLASSIC", "BatchedAcrobot", "BatchedCartPole", "BatchedMountainCar",
-           "BatchedPendulum", "angle_normalize", "finish_step"]
+ClassicEnv = _ClassicEnv  # the public name of the shared base class
+
+__all__ = [
+    "CLASSIC",
+    "BatchedAcrobot",
+    "BatchedCartPole",
+    "BatchedMountainCar",
+    "BatchedPendulum",
+    "ClassicEnv",
+    "angle_normalize",
+    "finish_step",
+]

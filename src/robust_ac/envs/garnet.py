@@ -4,6 +4,7 @@ terminating pairs."""
 from __future__ import annotations
 
 import numpy as np
+import torch
 
 from robust_ac.mdp import TabularMDP
 
@@ -54,4 +55,4 @@ def garnet(n_states: int = 12, n_actions: int = 6, branching: int | None = None,
     if terminal_prob > 0.0:
         P[rng.uniform(size=(n_states, n_actions)) < terminal_prob] = 0.0
     rho = np.full(n_states, 1.0 / n_states)
-    return TabularMDP(P, r, gamma, rho)
+    return TabularMDP(torch.as_tensor(P), torch.as_tensor(r), gamma, torch.as_tensor(rho))

@@ -18,6 +18,7 @@ import zipfile
 from pathlib import Path
 
 import numpy as np
+import torch
 
 from robust_ac.config import ConfigError
 from robust_ac.mdp import TabularMDP
@@ -114,6 +115,7 @@ def load_npz(path: str | os.PathLike[str], gamma: float | None = None) -> Tabula
         raise _fail(path, f"gamma = {arrays['gamma']!r} is not a number in [0, 1)")
     discount = (0.9 if stored is None else stored) if gamma is None else float(gamma)
     try:
-        return TabularMDP(P, r, discount, rho)
+        return TabularMDP(torch.as_tensor(P), torch.as_tensor(r), discount,
+                          torch.as_tensor(rho))
     except ValueError as err:
         raise _fail(path, str(err)) from err
