@@ -30,6 +30,7 @@ from robust_ac.algos import Algorithm
 from robust_ac.build import Run, build, validate
 from robust_ac.checkpoint import (
     CHECKPOINT,
+    RUN_KEYS,
     load_checkpoint,
     rng_state,
     save_checkpoint,
@@ -181,7 +182,7 @@ class _Run:
         out_dir.mkdir(parents=True, exist_ok=True)
         self.start, self.wall_before = 0, 0.0
         if resuming:
-            state = load_checkpoint(self.ckpt_path)
+            state = load_checkpoint(self.ckpt_path, RUN_KEYS)
             self.algo.load_state_dict(state["algorithm"])
             set_rng_state(state["rng"], run.generator)
             self.start, self.wall_before = int(state["iteration"]), float(state["wall_s"])
