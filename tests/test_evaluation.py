@@ -129,3 +129,23 @@ def test_chunked_alg5_estimates_use_their_own_policies() -> None:
     whole = paper_estimates(mdp, policies, 0.0, samples=400, repeats=8, seed=0,
                             max_chains=4096)
     assert torch.allclose(means, whole.mean(-1), atol=0.2)
+
+
+def test_nonnegative_rewards_robust_is_the_nominal_problem_at_discount_gamma_1_minus_R(
+        tmp_path: Path) -> None:
+    """docs/method.md §5: with rewards >= 0 and termination, nature's worst choice is ⊥
+    (value 0), so robust TD's target is r + γ(1-R) Q' and the D term vanishes: robust_ac at
+    (γ, R) is ac at discount γ(1-R), iterate for iterate (a terminating Garnet with rewards
+    in [0, 1), Q table from 0, SGD)."""
+    common = ["env.reward=random", "env.terminal_prob=0.2", "env.n_states=6",
+              "env.n_actions=3", "model=softmax", "algo.optimizer=sgd", "algo.actor_lr=0.5",
+              "algo.critic_lr=0.5", "algo.critic_steps=5", "algo.td_batch=32",
+              "algo.pairs=64", "iterations=5", "log_every=5", "progress=false", "seed=3"]
+    robust = train(compose_cfg("algo=robust_ac", "R=0.1", "gamma=0.9", *common), tmp_path / "a")
+    vanilla = train(compose_cfg("algo=ac", "R=0.1", f"gamma={0.9 * (1 - 0.1)}", *common),
+                    tmp_path / "b")
+    pi_robust = np.load(tmp_path / "a" / "policy.npy")
+    pi_vanilla = np.load(tmp_path / "b" / "policy.npy")
+    assert not np.allclose(pi_robust, 1 / 3)  # it learned something
+    np.testing.assert_allclose(pi_robust, pi_vanilla, atol=1e-9)
+    assert robust["train_R"] == 0.1 and vanilla["train_R"] == 0.0
