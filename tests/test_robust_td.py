@@ -179,12 +179,12 @@ def test_worst_over_batch_is_the_min_over_visited_states() -> None:
                   worst_over="batch")
     V = (pi * critic.values).sum(-1).detach()
     visited = torch.tensor([4, 2, 4, 5])
-    assert float(td.worst_value(pi, visited)) == float(V[[2, 4, 5]].min())
-    assert float(td.worst_value(pi)) == float(V.min()) < float(td.worst_value(pi, visited))
+    assert float(td.v_star(pi, visited)) == float(V[[2, 4, 5]].min())
+    assert float(td.v_star(pi)) == float(V.min()) < float(td.v_star(pi, visited))
     # soft-min over the visited states counts each state once
     soft = RobustTD(critic, td.env, 0.2, sigma=2.0, worst_over="batch")
     expected = -torch.logsumexp(-2.0 * V[[2, 4, 5]], 0) / 2.0
-    assert torch.allclose(soft.worst_value(pi, visited), expected)
+    assert torch.allclose(soft.v_star(pi, visited), expected)
     with pytest.raises(ValueError, match="worst_over"):
         RobustTD(critic, td.env, 0.2, worst_over="some")
 

@@ -269,11 +269,6 @@ def evaluate_policy(mdp: TabularMDP, policy: Tensor, R: float,
     return PolicyEvaluation(V, Q, m, resolvent)
 
 
-def worst_value(mdp: TabularMDP, policy: Tensor, R: float, sigma: float = math.inf) -> Tensor:
-    """Nature's (soft) worst value ``m = smin_σ(V^π)`` of the exact robust value (scalar)."""
-    return evaluate_policy(mdp, policy, R, sigma).m
-
-
 def robust_value(mdp: TabularMDP, policy: Tensor, R: float, sigma: float = math.inf) -> Tensor:
     """Exact robust value ``V^π`` (n,) under R-contamination (smoothed ``V_σ`` for finite σ).
 

@@ -80,7 +80,7 @@ class RobustTD:
     def _q_sa(self, states: Tensor, actions: Tensor) -> Tensor:
         return self.critic.q_sa(self.env.observe(states), actions)
 
-    def worst_value(self, policy: Tensor | FrozenPolicy,
+    def v_star(self, policy: Tensor | FrozenPolicy,
                     visited: Tensor | None = None) -> Tensor:
         """``V* = smin_σ(Σ_a π(a|s) Q(s,a))`` over all states, the ``visited`` ones, or W
         (``policy``: a ``FrozenPolicy``, or its table on a tabular env)."""
@@ -112,7 +112,7 @@ class RobustTD:
                 q_next = table[next_states, next_actions]
             else:
                 if self.worst_over == "batch":
-                    v_star = self.worst_value(policy, torch.cat([states, next_states]))
+                    v_star = self.v_star(policy, torch.cat([states, next_states]))
                 else:
                     assert pi_worst is not None and obs_worst is not None
                     V = _worst_values(self.critic, pi_worst, obs_worst)
