@@ -209,10 +209,12 @@ class RobustActorCritic(Algorithm):
                    "charts/env_steps": transitions}
         metrics.update({k: v for k, v in td.items() if k.startswith("charts/")})
         worst = self.learner.worst_state()
-        if worst is not None:
+        if worst is not None:  # the worst-state memory (envs without a state table)
             assert self.learner.memory is not None
             metrics["robust/V_star"] = worst[1]
             metrics["robust/memory_size"] = float(len(self.learner.memory))
+            obs = self.env.observe(worst[0][None])[0].reshape(-1)
+            metrics.update({f"robust/worst_obs_{i}": float(x) for i, x in enumerate(obs)})
         return metrics
 
     def tables(self) -> dict[str, Tensor]:
@@ -223,11 +225,6 @@ class RobustActorCritic(Algorithm):
         out = {"policy": table.to("cpu", torch.float64).clone()}
         out.update({k: v.to("cpu", torch.float64) for k, v in self.learner.fitted.items()})
         return out
-
-    def worst_observation(self) -> Tensor | None:
-        """The observation of the worst state in W (memory mode), for the logs."""
-        worst = self.learner.worst_state()
-        return None if worst is None else self.env.observe(worst[0][None])[0]
 
     def state_dict(self) -> dict[str, Any]:
         # keys as before the learner existed, so older checkpoints still load
