@@ -25,8 +25,10 @@ WORKDIR /app
 # 1) Dependencies, in a layer of their own: rebuilt only when pyproject.toml or
 #    constraints.txt change. A stub package stands in for the source during this install.
 COPY pyproject.toml constraints.txt ./
-RUN mkdir -p src/robust_ac \
- && touch src/robust_ac/__init__.py README.md \
+#    The stubs are the packages pyproject.toml lists (configs/ is mapped to robust_ac.conf).
+RUN mkdir -p src/robust_ac/algos src/robust_ac/envs src/robust_ac/evaluation configs \
+ && touch src/robust_ac/__init__.py src/robust_ac/algos/__init__.py \
+          src/robust_ac/envs/__init__.py src/robust_ac/evaluation/__init__.py README.md \
  && pip install -e ".[dev]" -c constraints.txt --extra-index-url "${TORCH_INDEX_URL}"
 
 # 2) The source (the editable install above points at /app/src).
