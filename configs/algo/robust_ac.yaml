@@ -16,7 +16,7 @@ critic_lr: ${env.critic_lr}
 critic_steps: 30      # T_c robust TD updates per iteration (the paper runs Alg. 3 30 times)
 td_batch: 256         # transitions per TD update (persistent chains); 1: the paper's sequential TD
 pairs: ${env.pairs}   # M trajectory pairs per actor step (the env family's; all advance as one batch)
-mu: uniform           # s_0 ~ mu for B (optimisation measure, paper §3); rho: Alg. 4 literally
+mu: uniform           # s_0 ~ mu for B (paper §3): uniform over states (tabular), the TD chains' states elsewhere; rho: Alg. 4 literally
 td_restart: ${env.td_restart}  # per-step chance a TD chain restarts: from mu on tabular envs (exploring starts), from the worst-state memory elsewhere; 0: Alg. 3
 worst_over: auto      # auto: all states on a tabular env (Alg. 3), the worst-state memory elsewhere | all | batch | memory
 memory_size: 1024     # capacity of the worst-state memory (an optimistic adversary: W is a subset of S)

@@ -36,8 +36,10 @@ from robust_ac.worst_states import WorstStateMemory
 
 
 def optimisation_measure(mu: str, env: BatchedEnv) -> Tensor | None:
-    """The start distribution of the B trajectories: ``None`` for ``ρ`` (Alg. 4), or uniform
-    over the states of a tabular env (on other envs ``uniform`` also means ``ρ``).
+    """The start distribution of the B trajectories on a tabular env: ``None`` for ``ρ``
+    (Alg. 4), or uniform over its states. Elsewhere there is no uniform measure: ``None``,
+    and ``ActorCriticLearner`` draws the starts of ``mu=uniform`` from the TD chains' current
+    states (the states the policy visits), those of ``mu=rho`` from ``ρ``.
 
     The paper (§3) optimises ``J_μ`` for a measure μ with full support and reports ``J_ρ``.
     """
