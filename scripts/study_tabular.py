@@ -33,7 +33,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import shutil
 import statistics
 import subprocess
@@ -292,7 +291,9 @@ def _median(xs: Sequence[float]) -> float:
 
 
 def _gap(x: float) -> str:
-    return "n/a" if math.isnan(x) else ("0" if x == 0 else f"{x:.2e}")
+    if math.isnan(x):
+        return "n/a"
+    return "0" if x == 0 else ("< 1e-12" if abs(x) < 1e-12 else f"{x:.2e}")
 
 
 def _pct(x: float) -> str:
@@ -325,7 +326,8 @@ def targets_table(envs: Sequence[TargetEnv], budget: Budget,
                          f"{_gap(m_rpg)} (max {_gap(max(g_rpg))})",
                          "yes" if m_rpg <= RPG_TARGET else "**no**",
                          f"{_pct(m_ac)} [{_pct(min(g_ac))}, {_pct(max(g_ac))}]",
-                         "yes" if m_ac <= AC_TARGET else f"**no** (+{_pct(m_ac - AC_TARGET)})",
+                         "yes" if m_ac <= AC_TARGET
+                         else f"**no**: misses by {_pct(m_ac - AC_TARGET)}",
                          f"{_median([r['normalized_score'] for r in ac]):.3f}",
                          f"{_median([r['wall_s'] for r in rpg]):.1f} / "
                          f"{_median([r['wall_s'] for r in ac]):.1f}"])
@@ -431,11 +433,11 @@ def provenance() -> str:
 
 
 # ---------------------------------------------------------------------------------- main
-def markdown(parts: dict[str, str], quick: bool, wall: float) -> str:
-    procs = "one process" if parts["jobs"] == "1" else f"{parts['jobs']} processes"
+def markdown(parts: dict[str, str], quick: bool, train_s: float, n_runs: int) -> str:
     lines = [f"Mode: **{'quick (a smoke run: not results)' if quick else 'full'}**; "
-             f"wall-clock {wall / 60:.1f} min on a machine with {os.cpu_count()} cores "
-             f"({procs}, one torch thread each).", "", parts["provenance"], ""]
+             f"{n_runs} runs, {train_s / 60:.1f} min of training loops in all (the sum of "
+             "the runs' `wall_s`, one torch thread each; building the models, J* and the "
+             "evaluations come on top).", "", parts["provenance"], ""]
     if "targets" in parts:
         lines += ["### Targets: relative gap to J* with the default configs", "",
                   "Relative gap `(J* - J) / |J*|` of the exact worst-case J at R (issue 12's "
@@ -501,10 +503,11 @@ def main(argv: list[str] | None = None) -> int:
     if args.part in ("all", "robustness"):
         diag = suite_diagnoses(suite, budget, out)
         parts["suite"], data["suite"] = suite_tables(suite, budget, res, diag)
-    text = markdown(parts, args.quick, time.perf_counter() - t0)
+    text = markdown(parts, args.quick, sum(r["wall_s"] for r in res.values()), len(res))
     (out / "results.md").write_text(text + "\n")
     (out / "results.json").write_text(json.dumps(data, indent=1) + "\n")
     print(text)
+    print(f"wall-clock of this call: {(time.perf_counter() - t0) / 60:.1f} min")
     if args.docs:
         print(f"wrote {update_docs(text)}")
     return 0
