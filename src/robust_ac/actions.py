@@ -70,7 +70,7 @@ class FrozenPolicy:
         self.policy, self.env = policy, env
         self.table: Tensor | None = None
         self.cdf: Tensor | None = None
-        self.continuous = policy is not None and policy.continuous
+        self.continuous = bool(getattr(policy, "continuous", False))  # duck-typed policies too
         if not self.continuous and (table is not None or is_tabular(env)):
             if table is None:
                 assert policy is not None
