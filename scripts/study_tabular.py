@@ -463,7 +463,8 @@ def update_docs(text: str, doc: Path = ROOT / "docs" / "results.md") -> Path:
     block = f"{BEGIN}\n{text}\n{END}\n"
     if BEGIN in current and END in current:
         head, rest = current.split(BEGIN, 1)
-        current = head + block + rest.split(END, 1)[1].lstrip("\n")
+        after = rest.split(END, 1)[1].lstrip("\n")
+        current = head + block + (f"\n{after}" if after else "")
     else:
         current = current.rstrip("\n") + "\n\n" + block
     doc.write_text(current)

@@ -67,6 +67,10 @@ def test_update_docs_replaces_only_its_block(tmp_path: Path) -> None:
     assert text.count(study.BEGIN) == 1 and "first" not in text
     assert text.startswith("# Results\n\n<!-- BEGIN GENERATED (scripts/reproduce.py) -->\nfigs")
     assert "## Notes\n\nkept\n" in text and text.endswith(f"{study.BEGIN}\nsecond\n{study.END}\n")
+    doc.write_text(text + "\n### After\n\nalso kept\n")  # prose after the block
+    study.update_docs("third", doc)
+    expected = f"{study.BEGIN}\nthird\n{study.END}\n\n### After\n\nalso kept\n"
+    assert doc.read_text().endswith(expected)
 
 
 def test_machine_replacement_robust_policy_scraps_early() -> None:
