@@ -99,30 +99,9 @@ class Enumerable(Protocol):
 
 
 @runtime_checkable
-class TwoPlayerEnv(Enumerable, Protocol):
+class TwoPlayerEnv(BatchedEnv, Enumerable, Protocol):
     """A tabular ``BatchedEnv`` with RARL's two-player step (paper §7.4): with probability
     ``adversary_prob`` each copy moves to its adversary's chosen state instead."""
-
-    @property
-    def gamma(self) -> float: ...
-
-    @property
-    def can_terminate(self) -> bool: ...
-
-    @property
-    def observation_space(self) -> gym.Space: ...
-
-    @property
-    def action_space(self) -> gym.Space: ...
-
-    generator: torch.Generator  # settable: an evaluator may lend the env its own
-
-    @property
-    def device(self) -> torch.device: ...
-
-    def reset(self, size: int) -> Tensor: ...
-
-    def observe(self, states: Tensor) -> Tensor: ...
 
     def step(self, states: Tensor, actions: Tensor, adversary_states: Tensor | None = None,
              adversary_prob: float = 0.0) -> Transition: ...
