@@ -12,7 +12,7 @@ R: 0.15             # uncertainty radius the policy is EVALUATED at (worst-case 
 sigma: inf          # soft-min temperature of the smoothed methods (srpg, srac); inf = hard min
 gamma: ${env.gamma} # the env's discount (garnet/toy-text 0.9: the paper does not state one; classic control 0.99)
 iterations: null    # null: the algorithm's default budget (algo.iterations)
-log_every: 10       # evaluate and log (TensorBoard, metrics.csv) every this many iterations, and at the end
+log_every: 10       # log (TensorBoard, metrics.csv) every this many iterations, and at the end; evaluations: eval.every
 checkpoint_every: 0 # 0: checkpoint only at the end and on SIGINT/SIGTERM
 threads: 1          # torch CPU threads
 device: cpu         # cpu | cuda[:N]: where the actor-critic methods keep their networks and simulate
@@ -29,6 +29,7 @@ eval:
   max_steps: 2000   # mc: cap on nominal episodes and discounted rollouts
   tail: 1.0e-6      # mc: discounted rollouts stop once (γ(1-R))^t <= tail (relative error <= tail)
   level: 0.95       # confidence level of the interval
+  every: null       # iterations between evaluations (and at the end; a multiple of log_every); null: every log step where scoring is exact, every 10th log step with mc
 
 hydra:
   # unique by default: a time stamp to the microsecond and a random suffix (${uid:}), so two

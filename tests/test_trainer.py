@@ -121,3 +121,14 @@ def test_multirun_sweeps_every_combination(tmp_path: Path) -> None:
     summaries = [json.loads(p.read_text()) for p in tmp_path.glob("*/summary.json")]
     assert sorted((s["algo"], s["R"], s["seed"]) for s in summaries) == sorted(
         (a, R, s) for a in ("rpg", "pg") for R in (0.0, 0.1) for s in (0, 1))
+
+
+def test_eval_every_evaluates_on_its_steps_and_at_the_end(tmp_path: Path) -> None:
+    cfg = compose_cfg("algo=rpg", "iterations=45", "log_every=5", "eval.every=20",
+                      "progress=false")
+    s = train(cfg, tmp_path)
+    rows = list(csv.DictReader((tmp_path / "metrics.csv").open()))
+    assert [int(r["iteration"]) for r in rows] == list(range(0, 46, 5))
+    evaluated = [int(r["iteration"]) for r in rows if r["robust/worst_case_J"]]
+    assert evaluated == [0, 20, 40, 45]
+    assert float(rows[-1]["robust/worst_case_J"]) == s["worst_case_J"]

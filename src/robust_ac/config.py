@@ -303,6 +303,7 @@ class EvalConfig:
     max_steps: int = MISSING  # mc: cap on nominal episodes and discounted rollouts
     tail: float = MISSING  # mc: discounted rollouts stop once (γ(1-R))^t <= tail
     level: float = MISSING  # confidence level of the interval
+    every: int | None = MISSING  # iterations between evaluations; None: log_every (exact), 10x (mc)
 
     def check(self) -> None:
         check_choice("eval.method", self.method, ("auto", "exact", "mc"))
@@ -312,6 +313,9 @@ class EvalConfig:
               "a number in (0, 1)")
         check(_number(self.tail) and 0.0 <= self.tail < 1.0, "eval.tail", self.tail,
               "a number in [0, 1) (0: run to max_steps)")
+        check(self.every is None or (isinstance(self.every, int) and self.every > 0),
+              "eval.every", self.every, "a positive integer (or null: every log step where "
+              "scoring is exact, every 10th log step with Monte Carlo)")
 
 
 @dataclass
@@ -343,6 +347,9 @@ class Config:
         check(self.iterations is None or self.iterations > 0, "iterations", self.iterations,
               "a positive integer (or null: the algorithm's default)")
         check_positive("log_every", self.log_every)
+        every = self.eval.every
+        check(every is None or every % self.log_every == 0, "eval.every", every,
+              f"a multiple of log_every={self.log_every} (evaluations happen at log steps)")
         check(self.checkpoint_every >= 0, "checkpoint_every", self.checkpoint_every,
               "an integer >= 0 (0: only at the end)")
         check_positive("threads", self.threads)

@@ -177,6 +177,10 @@ class _Run:
         self.algo, self.evaluator = run.algorithm, run.evaluator
         self.iterations = int(cfg.iterations if cfg.iterations is not None
                               else cfg.algo.iterations)
+        every = cfg.eval.every
+        # null: every log step where scoring is exact (cheap), every 10th with Monte Carlo
+        self.eval_every = int(every if every is not None else
+                              cfg.log_every * (1 if self.evaluator.exact else 10))
         self.ckpt_path = out_dir / CHECKPOINT
         resuming = cfg.resume is not None
         out_dir.mkdir(parents=True, exist_ok=True)
@@ -205,7 +209,12 @@ class _Run:
         if self.policy_log is not None:
             self.policy_log.save()
 
-    def evaluate_and_log(self, step: int, metrics: dict[str, float], t: int) -> None:
+    def evaluate_and_log(self, step: int, metrics: dict[str, float], t: int,
+                         evaluate: bool = True) -> None:
+        """Log ``metrics`` at ``step``, with a fresh evaluation when ``evaluate``."""
+        if not evaluate:
+            self.logger.log(step, metrics)
+            return
         self.last_eval = self.evaluator(self.algo)
         _check_finite(self.last_eval, self.algo, t)
         self.logger.log(step, {**self.last_eval, **metrics})
@@ -233,9 +242,11 @@ class _Run:
                         metrics["charts/iterations_per_s"] = (done - it_last_log) / max(
                             now - t_last_log, 1e-9)
                         t_last_log, it_last_log = now, done
-                        self.evaluate_and_log(done, metrics, t)
-                        bar.set_postfix(
-                            worst_case_J=f"{self.last_eval['robust/worst_case_J']:.4f}")
+                        evaluate = done % self.eval_every == 0 or done == iterations
+                        self.evaluate_and_log(done, metrics, t, evaluate)
+                        if evaluate:
+                            bar.set_postfix(
+                                worst_case_J=f"{self.last_eval['robust/worst_case_J']:.4f}")
                     if (cfg.checkpoint_every and done % cfg.checkpoint_every == 0) or (
                             stop and done < iterations):
                         self.checkpoint(done, self.wall_before + time.perf_counter() - t0)
