@@ -165,3 +165,29 @@ def test_srac_solves_taxi() -> None:
     for t in range(150):
         algo.update(t)
     assert Evaluator(mdp, 0.1)(algo.policy_matrix())["robust/normalized_score"] > 0.95
+
+
+def test_value_scale_uses_the_initial_policys_reward_moments() -> None:
+    """``set_value_scale``: shift m/(1-γ) and scale RMS/(1-γ) of the rewards seen; a Q table
+    starts at the shift."""
+    from robust_ac.algos.actor_critic import set_value_scale
+    from robust_ac.critics import MLPCritic as Net
+    from robust_ac.critics import TabularCritic as Table
+    from robust_ac.envs import BatchedSimulator as Sim
+    from robust_ac.mdp import TabularMDP as MDP
+    from robust_ac.policies import SoftmaxPolicy
+
+    n, A, gamma = 4, 2, 0.9
+    P = torch.full((n, A, n), 1.0 / n, dtype=torch.float64)
+    r = torch.tensor([[1.0, 3.0]] * n, dtype=torch.float64)  # reward 1 or 3, each w.p. 1/2
+    mdp = MDP(P, r, gamma, torch.full((n,), 1.0 / n, dtype=torch.float64))
+    env = Sim(mdp, torch.Generator().manual_seed(0))
+    policy = SoftmaxPolicy(n, A)  # uniform
+    net = Net(n, A, hidden=(3,))
+    shift, scale = set_value_scale(net, env, policy, env.reset(4096))
+    assert abs(shift - 2.0 / (1 - gamma)) < 0.2  # mean 2
+    assert abs(scale - 5.0 ** 0.5 / (1 - gamma)) < 0.2  # RMS sqrt((1 + 9) / 2)
+    assert float(net.output.shift) == shift and float(net.output.scale) == scale
+    table = Table(n, A)
+    set_value_scale(table, env, policy, env.reset(64))
+    assert float(table.values.detach().std()) == 0.0 and float(table.values[0, 0]) > 15.0

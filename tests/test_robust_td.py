@@ -236,3 +236,39 @@ def test_restarts_cover_states_rho_never_reaches() -> None:
                       lr=1.0, batch=64, restart=restart, restart_measure=uniform)
         td.run(pi, 50)
         assert bool((critic.values[5] != 0).any()) == visits_5
+
+
+def test_exploring_actions_keep_the_fixed_point_and_fit_actions_pi_never_takes() -> None:
+    """``explore``: a chain's action is uniform with probability ε, the target still uses π,
+    so TD still converges to the robust ``Q^π``, now also where π(a|s) = 0."""
+    mdp = make_tabular("garnet", n_states=6, n_actions=3, seed=1, reward="random")
+    pi = random_policy(6, 3, seed=1)
+    pi[:, 2] = 0.0  # π never takes action 2
+    pi = pi / pi.sum(-1, keepdim=True)
+    R = 0.3
+    exact = robust_q(mdp, pi, R)
+    errors = {}
+    for eps in (0.0, 0.3):
+        critic = TabularCritic(6, 3)
+        td = RobustTD(critic, BatchedSimulator(mdp, torch.Generator().manual_seed(0)), R,
+                      lr=1.0, batch=512, explore=eps)
+        run_schedule(td, pi, SCHEDULE)
+        errors[eps] = (critic.table().detach() - exact).abs()
+    assert float(errors[0.3].max()) < 0.05  # every action, action 2 included
+    assert float(errors[0.0][:, 2].max()) > 1.0  # on-policy TD never fits action 2
+    assert float(errors[0.0][:, :2].max()) < 0.05
+    with pytest.raises(ValueError, match="explore must lie in"):
+        RobustTD(TabularCritic(6, 3), BatchedSimulator(mdp, torch.Generator()), R, explore=2.0)
+
+
+def test_value_scale_is_the_identity_until_set_and_then_shift_plus_scale() -> None:
+    torch.manual_seed(0)
+    critic = MLPCritic(7, 4, hidden=(5,), index_input=True)
+    states = torch.arange(7)
+    raw = critic.net(states)
+    assert torch.equal(critic.q(states), raw)  # 0 + 1 * y, bit for bit
+    critic.output.set(-100.0, 50.0)
+    assert torch.allclose(critic.q(states), -100.0 + 50.0 * raw)
+    assert torch.allclose(critic.table(), critic.q_one_hot(states))
+    with pytest.raises(ValueError, match="must be positive"):
+        critic.output.set(0.0, 0.0)

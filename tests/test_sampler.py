@@ -240,3 +240,39 @@ def test_optimisation_measure() -> None:
     exact = robust_gradient_table(mdp, pi, R, measure=mu)
     assert z_scores(g, exact).abs().max() < 4.5
     assert (exact - robust_gradient_table(mdp, pi, R)).abs().max() > 0.1  # μ ≠ ρ matters
+
+
+def test_natural_step_is_the_centred_exact_gradient_in_logit_space() -> None:
+    """``natural=True`` on a tabular softmax policy: E[g] with respect to the logits is
+    ``ν(s) (Q(s,a) - mean_a Q(s,a))`` (softmax NPG), i.e. the exact gradient of the direct
+    class ``∂J/∂π(a|s) = ν(s) Q(s,a)`` centred over actions (B and D terms, κ included)."""
+    mdp = make_tabular("garnet", n_states=8, n_actions=3, seed=2, reward="random")
+    torch.manual_seed(0)
+    policy = SoftmaxPolicy(8, 3)
+    with torch.no_grad():
+        policy.logits.normal_()
+    R = 0.25
+    pi = policy.matrix().detach()
+    samples = draws(policy, mdp, R, math.inf, pairs=20_000, repeats=30, natural=True)
+    g = torch.stack([s.grads[0] for s in samples])
+    G = robust_gradient_table(mdp, pi, R, math.inf)
+    exact = G - G.mean(-1, keepdim=True)
+    assert z_scores(g, exact).abs().max() < 4.5
+    assert (g.mean(0) - exact).norm() < 0.02 * exact.norm()
+    # it is not the plain gradient (which is π-weighted)
+    plain = flat(robust_policy_gradient(mdp, policy, R, math.inf)).view(8, 3)
+    assert (plain - exact).norm() > 0.2 * exact.norm()
+
+
+def test_again_recomputes_the_gradient_at_the_current_parameters() -> None:
+    mdp = make_tabular("garnet", n_states=6, n_actions=3, seed=3, reward="random")
+    torch.manual_seed(0)
+    policy = MLPPolicy(6, 3, hidden=(5,))
+    (sample,) = draws(policy, mdp, 0.2, math.inf, pairs=500, repeats=1)
+    assert sample.again is not None
+    assert all(torch.equal(a, b) for a, b in zip(sample.again(), sample.grads, strict=True))
+    with torch.no_grad():
+        for p in policy.parameters():
+            p.add_(0.5)
+    moved = sample.again()
+    assert any(not torch.allclose(a, b) for a, b in zip(moved, sample.grads, strict=True))

@@ -18,6 +18,10 @@ td_batch: 256         # transitions per TD update (persistent chains); 1: the pa
 pairs: ${env.pairs}   # M trajectory pairs per actor step (the env family's; all advance as one batch)
 mu: uniform           # s_0 ~ mu for B (paper §3): uniform over states (tabular), the TD chains' states elsewhere; rho: Alg. 4 literally
 td_restart: ${env.td_restart}  # per-step chance a TD chain restarts: from mu on tabular envs (exploring starts), from the worst-state memory elsewhere; 0: Alg. 3
+actor_steps: 1        # optimiser steps per iteration on the same trajectory ends (Alg. 4: 1)
+value_scale: fixed    # fixed: Q = MLP (the paper) | auto: Q = m/(1-γ) + s/(1-γ) MLP, m, s from the initial policy's rewards
+actor_step: gradient  # gradient: Alg. 4's B + κD | natural: the softmax natural-gradient form (discrete actions)
+td_explore: 0.0       # chance a TD chain's action is uniform instead of π's (the target still uses π: Q^π); 0: Alg. 3
 worst_over: auto      # auto: all states on a tabular env (Alg. 3), the worst-state memory elsewhere | all | batch | memory
 memory_size: 1024     # capacity of the worst-state memory (an optimistic adversary: W is a subset of S)
 max_horizon: 10000    # cap on the geometric horizon T (a safety net)

@@ -9,6 +9,7 @@ copy, so the two paths draw the same actions from the same generator state.
 
 from __future__ import annotations
 
+import gymnasium as gym
 import torch
 from torch import Tensor
 
@@ -104,6 +105,25 @@ class FrozenPolicy:
             with torch.no_grad():
                 return policy.clip(policy.mean(self.env.observe(states)))
         return self.probs(states).argmax(-1)
+
+
+def explore(actions: Tensor, env: BatchedEnv, epsilon: float,
+            generator: torch.Generator) -> Tensor:
+    """``actions`` with each one replaced, with probability ``epsilon``, by a uniform draw
+    from the env's action space (Discrete: uniform index; Box: uniform in its bounds)."""
+    if epsilon <= 0.0:
+        return actions
+    n, device = actions.shape[0], actions.device
+    swap = torch.rand(n, generator=generator, device=device, dtype=torch.float64) < epsilon
+    space = env.action_space
+    if isinstance(space, gym.spaces.Discrete):
+        fresh = torch.randint(int(space.n), (n,), generator=generator, device=device)
+        return torch.where(swap, fresh.to(actions.dtype), actions)
+    assert isinstance(space, gym.spaces.Box), f"unsupported action space {space}"
+    low = torch.as_tensor(space.low, dtype=actions.dtype, device=device)
+    high = torch.as_tensor(space.high, dtype=actions.dtype, device=device)
+    u = torch.rand(actions.shape, generator=generator, device=device, dtype=actions.dtype)
+    return torch.where(swap.unsqueeze(-1), low + u * (high - low), actions)
 
 
 def state_values(policy: Policy, critic: Critic, obs: Tensor, generator: torch.Generator,

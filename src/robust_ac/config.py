@@ -256,6 +256,10 @@ class ActorCriticConfig(AlgoConfig):
     max_horizon: int = MISSING  # cap on the geometric horizon T (a safety net)
     mu: str = MISSING  # optimisation measure s_0 ~ mu of the B trajectories: uniform | rho
     td_restart: float = MISSING  # per-step probability that a TD chain restarts (0: Alg. 3)
+    actor_steps: int = MISSING  # optimiser steps per iteration on one sample (Alg. 4: 1)
+    value_scale: str = MISSING  # fixed: Q = MLP | auto: Q in the units of the returns
+    actor_step: str = MISSING  # gradient: Alg. 4's B + κD | natural: its softmax-NPG form
+    td_explore: float = MISSING  # chance a TD chain's action is uniform instead of π's (0: Alg. 3)
 
     def check(self) -> None:
         super().check()
@@ -269,6 +273,11 @@ class ActorCriticConfig(AlgoConfig):
         check_choice("algo.mu", self.mu, ("uniform", "rho"))
         check(_number(self.td_restart) and 0.0 <= self.td_restart <= 1.0, "algo.td_restart",
               self.td_restart, "a probability in [0, 1]")
+        check_choice("algo.actor_step", self.actor_step, ("gradient", "natural"))
+        check_positive("algo.actor_steps", self.actor_steps)
+        check_choice("algo.value_scale", self.value_scale, ("fixed", "auto"))
+        check(_number(self.td_explore) and 0.0 <= self.td_explore <= 1.0, "algo.td_explore",
+              self.td_explore, "a probability in [0, 1]")
 
 
 @dataclass

@@ -59,9 +59,32 @@ class TabularCritic(Critic):
         return self.values
 
 
+class ScaledOutput(nn.Module):
+    """``shift + scale * y`` of a network's output ``y``: the units a network critic works
+    in (``set_value_scale``; 0 and 1, the identity, until set)."""
+
+    shift: Tensor
+    scale: Tensor
+
+    def __init__(self, dtype: torch.dtype) -> None:
+        super().__init__()
+        self.register_buffer("shift", torch.zeros((), dtype=dtype))
+        self.register_buffer("scale", torch.ones((), dtype=dtype))
+
+    def forward(self, y: Tensor) -> Tensor:
+        return self.shift + self.scale * y
+
+    def set(self, shift: float, scale: float) -> None:
+        """Values ``Q = shift + scale * MLP`` (``scale > 0``)."""
+        if not scale > 0.0:
+            raise ValueError(f"the value scale must be positive, got {scale}")
+        self.shift.fill_(float(shift))
+        self.scale.fill_(float(scale))
+
+
 class MLPCritic(Critic):
-    """``Q_ζ(o, ·) = MLP(o)``, ``o`` one-hot for index observations; the paper's critic has
-    one hidden layer of 20 (§7.3)."""
+    """``Q_ζ(o, ·) = shift + scale * MLP(o)``, ``o`` one-hot for index observations; the
+    paper's critic has one hidden layer of 20 (§7.3); shift 0 and scale 1 unless set."""
 
     def __init__(self, n_inputs: int, n_actions: int, hidden: tuple[int, ...] = (20,),
                  activation: str = "tanh", dtype: torch.dtype = torch.float64,
@@ -69,22 +92,24 @@ class MLPCritic(Critic):
         super().__init__(n_inputs, n_actions, dtype)
         self.index_input = index_input
         self.net = ObsMLP(n_inputs, n_actions, tuple(hidden), activation, dtype, index_input)
+        self.output = ScaledOutput(dtype)
 
     def q(self, obs: Tensor) -> Tensor:
-        return self.net(obs)
+        return self.output(self.net(obs))
 
     def table(self) -> Tensor:
         if not self.index_input:
             return super().table()
-        return self.net()
+        return self.output(self.net())
 
     def q_one_hot(self, states: Tensor) -> Tensor:
         """``q`` computed literally as ``MLP(one_hot(s))`` (the reference for ``q``)."""
-        return self.net.one_hot_forward(states)
+        return self.output(self.net.one_hot_forward(states))
 
 
 class ContinuousCritic(Critic):
-    """``Q_ζ(o, a) = MLP([o, a])`` for a Box action space of ``n_actions`` dimensions."""
+    """``Q_ζ(o, a) = shift + scale * MLP([o, a])`` for a Box action space of ``n_actions``
+    dimensions (shift 0 and scale 1 unless set)."""
 
     continuous = True
 
@@ -93,11 +118,12 @@ class ContinuousCritic(Critic):
         super().__init__(n_inputs, n_actions, dtype)
         self.index_input = False
         self.net = ObsMLP(n_inputs + n_actions, 1, tuple(hidden), activation, dtype)
+        self.output = ScaledOutput(dtype)
 
     def q_sa(self, obs: Tensor, actions: Tensor) -> Tensor:
         x = torch.cat([obs.to(self.dtype), actions.to(self.dtype).reshape(obs.shape[0], -1)],
                       dim=-1)
-        return self.net(x).squeeze(-1)
+        return self.output(self.net(x).squeeze(-1))
 
     def q(self, obs: Tensor) -> Tensor:
         raise ValueError("a critic of continuous actions has no per-action table: use q_sa")

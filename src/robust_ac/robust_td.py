@@ -10,7 +10,11 @@ chain and moves the critic by the semi-gradient of the robust TD error
 terminate, the terminal outcome (value 0) is one of nature's choices in ``V*`` and a
 terminal transition bootstraps its nominal part with 0. The ``td_batch`` chains persist
 across calls (B parallel copies of the paper's single chain); ``td_batch = 1`` is exactly
-the paper's sequential algorithm.
+the paper's sequential algorithm. With ``explore = ε > 0`` a chain's action is, with
+probability ε, a uniform draw instead of π's (the target still bootstraps with
+``a' ~ π(.|s')``, so the fixed point is still ``Q^π``; only which pairs are fitted
+changes): without it a nearly deterministic π leaves the critic's other actions unfitted,
+and the all-actions actor step trusts them (DESIGN.md §5).
 """
 
 from __future__ import annotations
@@ -21,7 +25,7 @@ from typing import Any
 import torch
 from torch import Tensor
 
-from robust_ac.actions import FrozenPolicy, critic_table, is_tabular, state_values
+from robust_ac.actions import FrozenPolicy, critic_table, explore, is_tabular, state_values
 from robust_ac.critics import Critic
 from robust_ac.envs.protocol import BatchedEnv, Enumerable
 from robust_ac.optim import make_optimizer
@@ -47,7 +51,7 @@ class RobustTD:
                  worst_over: str = "all", optimizer: str = "sgd",
                  can_terminate: bool | None = None, restart: float = 0.0,
                  restart_measure: Tensor | None = None,
-                 memory: WorstStateMemory | None = None) -> None:
+                 memory: WorstStateMemory | None = None, explore: float = 0.0) -> None:
         if worst_over not in WORST_OVER:
             raise ValueError(f"worst_over must be one of {WORST_OVER}, got {worst_over!r}")
         if worst_over in ("all", "batch") and not is_tabular(env):
@@ -58,6 +62,9 @@ class RobustTD:
             raise ValueError(f"batch must be >= 1, got {batch}")
         if not 0.0 <= restart <= 1.0:
             raise ValueError(f"restart must lie in [0, 1], got {restart}")
+        if not 0.0 <= explore <= 1.0:
+            raise ValueError(f"explore must lie in [0, 1], got {explore}")
+        self.explore = float(explore)
         self.critic, self.env = critic, env
         self.R, self.sigma = RContamination(R).R, check_sigma(sigma)
         self.gamma = env.gamma
@@ -139,7 +146,7 @@ class RobustTD:
             assert self.memory is not None
             pi_worst, obs_worst = _worst_inputs(policy, self.memory.states, self.generator)
         s = self.states
-        a = policy.sample(s, self.generator)
+        a = self._behave(policy.sample(s, self.generator))
         total = torch.zeros((), dtype=torch.float64, device=s.device)
         returns: list[Tensor] = []
         lengths: list[Tensor] = []
@@ -176,7 +183,7 @@ class RobustTD:
                 s_next, a_next = self._restart(policy, s_next, a_next)
             if self.memory is not None:
                 self.memory.add(s_next)
-            s, a = s_next, a_next
+            s, a = s_next, self._behave(a_next)
         self.states = s
         out = {"losses/value_loss": float(total) / max(steps, 1),
                "transitions": float(steps * self.batch)}
@@ -184,6 +191,10 @@ class RobustTD:
             out["charts/episodic_return"] = float(torch.cat(returns).mean())
             out["charts/episodic_length"] = float(torch.cat(lengths).double().mean())
         return out
+
+    def _behave(self, actions: Tensor) -> Tensor:
+        """The chains' behaviour: π's actions, each uniform with probability ``explore``."""
+        return explore(actions, self.env, self.explore, self.generator)
 
     def _restart(self, policy: FrozenPolicy, s: Tensor, a: Tensor) -> tuple[Tensor, Tensor]:
         """Move each chain, with probability ``restart``, to a fresh state: ``s ~ μ``

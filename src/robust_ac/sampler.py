@@ -84,6 +84,9 @@ class GradientSample:
     alive_rho: float  # estimate of |d_ρ| (|d_μ| for an optimisation measure μ)
     alive_worst: float  # estimate of |d_{w/|w|}| (nan without D trajectories)
     transitions: int
+    # ``g`` again at the same trajectory ends for the policy's current parameters (a further
+    # actor step on the same sample; continuous actions draw fresh actions there)
+    again: Callable[[], list[Tensor]] | None = None
 
     @staticmethod
     def norm(grads: list[Tensor]) -> float:
@@ -102,7 +105,8 @@ def sample_robust_gradient(policy: Policy, Q: Tensor | QFunction, env: BatchedEn
                            worst: tuple[Tensor, Tensor] | None = None,
                            frozen: FrozenPolicy | None = None,
                            starts: Tensor | None = None,
-                           likelihood_ratio: bool | None = None) -> GradientSample:
+                           likelihood_ratio: bool | None = None,
+                           natural: bool = False) -> GradientSample:
     """Estimate ``∇J_μ`` from ``pairs`` trajectory pairs (paper Alg. 4 lines 5-15; Alg. 6).
 
     ``Q`` is the critic, treated as a constant: its (n, A) table on a tabular env, a
@@ -142,31 +146,39 @@ def sample_robust_gradient(policy: Policy, Q: Tensor | QFunction, env: BatchedEn
             x0 = W[_draw(w / mass, pairs, generator)]
         starts, horizons = torch.cat([starts, x0]), torch.cat([horizons, horizons])
     end, alive, transitions = rollout(env, frozen, starts, horizons, generator)
-    # ALGO LOGIC: the surrogate Σ_a π(a|S_T) Q(S_T, a) of the live trajectories (discrete),
-    # or its likelihood-ratio form (continuous, docs/method.md §5)
     live = alive.to(torch.float64)
     obs_end = env.observe(end)
     if likelihood_ratio is None:
         likelihood_ratio = policy.continuous
-    if likelihood_ratio:
-        surrogate = _likelihood_ratio_surrogate(policy, q_of, end, obs_end, generator)
-    else:
-        with torch.no_grad():
-            q_end = q_of(end).detach()
-        surrogate = (policy.probs(obs_end) * q_end).sum(-1)
-    per_traj = surrogate * live / (c * pairs)
-    params = [p for p in policy.parameters() if p.requires_grad]
-    B = list(torch.autograd.grad(per_traj[:pairs].sum(), params, retain_graph=with_d))
     alive_rho = float(live[:pairs].mean())
-    if with_d:
-        D = [mass * g for g in torch.autograd.grad(per_traj[pairs:].sum(), params)]
-        alive_worst = float(live[pairs:].mean())
-        kappa = float(d_term_coefficient(gamma, R, alive_rho, mass * alive_worst))
-    else:
-        D = [torch.zeros_like(p) for p in params]
-        alive_worst, kappa = math.nan, 0.0
-    grads = [b + kappa * d for b, d in zip(B, D, strict=True)]
-    return GradientSample(grads, B, D, kappa, mass, alive_rho, alive_worst, transitions)
+    alive_worst = float(live[pairs:].mean()) if with_d else math.nan
+    kappa = float(d_term_coefficient(gamma, R, alive_rho, mass * alive_worst)) if with_d \
+        else 0.0
+    params = [p for p in policy.parameters() if p.requires_grad]
+
+    def terms() -> tuple[list[Tensor], list[Tensor], list[Tensor]]:
+        # ALGO LOGIC: the surrogate Σ_a π(a|S_T) Q(S_T, a) of the live trajectories
+        # (discrete), its likelihood-ratio form (continuous, docs/method.md §5) or its
+        # natural-gradient form, for the policy's current parameters
+        if natural:
+            surrogate = _natural_surrogate(policy, q_of, end, obs_end)
+        elif likelihood_ratio:
+            surrogate = _likelihood_ratio_surrogate(policy, q_of, end, obs_end, generator)
+        else:
+            with torch.no_grad():
+                q_end = q_of(end).detach()
+            surrogate = (policy.probs(obs_end) * q_end).sum(-1)
+        per_traj = surrogate * live / (c * pairs)
+        B = list(torch.autograd.grad(per_traj[:pairs].sum(), params, retain_graph=with_d))
+        if with_d:
+            D = [mass * g for g in torch.autograd.grad(per_traj[pairs:].sum(), params)]
+        else:
+            D = [torch.zeros_like(p) for p in params]
+        return [b + kappa * d for b, d in zip(B, D, strict=True)], B, D
+
+    grads, B, D = terms()
+    return GradientSample(grads, B, D, kappa, mass, alive_rho, alive_worst, transitions,
+                          lambda: terms()[0])
 
 
 def _draw(weights: Tensor, size: int, generator: torch.Generator) -> Tensor:
@@ -175,6 +187,21 @@ def _draw(weights: Tensor, size: int, generator: torch.Generator) -> Tensor:
     cum = cum / cum[-1]
     u = torch.rand(size, generator=generator, device=weights.device, dtype=torch.float64)
     return torch.searchsorted(cum, u, right=True).clamp_(max=weights.shape[0] - 1)
+
+
+def _natural_surrogate(policy: Policy, q_of: Callable[..., Tensor], states: Tensor,
+                       obs: Tensor) -> Tensor:
+    """``Σ_a (Q(S,a) - mean_a' Q(S,a')) log π(a|S)`` (B,): its gradient with respect to the
+    logits of π(.|S) is the centred ``Q(S,·)``, the softmax natural-gradient direction
+    (Kakade 2001; exact NPG for a tabular softmax policy), carried through the network by
+    the chain rule. Unlike ``Σ_a π(a|S) Q(S,a)`` it does not vanish where π(a|S) does."""
+    if policy.continuous:
+        raise ValueError("the natural actor step needs a discrete (softmax) policy")
+    with torch.no_grad():
+        q = q_of(states).detach()
+        adv = q - q.mean(-1, keepdim=True)
+    logp = torch.log(policy.probs(obs).clamp(min=1e-300))
+    return (adv * logp).sum(-1)
 
 
 LR_SAMPLES = 4  # actions per state of the likelihood-ratio estimator (leave-one-out baseline)

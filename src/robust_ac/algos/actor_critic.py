@@ -97,6 +97,40 @@ def build_modules(env: BatchedEnv, model: Any, seed: int,
     return policy, critic
 
 
+VALUE_SCALE_STEPS = 32  # transitions per TD chain that set the critic's units (value_scale)
+
+
+def set_value_scale(critic: Critic, env: BatchedEnv, policy: Policy, states: Tensor,
+                    steps: int = VALUE_SCALE_STEPS) -> tuple[float, float]:
+    """Put a network critic in the units of the returns: ``Q = m/(1-γ) + s/(1-γ) MLP``,
+    ``m`` and ``s`` the mean and root mean square of the rewards of ``steps`` transitions
+    of the initial policy from ``states`` (a Q table starts at ``m/(1-γ)``). The fitted
+    ``Q^π`` is unchanged; what changes is how far one optimiser step moves it (values of
+    order ``r/(1-γ)`` from an MLP initialised near 0 otherwise take hundreds of steps).
+    Returns ``(shift, scale)``."""
+    frozen = FrozenPolicy(policy, env)
+    rewards = []
+    s = states.clone()
+    with torch.no_grad():
+        for _ in range(steps):
+            step = env.step(s, frozen.sample(s, env.generator))
+            rewards.append(step.rewards.to(torch.float64))
+            s = step.next_states
+    r = torch.cat(rewards)
+    mean, rms = float(r.mean()), float(r.square().mean().sqrt())
+    horizon = 1.0 / (1.0 - env.gamma)
+    shift, scale = mean * horizon, max(rms, 1e-8) * horizon
+    output = getattr(critic, "output", None)
+    if output is not None:
+        output.set(shift, scale)
+    else:
+        values = getattr(critic, "values", None)
+        assert values is not None, f"{type(critic).__name__} has neither output nor values"
+        with torch.no_grad():
+            values.fill_(shift)
+    return shift, scale
+
+
 class ActorCriticLearner:
     """One iteration of Alg. 4 for one policy on one env: ``T_c`` robust TD updates of the
     critic for π_t, then one actor ascent step along ``g = B + κ D``."""
@@ -112,7 +146,10 @@ class ActorCriticLearner:
             self.memory = WorstStateMemory(env, int(cfg.memory_size), env.generator)
         self.td = RobustTD(critic, env, self.R, self.sigma, critic_lr, cfg.td_batch, mode,
                            cfg.critic_optimizer or cfg.optimizer, restart=cfg.td_restart,
-                           restart_measure=self.measure, memory=self.memory)
+                           restart_measure=self.measure, memory=self.memory,
+                           explore=float(cfg.td_explore))
+        if cfg.value_scale == "auto":
+            set_value_scale(critic, env, policy, self.td.states)
         self.optimizer = make_optimizer(cfg.optimizer, policy.parameters(), actor_lr)
         self.fitted: dict[str, Tensor] = {}  # the last iteration's π_t and Q_t (tabular)
 
@@ -155,8 +192,12 @@ class ActorCriticLearner:
         sample = sample_robust_gradient(self.policy, Q, self.env, self.env.gamma, self.R,
                                         self.sigma, self.cfg.pairs, self.env.generator,
                                         self.cfg.max_horizon, measure=self.measure,
-                                        worst=worst, frozen=frozen, starts=starts)
+                                        worst=worst, frozen=frozen, starts=starts,
+                                        natural=self.cfg.actor_step == "natural")
         ascent_step(self.policy, self.optimizer, sample.grads)
+        for _ in range(int(self.cfg.actor_steps) - 1):  # further steps on the same ends
+            assert sample.again is not None
+            ascent_step(self.policy, self.optimizer, sample.again())
         return td, sample
 
     def worst_state(self) -> tuple[Tensor, float] | None:
