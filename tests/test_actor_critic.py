@@ -191,3 +191,18 @@ def test_value_scale_uses_the_initial_policys_reward_moments() -> None:
     table = Table(n, A)
     set_value_scale(table, env, policy, env.reset(64))
     assert float(table.values.detach().std()) == 0.0 and float(table.values[0, 0]) > 15.0
+
+
+def test_linear_schedule_anneals_the_actor_step_to_zero_over_the_budget(
+        garnet: TabularMDP) -> None:
+    algo = build("robust_ac", garnet, 0, *SMALL, "algo.lr_schedule=linear",
+                 "algo.iterations=4", "algo.actor_lr=0.02")
+    lrs = []
+    for t in range(4):
+        algo.update(t)
+        lrs.append(algo.actor_optimizer.param_groups[0]["lr"])
+    assert lrs == pytest.approx([0.02, 0.015, 0.01, 0.005])
+    const = build("robust_ac", garnet, 0, *SMALL, "algo.lr_schedule=constant",
+                  "algo.actor_lr=0.02")
+    const.update(3)
+    assert const.actor_optimizer.param_groups[0]["lr"] == 0.02

@@ -18,8 +18,9 @@ td_batch: 256         # transitions per TD update (persistent chains); 1: the pa
 pairs: ${env.pairs}   # M trajectory pairs per actor step (the env family's; all advance as one batch)
 mu: uniform           # s_0 ~ mu for B (paper §3): uniform over states (tabular), the TD chains' states elsewhere; rho: Alg. 4 literally
 td_restart: ${env.td_restart}  # per-step chance a TD chain restarts: from mu on tabular envs (exploring starts), from the worst-state memory elsewhere; 0: Alg. 3
+lr_schedule: ${env.lr_schedule}  # constant | linear: the actor's step decays linearly to 0 over the budget (RL Zoo's lin_)
 actor_steps: 1        # optimiser steps per iteration on the same trajectory ends (Alg. 4: 1)
-value_scale: fixed    # fixed: Q = MLP (the paper) | auto: Q = m/(1-γ) + s/(1-γ) MLP, m, s from the initial policy's rewards
+value_scale: ${env.value_scale}  # fixed: Q = MLP (the paper) | auto: Q = m/(1-γ) + s/(1-γ) MLP, m, s the mean and RMS of the initial policy's rewards
 actor_step: gradient  # gradient: Alg. 4's B + κD | natural: the softmax natural-gradient form (discrete actions)
 td_explore: 0.0       # chance a TD chain's action is uniform instead of π's (the target still uses π: Q^π); 0: Alg. 3
 worst_over: auto      # auto: all states on a tabular env (Alg. 3), the worst-state memory elsewhere | all | batch | memory

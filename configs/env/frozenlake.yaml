@@ -8,5 +8,7 @@ actor_lr: 0.01        # the actor-critic's Adam steps and actor batch for the pa
 critic_lr: 0.01       # measured on the paper's Garnets (docs/results.md), not tuned per env
 pairs: 512
 td_restart: 0.02      # exploring starts of the TD chains from the uniform mu (measured on the paper's envs)
+value_scale: fixed    # the paper's critic Q = MLP (auto: in the units of the returns)
+lr_schedule: constant # the paper's constant step
 observation: index    # index: the state (one-hot in the networks) | features: the env's own
 kwargs: {}            # keyword arguments of gymnasium.make

@@ -212,6 +212,8 @@ def build(cfg: Any) -> Run:
     device = torch.device(cfg.device)
     seed = int(cfg.seed)
     spec = ALGORITHMS[cfg.algo.name]
+    if cfg.iterations is not None:  # the top-level budget is the algorithm's (lr schedules)
+        cfg.algo.iterations = int(cfg.iterations)
     generator = torch.Generator(device).manual_seed(seed)
     built = make(cfg.env, float(cfg.gamma), generator, device)
     env, mdp = built.env, built.mdp

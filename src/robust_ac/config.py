@@ -70,9 +70,13 @@ class EnvConfig:
     critic_lr: float = MISSING  # family (algo/robust_ac.yaml reads them)
     pairs: int = MISSING
     td_restart: float = MISSING  # exploring starts of the TD chains (tabular envs: from mu)
+    value_scale: str = MISSING  # the critic's units for this env family (fixed | auto)
+    lr_schedule: str = MISSING  # the actor step over the budget (constant | linear)
 
     def check(self) -> None:
         check_unit("env.gamma", self.gamma)
+        check_choice("env.value_scale", self.value_scale, ("fixed", "auto"))
+        check_choice("env.lr_schedule", self.lr_schedule, ("constant", "linear"))
         for key in ("actor_lr", "critic_lr", "pairs"):
             check_positive(f"env.{key}", getattr(self, key))
         check(_number(self.td_restart) and 0.0 <= self.td_restart <= 1.0, "env.td_restart",
@@ -258,6 +262,7 @@ class ActorCriticConfig(AlgoConfig):
     td_restart: float = MISSING  # per-step probability that a TD chain restarts (0: Alg. 3)
     actor_steps: int = MISSING  # optimiser steps per iteration on one sample (Alg. 4: 1)
     value_scale: str = MISSING  # fixed: Q = MLP | auto: Q in the units of the returns
+    lr_schedule: str = MISSING  # constant | linear: actor step decays to 0 over the budget
     actor_step: str = MISSING  # gradient: Alg. 4's B + κD | natural: its softmax-NPG form
     td_explore: float = MISSING  # chance a TD chain's action is uniform instead of π's (0: Alg. 3)
 
@@ -276,6 +281,7 @@ class ActorCriticConfig(AlgoConfig):
         check_choice("algo.actor_step", self.actor_step, ("gradient", "natural"))
         check_positive("algo.actor_steps", self.actor_steps)
         check_choice("algo.value_scale", self.value_scale, ("fixed", "auto"))
+        check_choice("algo.lr_schedule", self.lr_schedule, ("constant", "linear"))
         check(_number(self.td_explore) and 0.0 <= self.td_explore <= 1.0, "algo.td_explore",
               self.td_explore, "a probability in [0, 1]")
 

@@ -150,12 +150,21 @@ class ActorCriticLearner:
                            explore=float(cfg.td_explore))
         if cfg.value_scale == "auto":
             set_value_scale(critic, env, policy, self.td.states)
+        self.actor_lr = float(actor_lr)
         self.optimizer = make_optimizer(cfg.optimizer, policy.parameters(), actor_lr)
         self.fitted: dict[str, Tensor] = {}  # the last iteration's π_t and Q_t (tabular)
 
     def _value(self, states: Tensor) -> Tensor:
         return state_values(self.policy, self.critic, self.env.observe(states),
                             self.env.generator)
+
+    def anneal(self, t: int) -> None:
+        """The actor's step at iteration ``t``: ``actor_lr`` (``lr_schedule=constant``) or
+        ``actor_lr (1 - t/iterations)`` (``linear``, as RL Zoo's ``lin_`` schedules)."""
+        if self.cfg.lr_schedule == "linear":
+            frac = max(0.0, 1.0 - t / max(int(self.cfg.iterations), 1))
+            for group in self.optimizer.param_groups:
+                group["lr"] = self.actor_lr * frac
 
     def iteration(self) -> tuple[dict[str, float], GradientSample]:
         """Critic, then actor; returns the TD statistics and the gradient sample."""
@@ -240,6 +249,7 @@ class RobustActorCritic(Algorithm):
 
     def update(self, t: int) -> dict[str, float]:
         start = time.perf_counter()
+        self.learner.anneal(t)
         td, sample = self.learner.iteration()
         elapsed = time.perf_counter() - start
         transitions = td["transitions"] + sample.transitions

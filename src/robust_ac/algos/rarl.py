@@ -120,6 +120,8 @@ class RARL(Algorithm):
         transitions = 0.0
         agent_stats: tuple[dict[str, float], GradientSample] | None = None
         adv_stats: tuple[dict[str, float], GradientSample] | None = None
+        self.agent.anneal(t)
+        self.adversary.anneal(t)
         # AGENT PHASE: the adversary's ν held fixed
         self.agent_view.hold(self._table(self.adversary))
         for _ in range(int(self.cfg.agent_steps)):
