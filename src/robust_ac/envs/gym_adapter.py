@@ -1,15 +1,19 @@
 """Any gymnasium env whose state can be put back, as a ``BatchedEnv`` (the slow path).
 
-``GymBatchedEnv`` steps copies one at a time through a real gymnasium env: it sets the
-env's ``unwrapped.state`` from a state row, steps, and reads the state back. That works for
-classic-control style envs, whose whole dynamic state is the ``state`` attribute; for the
-four classic-control envs ``robust_ac.envs.classic`` has fast batched versions with the
-same states, which this adapter reproduces transition by transition.
+``GymBatchedEnv`` steps copies one at a time through a real gymnasium env: it puts the env
+in the state of a row, steps, and reads the state back. How a state is read and put is a
+small strategy chosen at construction: for classic-control style envs, whose whole dynamic
+state is the ``unwrapped.state`` attribute, ``ClassicState``; for gymnasium's MuJoCo envs
+(``gymnasium.envs.mujoco.MujocoEnv``, the optional extra ``[mujoco]``),
+``robust_ac.envs.mujoco_state.MujocoState`` (``qpos`` then ``qvel``). For the four
+classic-control envs ``robust_ac.envs.classic`` has fast batched versions with the same
+states, which this adapter reproduces transition by transition.
 """
 
 from __future__ import annotations
 
-from typing import Any
+import sys
+from typing import Any, Protocol
 
 import gymnasium as gym
 import numpy as np
@@ -33,15 +37,83 @@ def _flatten(state: Any) -> np.ndarray:
     return np.asarray(state, dtype=np.float64).reshape(-1)
 
 
+class StateAccess(Protocol):
+    """How the adapter reads an unwrapped env's state as a flat float64 row and puts it back
+    (``width``: the row's length, the clock column not included)."""
+
+    width: int
+
+    def read(self, env: Any) -> np.ndarray: ...
+
+    def put(self, env: Any, row: np.ndarray) -> None: ...
+
+
+class ClassicState:
+    """The ``unwrapped.state`` attribute (classic-control style). A row is put back as the
+    env's reset state was typed: an ndarray of the same shape (a floating dtype is widened to
+    float64, so that a row is not rounded: Acrobot's reset state is float32 but its stepped
+    states are float64), or a tuple/list/number like it. Construction checks that setting
+    ``state`` to another value reads back that value (else ``RestoreError``)."""
+
+    def __init__(self, name: str, env: Any) -> None:
+        env.reset(seed=0)
+        what = ("env {!r} cannot be restored to a given state: its unwrapped env has no "
+                "settable `state` attribute (classic-control style)")
+        template = getattr(env, "state", None)
+        if template is None:
+            raise RestoreError(what.format(name))
+        self.template = template
+        try:
+            probe = _flatten(template) + 1.0
+            self.put(env, probe)
+            ok = np.array_equal(_flatten(env.state), probe)
+        except (AttributeError, TypeError, ValueError) as err:
+            raise RestoreError(what.format(name) + f" ({type(err).__name__}: {err})"
+                               ) from err
+        if not ok:
+            raise RestoreError(f"env {name!r} cannot be restored to a given state: "
+                               "setting its unwrapped `state` does not change the env "
+                               "(the value read back differs)")
+        env.reset(seed=0)
+        self.width = _flatten(template).shape[0]
+
+    def read(self, env: Any) -> np.ndarray:
+        return _flatten(env.state)
+
+    def put(self, env: Any, row: np.ndarray) -> None:
+        template = self.template
+        if isinstance(template, np.ndarray):
+            dtype = np.float64 if np.issubdtype(template.dtype, np.floating) else template.dtype
+            env.state = np.asarray(row, dtype=dtype).reshape(template.shape)
+        elif isinstance(template, tuple | list):
+            env.state = type(template)(row.tolist())
+        else:
+            env.state = type(template)(row[0])
+
+
+def is_mujoco(env: Any) -> bool:
+    """Whether ``env`` (unwrapped) is one of gymnasium's MuJoCo envs (checked without
+    importing ``mujoco``: a MuJoCo env has already imported gymnasium's module)."""
+    module = sys.modules.get("gymnasium.envs.mujoco.mujoco_env")
+    return module is not None and isinstance(env, module.MujocoEnv)
+
+
+def state_access(name: str, env: Any) -> StateAccess:
+    """The state strategy of an unwrapped env: MuJoCo's qpos/qvel, else ``state``."""
+    if is_mujoco(env):
+        from robust_ac.envs.mujoco_state import MujocoState
+
+        return MujocoState(name, env)
+    return ClassicState(name, env)
+
+
 class GymBatchedEnv:
     """A ``BatchedEnv`` over one gymnasium env id, stepped row by row.
 
-    A state row is the flattened ``unwrapped.state`` (float64) followed by the clock, the
+    A state row is the env's state as a float64 vector (``ClassicState``: the flattened
+    ``unwrapped.state``; ``MujocoState``: ``qpos`` then ``qvel``) followed by the clock, the
     steps elapsed in the episode; the time limit is ``env.spec.max_episode_steps`` (None:
-    episodes are never truncated). A row is put back as the env's reset state was typed: an
-    ndarray of the same shape (a floating dtype is widened to float64, so that a row is not
-    rounded: Acrobot's reset state is float32 but its stepped states are float64), or a
-    tuple/list/number like it.
+    episodes are never truncated).
 
     The pool holds two unwrapped envs: one steps (every step sets its state first, so one env
     serves every row; after a termination it is reset, which clears per-episode bookkeeping
@@ -74,8 +146,8 @@ class GymBatchedEnv:
         self.can_terminate = (self.env_id not in KNOWN_NON_TERMINATING
                               if can_terminate is None else bool(can_terminate))
         self._env = wrapped.unwrapped
-        self._template = self._check_restorable(self._env)
-        self.state_dim = _flatten(self._template).shape[0]
+        self._access = state_access(self.name, self._env)
+        self.state_dim = self._access.width
         self._scratch = self._make().unwrapped
         self._scratch.reset(seed=0)
         self._dirty = False  # the stepping env's last step terminated
@@ -91,42 +163,9 @@ class GymBatchedEnv:
         except (gym.error.Error, ModuleNotFoundError) as err:
             raise ValueError(f"unknown gymnasium env id {self.name!r}: {err}") from err
 
-    def _check_restorable(self, env: Any) -> Any:
-        """The env's reset state (the template of every row put back), after checking that
-        setting ``state`` to another value reads back that value."""
-        env.reset(seed=0)
-        what = ("env {!r} cannot be restored to a given state: its unwrapped env has no "
-                "settable `state` attribute (classic-control style)")
-        template = getattr(env, "state", None)
-        if template is None:
-            raise RestoreError(what.format(self.name))
-        try:
-            probe = _flatten(template) + 1.0
-            env.state = self._unflatten(probe, template)
-            ok = np.array_equal(_flatten(env.state), probe)
-        except (AttributeError, TypeError, ValueError) as err:
-            raise RestoreError(what.format(self.name) + f" ({type(err).__name__}: {err})"
-                               ) from err
-        if not ok:
-            raise RestoreError(f"env {self.name!r} cannot be restored to a given state: "
-                               "setting its unwrapped `state` does not change the env "
-                               "(the value read back differs)")
-        env.reset(seed=0)
-        return template
-
-    @staticmethod
-    def _unflatten(row: np.ndarray, template: Any) -> Any:
-        """``row`` typed and shaped like ``template`` (floating arrays as float64)."""
-        if isinstance(template, np.ndarray):
-            dtype = np.float64 if np.issubdtype(template.dtype, np.floating) else template.dtype
-            return np.asarray(row, dtype=dtype).reshape(template.shape)
-        if isinstance(template, tuple | list):
-            return type(template)(row.tolist())
-        return type(template)(row[0])
-
     def _put(self, env: Any, row: np.ndarray) -> None:
         """Put ``env`` in the physical state ``row``."""
-        env.state = self._unflatten(row, self._template)
+        self._access.put(env, row)
 
     def _action(self, action: np.ndarray) -> Any:
         """One row of actions as the env takes it (an int, or a float64 array of the
@@ -144,7 +183,7 @@ class GymBatchedEnv:
         rows = np.zeros((size, self.state_dim + 1))
         for i, seed in enumerate(seeds):
             self._scratch.reset(seed=seed)
-            rows[i, :-1] = _flatten(self._scratch.state)
+            rows[i, :-1] = self._access.read(self._scratch)
         return torch.as_tensor(rows, device=self.device)
 
     def step(self, states: Tensor, actions: Tensor) -> Transition:
@@ -162,7 +201,7 @@ class GymBatchedEnv:
                 env.reset()
             self._put(env, phys[i])
             _, reward, term, trunc, _ = env.step(self._action(acts[i]))
-            final[i, :-1] = _flatten(env.state)
+            final[i, :-1] = self._access.read(env)
             rewards[i], terminated[i], truncated[i] = float(reward), bool(term), bool(trunc)
             self._dirty = bool(term)
         final[:, -1] = states[:, -1].detach().cpu().numpy() + 1.0
@@ -194,4 +233,5 @@ class GymBatchedEnv:
         return f"GymBatchedEnv({self.name}, max_episode_steps={self.max_episode_steps})"
 
 
-__all__ = ["KNOWN_NON_TERMINATING", "GymBatchedEnv", "RestoreError"]
+__all__ = ["KNOWN_NON_TERMINATING", "ClassicState", "GymBatchedEnv", "RestoreError", "StateAccess",
+           "is_mujoco", "state_access"]
