@@ -137,3 +137,24 @@ def test_frozen_policy_samples_and_greedy_on_pendulum() -> None:
     assert torch.allclose(g, policy.clip(policy.mean(env.observe(states))).detach())
     step = env.step(states, a)
     assert step.rewards.shape == (64,)
+
+
+def test_pathwise_gradient_matches_the_closed_form() -> None:
+    """The pathwise (reparameterised) form of the same B term: same closed form as above."""
+    env = OneStep(1)
+    policy = GaussianPolicy(1, 1, hidden=())
+    with torch.no_grad():
+        policy.net[0].weight.fill_(0.4)
+        policy.net[0].bias.fill_(0.3)
+        policy.log_std.fill_(math.log(0.8))
+    w, b, sigma2 = 0.4, 0.3, 0.64
+    dummy = (env.reset(2), torch.zeros(2, dtype=torch.float64))
+    sample = sample_robust_gradient(policy, q_quadratic, env, 0.0, 0.0, math.inf, 200_000,
+                                    env.generator, worst=dummy, pathwise=True)
+    g_w, g_b, g_logstd = _by_name(policy, sample.grads)
+    assert g_w == pytest.approx(-2 * (w - 1), abs=0.02)
+    assert g_b == pytest.approx(-2 * b, abs=0.02)
+    assert g_logstd == pytest.approx(-2 * sigma2, abs=0.02)
+    with pytest.raises(ValueError, match="needs a Gaussian policy"):
+        sample_robust_gradient(SoftmaxPolicy(2, 2), q_quadratic, env, 0.0, 0.0, math.inf,
+                               4, env.generator, worst=dummy, pathwise=True)

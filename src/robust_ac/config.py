@@ -263,7 +263,7 @@ class ActorCriticConfig(AlgoConfig):
     actor_steps: int = MISSING  # optimiser steps per iteration on one sample (Alg. 4: 1)
     value_scale: str = MISSING  # fixed: Q = MLP | auto: Q in the units of the returns
     lr_schedule: str = MISSING  # constant | linear: actor step decays to 0 over the budget
-    actor_step: str = MISSING  # gradient: Alg. 4's B + κD | natural: its softmax-NPG form
+    actor_step: str = MISSING  # gradient: Alg. 4's B + κD | natural (discrete) | pathwise
     td_explore: float = MISSING  # chance a TD chain's action is uniform instead of π's (0: Alg. 3)
 
     def check(self) -> None:
@@ -278,7 +278,7 @@ class ActorCriticConfig(AlgoConfig):
         check_choice("algo.mu", self.mu, ("uniform", "rho"))
         check(_number(self.td_restart) and 0.0 <= self.td_restart <= 1.0, "algo.td_restart",
               self.td_restart, "a probability in [0, 1]")
-        check_choice("algo.actor_step", self.actor_step, ("gradient", "natural"))
+        check_choice("algo.actor_step", self.actor_step, ("gradient", "natural", "pathwise"))
         check_positive("algo.actor_steps", self.actor_steps)
         check_choice("algo.value_scale", self.value_scale, ("fixed", "auto"))
         check_choice("algo.lr_schedule", self.lr_schedule, ("constant", "linear"))

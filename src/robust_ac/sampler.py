@@ -106,7 +106,7 @@ def sample_robust_gradient(policy: Policy, Q: Tensor | QFunction, env: BatchedEn
                            frozen: FrozenPolicy | None = None,
                            starts: Tensor | None = None,
                            likelihood_ratio: bool | None = None,
-                           natural: bool = False) -> GradientSample:
+                           natural: bool = False, pathwise: bool = False) -> GradientSample:
     """Estimate ``∇J_μ`` from ``pairs`` trajectory pairs (paper Alg. 4 lines 5-15; Alg. 6).
 
     ``Q`` is the critic, treated as a constant: its (n, A) table on a tabular env, a
@@ -162,6 +162,8 @@ def sample_robust_gradient(policy: Policy, Q: Tensor | QFunction, env: BatchedEn
         # natural-gradient form, for the policy's current parameters
         if natural:
             surrogate = _natural_surrogate(policy, q_of, end, obs_end)
+        elif pathwise:
+            surrogate = _pathwise_surrogate(policy, q_of, end, obs_end, generator)
         elif likelihood_ratio:
             surrogate = _likelihood_ratio_surrogate(policy, q_of, end, obs_end, generator)
         else:
@@ -202,6 +204,25 @@ def _natural_surrogate(policy: Policy, q_of: Callable[..., Tensor], states: Tens
         adv = q - q.mean(-1, keepdim=True)
     logp = torch.log(policy.probs(obs).clamp(min=1e-300))
     return (adv * logp).sum(-1)
+
+
+def _pathwise_surrogate(policy: Policy, q_of: Callable[..., Tensor], states: Tensor,
+                        obs: Tensor, generator: torch.Generator,
+                        samples: int = 4) -> Tensor:
+    """``mean_k Q(S, clip(μ_θ(S) + σ_θ ε_k))`` (B,), ``ε_k ~ N(0, I)``: the pathwise
+    (reparameterised) form of ``E_{a~π_θ} Q(S, a)`` for a Gaussian policy, differentiated
+    through the critic's action input (as DDPG/SAC); unbiased for the same ``∇`` as the
+    likelihood-ratio form where Q is differentiable in a (a clipped coordinate has
+    derivative 0, as the executed action does not move)."""
+    if not isinstance(policy, GaussianPolicy):
+        raise ValueError("the pathwise actor step needs a Gaussian policy (continuous actions)")
+    mean = policy.mean(obs)
+    eps = torch.randn((samples, *mean.shape), generator=generator, dtype=mean.dtype,
+                      device=mean.device)
+    actions = policy.clip(mean + policy.log_std.exp() * eps)  # (K, B, d), with gradient
+    k, b = actions.shape[0], actions.shape[1]
+    rep = states.unsqueeze(0).expand(k, *states.shape).reshape(k * b, *states.shape[1:])
+    return q_of(rep, actions.reshape(k * b, -1)).view(k, b).mean(0)
 
 
 LR_SAMPLES = 4  # actions per state of the likelihood-ratio estimator (leave-one-out baseline)

@@ -140,6 +140,10 @@ class ActorCriticLearner:
         self.policy, self.critic, self.env, self.cfg = policy, critic, env, cfg
         self.R, self.sigma = float(R), float(sigma)
         self.measure = optimisation_measure(cfg.mu, env)
+        continuous = bool(getattr(policy, "continuous", False))
+        if (cfg.actor_step, continuous) in (("natural", True), ("pathwise", False)):
+            raise ValueError(f"actor_step={cfg.actor_step} needs "
+                             f"{'discrete' if continuous else 'continuous'} actions")
         mode = worst_over(cfg.worst_over, env)
         self.memory: WorstStateMemory | None = None
         if mode == "memory":
@@ -202,7 +206,8 @@ class ActorCriticLearner:
                                         self.sigma, self.cfg.pairs, self.env.generator,
                                         self.cfg.max_horizon, measure=self.measure,
                                         worst=worst, frozen=frozen, starts=starts,
-                                        natural=self.cfg.actor_step == "natural")
+                                        natural=self.cfg.actor_step == "natural",
+                                        pathwise=self.cfg.actor_step == "pathwise")
         ascent_step(self.policy, self.optimizer, sample.grads)
         for _ in range(int(self.cfg.actor_steps) - 1):  # further steps on the same ends
             assert sample.again is not None
