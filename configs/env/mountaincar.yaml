@@ -4,9 +4,9 @@ name: MountainCar-v0 # the gymnasium id
 gamma: 0.99           # the usual discount of classic control
 policy_hidden: [64, 64]   # the SB3 and CleanRL defaults for classic control
 critic_hidden: [64, 64]
-actor_lr: 0.001       # the actor-critic's Adam steps and actor batch for deep-RL envs, chosen
-critic_lr: 0.001      # on CartPole at R=0.05 among {1e-2, 1e-3, 3e-4} x {512, 2048} and used
-pairs: 2048           # unchanged on every other env of the family (docs/results.md)
+actor_lr: 0.001       # the actor-critic's family values for deep-RL envs: step sizes and pairs
+critic_lr: 0.001      # chosen on CartPole (R=0.05, seed 0), value_scale on Acrobot (R=0, seed 0),
+pairs: 2048           # used unchanged on every env of the family (docs/results.md)
 td_restart: 0.0       # whole episodes: no state table, so no uniform mu for exploring starts
 value_scale: auto     # the critic in the units of the returns (r/(1-γ) is ~100 here; an MLP starts near 0)
 lr_schedule: linear   # the actor's step decays linearly to 0 over the budget (the final policy settles)
