@@ -1,0 +1,381 @@
+#!/usr/bin/env python
+"""The classic-control study of issue 10: CartPole-v1 and Acrobot-v1 with the defaults.
+
+    python scripts/study_classic.py                  # the full study (about 1.5 h on 2 cores)
+    python scripts/study_classic.py --jobs 2         # two processes (one torch thread each)
+    python scripts/study_classic.py --seeds 5        # more seeds for the multi-seed groups
+    python scripts/study_classic.py --quick          # a smoke run for CI, < 1 min
+
+This is what produced the "Classic control" section of ``docs/results.md``. It runs, with the
+defaults only (``configs/env/{cartpole,acrobot}.yaml``, 500 iterations):
+
+* CartPole-v1 (``env=cartpole``): robust_ac at R = 0.05 and ``algo=ac R=0.05``, seeds 0, 1, 2;
+* Acrobot-v1 (``env=acrobot``): robust_ac at R = 0.0 and R = 0.1, seeds 0, 1;
+* CartPole-v1, seed 0: robust_ac at R = 0.1 and R = 0.2 and the discount check
+  ``algo=ac R=0.1 env.gamma=0.891`` and ``algo=ac R=0.2 env.gamma=0.792`` (γ(1-R)).
+
+``--seeds N`` sets the number of seeds of the two multi-seed groups (CartPole R = 0.05 and
+Acrobot); the discount check stays at seed 0. One run takes 2-10 min on one core (Acrobot
+up to 20); the full study about 1.5 h on 2 cores with ``--jobs 2``.
+
+Every run goes through ``robust_ac.trainer.train`` with a config composed by Hydra from the
+repo's ``configs/`` (as ``train.py``; ``progress=false threads=1``) into
+``<out>/runs/<key>/``; a run that has a ``summary.json`` is not trained again (its line says
+"cached"), so an interrupted study continues where it stopped. For each run: the summary's
+worst-case J (with its 95 % interval), port stochastic and greedy returns and training wall
+clock, and the mean ± std return of 100 greedy episodes of **gymnasium's own env**
+(``scripts/eval_gym.py``'s ``episode_returns``, seeds 10000-10099). For the CartPole groups,
+the saved policies' return under perturbed physics (``robust_ac.perturb.perturb_run``:
+``length``, ``masspole``, ``force_mag`` over the grids of ``configs/perturb/``, 0.5x-2x in 16
+values, 100 greedy episodes each on the batched port): the median over a group's runs at
+0.5x, 1x, 2x and the minimum of that median over the grid. Both evaluations are cached in
+the run dir (``study_gym.json``, ``study_perturb.json``).
+
+Outputs: ``<out>/results.md`` (the runs table and the perturbation table) and
+``<out>/results.json``; results.md is printed at the end.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import json
+import math
+import shutil
+import statistics
+import time
+from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from multiprocessing import get_context
+from pathlib import Path
+from types import ModuleType
+from typing import Any
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+NOMINAL_GAMMA = 0.99
+GYM_SEED = 10_000
+PARAMS = ("length", "masspole", "force_mag")
+FACTORS = (0.5, 1.0, 2.0)  # the perturbation table's columns
+QUICK_TRAIN = ("iterations=2", "log_every=1", "eval.episodes=2", "eval.starts=2",
+               "eval.candidates=2", "eval.rollouts=1", "eval.max_steps=50")
+ENV_IDS = {"cartpole": "CartPole-v1", "acrobot": "Acrobot-v1"}
+
+
+# ---------------------------------------------------------------------------------- jobs
+@dataclass(frozen=True)
+class Job:
+    """One training run and where its results go."""
+
+    env: str  # the env config group: cartpole | acrobot
+    algo: str
+    R: float
+    seed: int
+    gamma: float | None = None  # an env.gamma override (the discount check)
+    group: str | None = None  # the perturbation table's row (CartPole only)
+
+    @property
+    def key(self) -> str:
+        g = f"_g{self.gamma:g}" if self.gamma is not None else ""
+        return f"{self.env}/{self.algo}_R{self.R:g}{g}_s{self.seed}"
+
+    def overrides(self, quick: bool) -> list[str]:
+        out = [f"env={self.env}", f"algo={self.algo}", f"R={self.R}", f"seed={self.seed}"]
+        if self.gamma is not None:
+            out.append(f"env.gamma={self.gamma}")
+        return [*out, "progress=false", "threads=1", *(QUICK_TRAIN if quick else ())]
+
+
+@dataclass(frozen=True)
+class Budget:
+    """How much evaluation each run gets."""
+
+    quick: bool
+    gym_episodes: int
+    perturb_episodes: int
+    perturb_values: int | None  # None: the grid's own values
+
+
+FULL = Budget(False, 100, 100, None)
+QUICK = Budget(True, 2, 2, 3)
+
+
+def group_label(algo: str, R: float, gamma: float | None) -> str:
+    if gamma is not None and not math.isclose(gamma, NOMINAL_GAMMA):
+        return f"{algo} at γ = {gamma:g}"
+    return f"{algo} R = {R:g}" if algo == "robust_ac" else algo
+
+
+def study_jobs(seeds: int | None, quick: bool) -> list[Job]:
+    """The runs of the study, in the order of the docs' table."""
+    if quick:
+        return [Job("cartpole", "robust_ac", 0.05, 0, group="robust_ac R = 0.05"),
+                Job("cartpole", "ac", 0.05, 0, group="ac")]
+    cart = range(3 if seeds is None else seeds)
+    acro = range(2 if seeds is None else seeds)
+    jobs = [Job("cartpole", "robust_ac", 0.05, s, group="robust_ac R = 0.05") for s in cart]
+    jobs += [Job("cartpole", "ac", 0.05, s, group="ac") for s in cart]
+    jobs += [Job("acrobot", "robust_ac", R, s) for R in (0.0, 0.1) for s in acro]
+    for R, g in ((0.1, 0.891), (0.2, 0.792)):
+        jobs.append(Job("cartpole", "robust_ac", R, 0, group=group_label("robust_ac", R, None)))
+        jobs.append(Job("cartpole", "ac", R, 0, gamma=g, group=group_label("ac", R, g)))
+    return jobs
+
+
+# ------------------------------------------------------------------------------ one run
+def _eval_gym() -> ModuleType:
+    """``scripts/eval_gym.py`` as a module (scripts/ is not a package)."""
+    spec = importlib.util.spec_from_file_location("eval_gym", ROOT / "scripts" / "eval_gym.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def train_job(job: Job, out: Path, quick: bool) -> tuple[dict[str, Any], bool]:
+    """Train ``job`` (or read its finished ``summary.json``): the summary, whether cached."""
+    from hydra import compose, initialize_config_dir
+
+    from robust_ac.cli import CONFIG_DIR
+    from robust_ac.trainer import SUMMARY, train
+
+    run_dir = out / "runs" / job.key
+    if (run_dir / SUMMARY).exists():
+        return json.loads((run_dir / SUMMARY).read_text()), True
+    shutil.rmtree(run_dir, ignore_errors=True)  # an interrupted run starts again
+    with initialize_config_dir(config_dir=CONFIG_DIR, version_base="1.3"):
+        cfg = compose("config", overrides=job.overrides(quick))
+    return train(cfg, run_dir), False
+
+
+def _cached(path: Path, spec: dict[str, Any]) -> dict[str, Any] | None:
+    if path.exists():
+        data = json.loads(path.read_text())
+        if data.get("spec") == spec:
+            return data
+    return None
+
+
+def gym_eval(run_dir: Path, episodes: int) -> dict[str, Any]:
+    """Mean and std of ``episodes`` greedy episodes of gymnasium's own env (cached)."""
+    path, spec = run_dir / "study_gym.json", {"episodes": episodes, "seed": GYM_SEED}
+    found = _cached(path, spec)
+    if found is None:
+        returns = _eval_gym().episode_returns(run_dir, episodes, seed=GYM_SEED)
+        found = {"spec": spec, "returns": returns, "mean": float(np.mean(returns)),
+                 "std": float(np.std(returns))}
+        path.write_text(json.dumps(found) + "\n")
+    return found
+
+
+def grid_factors(param: str, n: int | None) -> list[float]:
+    """The factors of ``configs/perturb/cartpole_<param>.yaml``; ``n`` (the quick mode): the
+    first ``n`` of 0.5, 1, 2 instead (``n`` evenly spaced from 0.5 to 2 when more)."""
+    from robust_ac.perturb import linspace, load_grid
+
+    grid = load_grid(f"cartpole_{param}")
+    assert grid.get("scale") is True, grid
+    if n is not None:  # the quick mode: a few factors that still hold the table's columns
+        return list(FACTORS[:n]) if n <= len(FACTORS) else linspace(0.5, 2.0, n)
+    if grid.get("linspace") is not None:
+        return linspace(*grid["linspace"])
+    return [float(v) for v in grid["values"]]
+
+
+def perturb_eval(run_dir: Path, budget: Budget) -> dict[str, Any]:
+    """Per parameter: the factors and the mean return at each (cached)."""
+    from robust_ac.perturb import perturb_run
+
+    factors = {p: grid_factors(p, budget.perturb_values) for p in PARAMS}
+    path = run_dir / "study_perturb.json"
+    spec = {"episodes": budget.perturb_episodes, "factors": factors, "seed": 0}
+    found = _cached(path, spec)
+    if found is None:
+        found = {"spec": spec}
+        for p in PARAMS:
+            sweep = perturb_run(run_dir, p, factors[p], scale=True,
+                                episodes=budget.perturb_episodes, seed=0)
+            found[p] = {"factors": factors[p], "mean": [float(x) for x in sweep.mean]}
+        path.write_text(json.dumps(found) + "\n")
+    return found
+
+
+def gamma_of(run_dir: Path) -> float:
+    from omegaconf import OmegaConf
+
+    return float(OmegaConf.load(run_dir / "config.yaml").gamma)
+
+
+def process(job: Job, out: Path, budget: Budget) -> dict[str, Any]:
+    """Train (or read) one run and evaluate it: its record for the tables."""
+    import torch
+
+    torch.set_num_threads(1)
+    summary, cached = train_job(job, out, budget.quick)
+    run_dir = out / "runs" / job.key
+    gym = gym_eval(run_dir, budget.gym_episodes)
+    rec: dict[str, Any] = {
+        "key": job.key, "env": summary.get("env", ENV_IDS[job.env]), "algo": job.algo,
+        "R": job.R, "seed": job.seed, "gamma": gamma_of(run_dir), "group": job.group,
+        "cached": cached,
+        **{k: summary.get(k) for k in ("worst_case_J", "worst_case_J_ci", "nominal_return_mean",
+                                       "greedy_return_mean", "wall_s", "iterations")},
+        "gym_mean": gym["mean"], "gym_std": gym["std"], "gym_episodes": len(gym["returns"]),
+    }
+    if job.group is not None:
+        pert = perturb_eval(run_dir, budget)
+        rec["perturb"] = {p: pert[p] for p in PARAMS}
+    return rec
+
+
+def run_all(jobs: Sequence[Job], out: Path, budget: Budget,
+            n_jobs: int) -> dict[str, dict[str, Any]]:
+    """Every job's record by key, ``n_jobs`` processes at a time (1: in this process)."""
+    results: dict[str, dict[str, Any]] = {}
+    t0 = time.perf_counter()
+
+    def done(rec: dict[str, Any]) -> None:
+        results[rec["key"]] = rec
+        state = "cached" if rec["cached"] else "trained"
+        print(f"[{len(results)}/{len(jobs)} {time.perf_counter() - t0:6.0f}s] {rec['key']} "
+              f"({state}, wall {rec['wall_s']:.0f}s): gymnasium {rec['gym_mean']:.1f} ± "
+              f"{rec['gym_std']:.1f}", flush=True)
+
+    if n_jobs <= 1:
+        for job in jobs:
+            done(process(job, out, budget))
+    else:
+        with ProcessPoolExecutor(n_jobs, mp_context=get_context("spawn")) as pool:
+            futures = [pool.submit(process, job, out, budget) for job in jobs]
+            for future in as_completed(futures):
+                done(future.result())
+    return {job.key: results[job.key] for job in jobs}
+
+
+# -------------------------------------------------------------------------------- tables
+def _table(head: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
+    lines = ["| " + " | ".join(head) + " |", "|" + "-|" * len(head)]
+    return "\n".join([*lines, *("| " + " | ".join(r) + " |" for r in rows)])
+
+
+def _f(x: Any, fmt: str) -> str:
+    return "n/a" if x is None or not math.isfinite(float(x)) else format(float(x), fmt)
+
+
+def runs_table(recs: Sequence[dict[str, Any]]) -> str:
+    rows = []
+    for r in recs:
+        algo = r["algo"]
+        if not math.isclose(r["gamma"], NOMINAL_GAMMA):
+            algo += f" (γ = {r['gamma']:g})"
+        ci = r["worst_case_J_ci"] or [math.nan, math.nan]
+        rows.append([r["env"], algo, f"{r['R']:g}", str(r["seed"]), _f(r["wall_s"], ".0f"),
+                     f"{_f(r['worst_case_J'], '.3f')} [{_f(ci[0], '.3f')}, {_f(ci[1], '.3f')}]",
+                     _f(r["nominal_return_mean"], ".1f"), _f(r["greedy_return_mean"], ".1f"),
+                     f"{_f(r['gym_mean'], '.1f')} ± {_f(r['gym_std'], '.1f')}"])
+    head = ["env", "algo", "R", "seed", "training wall (s)",
+            "worst-case J at R (at the run's γ), MC [95% CI]", "port: stochastic return",
+            "port: greedy return", "gymnasium's own env, greedy"]
+    return _table(head, rows)
+
+
+def perturb_groups(recs: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per CartPole group: the median over its runs of the mean return at each factor."""
+    groups: dict[str, list[dict[str, Any]]] = {}
+    for r in recs:
+        if r.get("group") is not None:
+            groups.setdefault(r["group"], []).append(r)
+    out = []
+    for name, runs in groups.items():
+        entry: dict[str, Any] = {"group": name, "runs": [r["key"] for r in runs],
+                                 "seeds": [r["seed"] for r in runs]}
+        for p in PARAMS:
+            x = np.asarray(runs[0]["perturb"][p]["factors"])
+            med = np.median(np.asarray([r["perturb"][p]["mean"] for r in runs]), axis=0)
+            at = {}
+            for f in FACTORS:
+                i = int(np.argmin(np.abs(x - f)))
+                at[f"{f:g}"] = float(med[i]) if math.isclose(x[i], f, abs_tol=1e-9) else None
+            entry[p] = {"factors": x.tolist(), "median": med.tolist(), "at": at,
+                        "min": float(med.min()), "argmin_factor": float(x[int(med.argmin())])}
+        out.append(entry)
+    return out
+
+
+def perturb_table(groups: Sequence[dict[str, Any]]) -> str:
+    rows = []
+    for g in groups:
+        n = len(g["runs"])
+        label = (f"{g['group']}, {n} seeds (median)" if n > 1
+                 else f"{g['group']}, seed {g['seeds'][0]}")
+        cells = []
+        for p in PARAMS:
+            at = g[p]["at"]
+            cells.append(" / ".join(_f(at[f"{f:g}"], ".0f") for f in FACTORS)
+                         + f" (min {g[p]['min']:.1f})")
+        rows.append([label, *cells])
+    head = ["runs", *(f"{p} 0.5x / 1x / 2x (min over the grid)" for p in PARAMS)]
+    return _table(head, rows)
+
+
+def markdown(recs: Sequence[dict[str, Any]], groups: Sequence[dict[str, Any]],
+             budget: Budget) -> str:
+    n_grid = budget.perturb_values or len(grid_factors(PARAMS[0], None))
+    train_s = sum(float(r["wall_s"] or 0.0) for r in recs)
+    return "\n".join([
+        "## Classic control: CartPole-v1 and Acrobot-v1 (scripts/study_classic.py)", "",
+        f"Mode: **{'quick (a smoke run: not results)' if budget.quick else 'full'}**; "
+        f"{len(recs)} runs, {train_s / 60:.1f} min of training loops in all (the sum of the "
+        "runs' `wall_s`). Worst-case J: the Monte-Carlo estimate at the run's R (95% "
+        "interval); \"port\" columns: the trainer's own evaluation on the batched port; "
+        f"gymnasium: mean ± std of {budget.gym_episodes} greedy episodes of gymnasium's own "
+        f"env (seeds {GYM_SEED}-{GYM_SEED + budget.gym_episodes - 1}).", "",
+        runs_table(recs), "",
+        f"**Return under perturbed physics** (CartPole; {n_grid} factors from 0.5x to 2x the "
+        f"trained value, {budget.perturb_episodes} greedy episodes each on the batched port; "
+        "median over the group's runs of each run's mean return; in brackets the minimum of "
+        "that median over the grid):", "",
+        perturb_table(groups), ""])
+
+
+# ---------------------------------------------------------------------------------- main
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=(__doc__ or "").split("\n\n")[0],
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="a smoke run (< 1 min)")
+    ap.add_argument("--seeds", type=int, default=None,
+                    help="seeds of the multi-seed groups (default 3 CartPole, 2 Acrobot)")
+    ap.add_argument("--jobs", type=int, default=1, help="processes (one torch thread each)")
+    ap.add_argument("--out", type=Path, default=Path("study_classic"))
+    args = ap.parse_args(argv)
+    if args.seeds is not None and args.seeds < 1:
+        ap.error("--seeds must be >= 1")
+    out: Path = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    budget = QUICK if args.quick else FULL
+    t0 = time.perf_counter()
+    recs = list(run_all(study_jobs(args.seeds, args.quick), out, budget, args.jobs).values())
+    groups = perturb_groups(recs)
+    text = markdown(recs, groups, budget)
+    (out / "results.md").write_text(text)
+    (out / "results.json").write_text(json.dumps(
+        {"quick": budget.quick, "runs": recs, "perturbation": groups,
+         "gym_median_by_group": _gym_medians(recs)}, indent=1) + "\n")
+    print(text)
+    print(f"wall-clock of this call: {(time.perf_counter() - t0) / 60:.1f} min")
+    return 0
+
+
+def _gym_medians(recs: Sequence[dict[str, Any]]) -> dict[str, float]:
+    """The median gymnasium return over seeds of each (env, algo, R, γ)."""
+    by: dict[str, list[float]] = {}
+    for r in recs:
+        by.setdefault(f"{r['env']} {group_label(r['algo'], r['R'], r['gamma'])}", []).append(
+            r["gym_mean"])
+    return {k: statistics.median(v) for k, v in by.items()}
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
