@@ -206,3 +206,15 @@ def test_linear_schedule_anneals_the_actor_step_to_zero_over_the_budget(
                   "algo.actor_lr=0.02")
     const.update(3)
     assert const.actor_optimizer.param_groups[0]["lr"] == 0.02
+
+
+def test_policy_head_scale_gives_a_near_uniform_initial_policy(garnet: TabularMDP) -> None:
+    default = build("robust_ac", garnet, 0, *SMALL)
+    same = build("robust_ac", garnet, 0, *SMALL, "model.policy_head_scale=1.0")
+    small = build("robust_ac", garnet, 0, *SMALL, "model.policy_head_scale=0.01")
+    assert torch.equal(default.policy_matrix(), same.policy_matrix())  # 1: untouched
+    spread = float((default.policy_matrix() - 1 / garnet.n_actions).abs().max())
+    near = float((small.policy_matrix() - 1 / garnet.n_actions).abs().max())
+    assert near < 0.02 * spread
+    with pytest.raises(ConfigError):
+        build("robust_ac", garnet, 0, *SMALL, "model.policy_head_scale=0")

@@ -10,5 +10,6 @@ pairs: 512
 td_restart: 0.02      # exploring starts of the TD chains from the uniform mu (measured on the paper's envs)
 value_scale: fixed    # the paper's critic Q = MLP (auto: in the units of the returns)
 lr_schedule: constant # the paper's constant step
+policy_head_scale: 1.0  # the MLP policy's output layer at init (PyTorch's default)
 observation: index    # index: the state (one-hot in the networks) | features: the env's own
 kwargs: {}            # keyword arguments of gymnasium.make

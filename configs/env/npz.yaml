@@ -15,3 +15,4 @@ pairs: 512
 td_restart: 0.02      # exploring starts of the TD chains from the uniform mu (measured on the paper's envs)
 value_scale: fixed    # the paper's critic Q = MLP (auto: in the units of the returns)
 lr_schedule: constant # the paper's constant step
+policy_head_scale: 1.0  # the MLP policy's output layer at init (PyTorch's default)

@@ -72,6 +72,7 @@ class EnvConfig:
     td_restart: float = MISSING  # exploring starts of the TD chains (tabular envs: from mu)
     value_scale: str = MISSING  # the critic's units for this env family (fixed | auto)
     lr_schedule: str = MISSING  # the actor step over the budget (constant | linear)
+    policy_head_scale: float = MISSING  # the MLP policy's output layer at init (1: PyTorch's)
 
     def check(self) -> None:
         check_unit("env.gamma", self.gamma)
@@ -194,9 +195,12 @@ class ModelConfig:
     policy_hidden: list[int] = MISSING
     critic_hidden: list[int] = MISSING
     activation: str = MISSING
+    policy_head_scale: float = MISSING  # the MLP policy's output layer at init: x scale, bias 0
 
     def check(self) -> None:
         check_choice("model.policy", self.policy, ("direct", "softmax", "mlp"))
+        check(_number(self.policy_head_scale) and 0.0 < self.policy_head_scale <= 1.0,
+              "model.policy_head_scale", self.policy_head_scale, "a number in (0, 1]")
         check_choice("model.critic", self.critic, ("tabular", "mlp"))
         for key in ("policy_hidden", "critic_hidden"):
             sizes = list(getattr(self, key))

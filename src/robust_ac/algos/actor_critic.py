@@ -68,6 +68,20 @@ def ascent_step(policy: Policy, optimizer: torch.optim.Optimizer, grads: list[Te
     policy.project_()
 
 
+def scale_policy_head(policy: Policy, scale: float) -> None:
+    """Multiply an MLP policy's output layer by ``scale`` and zero its bias (``scale < 1``):
+    a near-uniform initial policy (a centred Gaussian mean), as SB3 and CleanRL initialise
+    theirs (gain 0.01). ``scale = 1`` leaves PyTorch's initialisation untouched."""
+    net = getattr(policy, "net", None)
+    if scale == 1.0 or net is None:
+        return
+    head = list(net)[-1]
+    assert isinstance(head, torch.nn.Linear)
+    with torch.no_grad():
+        head.weight.mul_(scale)
+        head.bias.zero_()
+
+
 def build_modules(env: BatchedEnv, model: Any, seed: int,
                   n_actions: int | None = None) -> tuple[Policy, Critic]:
     """The policy and critic of ``model`` for ``env`` (``n_actions`` outputs; default: the
@@ -90,6 +104,7 @@ def build_modules(env: BatchedEnv, model: Any, seed: int,
         policy = make_policy(model.policy, n_in, n_actions,
                              tuple(model.policy_hidden), model.activation,
                              index_input=index_input, box=box).to(env.device)
+        scale_policy_head(policy, float(model.policy_head_scale))
         critic = make_critic(model.critic, n_in, n_actions,
                              tuple(model.critic_hidden), model.activation,
                              index_input=index_input, continuous=box is not None
