@@ -44,16 +44,21 @@ def q_quadratic(states: Tensor, actions: Tensor) -> Tensor:
     return -((actions - states) ** 2).sum(-1)
 
 
-def test_likelihood_ratio_gradient_matches_the_closed_form() -> None:
-    """Linear-Gaussian policy a ~ N(w s + b, σ²), s ~ N(0, 1), reward -(a - s)²:
-    J = -(w - 1)² - b² - σ², so ∇J = (-2(w - 1), -2b, -2σ²) for (w, b, log σ)."""
-    env = OneStep(0)
+def linear_gaussian() -> tuple[GaussianPolicy, tuple[float, float, float]]:
+    """``a ~ N(w s + b, σ²)`` with w = 0.4, b = 0.3, σ = 0.8, and (w, b, σ²)."""
     policy = GaussianPolicy(1, 1, hidden=())
     with torch.no_grad():
         policy.net[0].weight.fill_(0.4)
         policy.net[0].bias.fill_(0.3)
         policy.log_std.fill_(math.log(0.8))
-    w, b, sigma2 = 0.4, 0.3, 0.64
+    return policy, (0.4, 0.3, 0.64)
+
+
+def test_likelihood_ratio_gradient_matches_the_closed_form() -> None:
+    """Linear-Gaussian policy a ~ N(w s + b, σ²), s ~ N(0, 1), reward -(a - s)²:
+    J = -(w - 1)² - b² - σ², so ∇J = (-2(w - 1), -2b, -2σ²) for (w, b, log σ)."""
+    env = OneStep(0)
+    policy, (w, b, sigma2) = linear_gaussian()
     dummy = (env.reset(2), torch.zeros(2, dtype=torch.float64))
     sample = sample_robust_gradient(policy, q_quadratic, env, 0.0, 0.0, math.inf, 400_000,
                                     env.generator, worst=dummy)
@@ -142,12 +147,7 @@ def test_frozen_policy_samples_and_greedy_on_pendulum() -> None:
 def test_pathwise_gradient_matches_the_closed_form() -> None:
     """The pathwise (reparameterised) form of the same B term: same closed form as above."""
     env = OneStep(1)
-    policy = GaussianPolicy(1, 1, hidden=())
-    with torch.no_grad():
-        policy.net[0].weight.fill_(0.4)
-        policy.net[0].bias.fill_(0.3)
-        policy.log_std.fill_(math.log(0.8))
-    w, b, sigma2 = 0.4, 0.3, 0.64
+    policy, (w, b, sigma2) = linear_gaussian()
     dummy = (env.reset(2), torch.zeros(2, dtype=torch.float64))
     sample = sample_robust_gradient(policy, q_quadratic, env, 0.0, 0.0, math.inf, 200_000,
                                     env.generator, worst=dummy, pathwise=True)
