@@ -155,20 +155,24 @@ def sample_robust_gradient(policy: Policy, Q: Tensor | QFunction, env: BatchedEn
     kappa = float(d_term_coefficient(gamma, R, alive_rho, mass * alive_worst)) if with_d \
         else 0.0
     params = [p for p in policy.parameters() if p.requires_grad]
+    q_end: Tensor | None = None  # the critic at the ends, once for every step on this sample
+    if natural or not (pathwise or likelihood_ratio):
+        with torch.no_grad():
+            q_end = q_of(end).detach()
 
     def terms() -> tuple[list[Tensor], list[Tensor], list[Tensor]]:
         # ALGO LOGIC: the surrogate Σ_a π(a|S_T) Q(S_T, a) of the live trajectories
         # (discrete), its likelihood-ratio form (continuous, docs/method.md §5) or its
         # natural-gradient form, for the policy's current parameters
         if natural:
-            surrogate = _natural_surrogate(policy, q_of, end, obs_end)
+            assert q_end is not None
+            surrogate = _natural_surrogate(policy, q_end, obs_end)
         elif pathwise:
             surrogate = _pathwise_surrogate(policy, q_of, end, obs_end, generator)
         elif likelihood_ratio:
             surrogate = _likelihood_ratio_surrogate(policy, q_of, end, obs_end, generator)
         else:
-            with torch.no_grad():
-                q_end = q_of(end).detach()
+            assert q_end is not None
             surrogate = (policy.probs(obs_end) * q_end).sum(-1)
         per_traj = surrogate * live / (c * pairs)
         B = list(torch.autograd.grad(per_traj[:pairs].sum(), params, retain_graph=with_d))
@@ -191,17 +195,14 @@ def _draw(weights: Tensor, size: int, generator: torch.Generator) -> Tensor:
     return torch.searchsorted(cum, u, right=True).clamp_(max=weights.shape[0] - 1)
 
 
-def _natural_surrogate(policy: Policy, q_of: Callable[..., Tensor], states: Tensor,
-                       obs: Tensor) -> Tensor:
+def _natural_surrogate(policy: Policy, q: Tensor, obs: Tensor) -> Tensor:
     """``Σ_a (Q(S,a) - mean_a' Q(S,a')) log π(a|S)`` (B,): its gradient with respect to the
     logits of π(.|S) is the centred ``Q(S,·)``, the softmax natural-gradient direction
     (Kakade 2001; exact NPG for a tabular softmax policy), carried through the network by
     the chain rule. Unlike ``Σ_a π(a|S) Q(S,a)`` it does not vanish where π(a|S) does."""
     if policy.continuous:
         raise ValueError("the natural actor step needs a discrete (softmax) policy")
-    with torch.no_grad():
-        q = q_of(states).detach()
-        adv = q - q.mean(-1, keepdim=True)
+    adv = q - q.mean(-1, keepdim=True)  # q: the critic's (B, A) rows, no gradient
     logp = torch.log(policy.probs(obs).clamp(min=1e-300))
     return (adv * logp).sum(-1)
 
