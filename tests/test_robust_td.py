@@ -19,6 +19,7 @@ from robust_ac.critics import MLPCritic, TabularCritic, make_critic
 from robust_ac.envs import BatchedSimulator, make_tabular
 from robust_ac.mdp import TabularMDP, robust_q
 from robust_ac.optim import make_optimizer
+from robust_ac.replay import ReplayBuffer
 from robust_ac.robust_td import RobustTD
 
 torch.set_num_threads(1)
@@ -272,3 +273,67 @@ def test_value_scale_is_the_identity_until_set_and_then_shift_plus_scale() -> No
     assert torch.allclose(critic.table(), critic.q_one_hot(states))
     with pytest.raises(ValueError, match="must be positive"):
         critic.output.set(0.0, 0.0)
+
+
+# --------------------------------------------------------------------------- replay
+
+
+def test_replay_buffer_keeps_the_last_n_and_round_trips() -> None:
+    buf = ReplayBuffer(5)
+    for start in (0, 3, 6):  # 9 transitions into 5 slots: 4..8 remain
+        s = torch.arange(start, start + 3)
+        buf.add(s, s % 2, s.double(), s + 1, s > 7)
+    assert len(buf) == 5
+    assert sorted(buf.data["states"].tolist()) == [4, 5, 6, 7, 8]
+    states, actions, rewards, nxt, term = buf.sample(200, torch.Generator().manual_seed(0))
+    assert set(states.tolist()) == {4, 5, 6, 7, 8}
+    assert torch.equal(nxt, states + 1) and torch.equal(rewards, states.double())
+    assert torch.equal(actions, states % 2) and torch.equal(term, states > 7)
+    copy_ = ReplayBuffer(5)
+    copy_.load_state_dict(buf.state_dict())
+    g1, g2 = torch.Generator().manual_seed(1), torch.Generator().manual_seed(1)
+    assert all(torch.equal(a, b) for a, b in zip(buf.sample(7, g1), copy_.sample(7, g2),
+                                                 strict=True))
+    with pytest.raises(ValueError, match="capacity must be"):
+        ReplayBuffer(0)
+
+
+@pytest.mark.parametrize("terminate", [False, True], ids=["no-termination", "termination"])
+def test_replay_converges_to_the_current_policys_robust_q(terminate: bool) -> None:
+    """Transitions stored under an older policy π1 still sample the nominal kernel; the
+    target draws a' from the current π2, so replayed TD converges to the robust Q^{π2}."""
+    mdp = random_mdp(n=6, A=3, terminate=terminate, seed=7)
+    pi1, pi2, R = random_policy(6, 3, seed=1), random_policy(6, 3, seed=2), 0.3
+    critic = TabularCritic(6, 3)
+    td = RobustTD(critic, BatchedSimulator(mdp, torch.Generator().manual_seed(0)), R,
+                  lr=1.0, batch=512, replay=10**6)
+    td.run(pi1, 400)  # the buffer is mostly π1's transitions from here on
+    run_schedule(td, pi2, SCHEDULE)
+    table = critic.table().detach()
+    err = float((table - robust_q(mdp, pi2, R)).abs().max())
+    assert err < 0.06
+    assert float((robust_q(mdp, pi1, R) - robust_q(mdp, pi2, R)).abs().max()) > 10 * err
+    with pytest.raises(ValueError, match="replay must be"):
+        RobustTD(TabularCritic(6, 3), td.env, R, replay=-1)
+
+
+def test_replay_resumes_bit_for_bit() -> None:
+    mdp = random_mdp(n=6, A=3, terminate=True, seed=5)
+    pi = random_policy(6, 3, seed=5)
+    torch.manual_seed(0)
+    critic = MLPCritic(6, 3, hidden=(8,))
+    gen = torch.Generator().manual_seed(3)
+    td = RobustTD(critic, BatchedSimulator(mdp, gen), 0.2, lr=0.01, batch=16,
+                  optimizer="adam", replay=100)
+    td.run(pi, 20)
+    saved = (copy.deepcopy(critic.state_dict()), copy.deepcopy(td.state_dict()),
+             gen.get_state())
+    td.run(pi, 20)
+    first = critic.table().detach().clone()
+    critic.load_state_dict(saved[0])
+    td = RobustTD(critic, BatchedSimulator(mdp, gen), 0.2, lr=0.01, batch=16,
+                  optimizer="adam", replay=100)
+    td.load_state_dict(saved[1])
+    gen.set_state(saved[2])
+    td.run(pi, 20)
+    assert torch.equal(critic.table().detach(), first)

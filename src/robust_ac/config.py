@@ -269,6 +269,7 @@ class ActorCriticConfig(AlgoConfig):
     lr_schedule: str = MISSING  # constant | linear: actor step decays to 0 over the budget
     actor_step: str = MISSING  # gradient: Alg. 4's B + κD | natural (discrete) | pathwise
     td_explore: float = MISSING  # chance a TD chain's action is uniform instead of π's (0: Alg. 3)
+    td_replay: int = MISSING  # replay buffer of the last N TD transitions (0: Alg. 3, no replay)
 
     def check(self) -> None:
         super().check()
@@ -288,6 +289,8 @@ class ActorCriticConfig(AlgoConfig):
         check_choice("algo.lr_schedule", self.lr_schedule, ("constant", "linear"))
         check(_number(self.td_explore) and 0.0 <= self.td_explore <= 1.0, "algo.td_explore",
               self.td_explore, "a probability in [0, 1]")
+        check(isinstance(self.td_replay, int) and self.td_replay >= 0, "algo.td_replay",
+              self.td_replay, "an integer >= 0")
 
 
 @dataclass

@@ -30,10 +30,12 @@ from robust_ac.critics import Critic
 from robust_ac.envs.protocol import BatchedEnv, Enumerable
 from robust_ac.optim import make_optimizer
 from robust_ac.policies import GaussianPolicy
+from robust_ac.replay import ReplayBuffer
 from robust_ac.uncertainty import RContamination, check_sigma, soft_min
 from robust_ac.worst_states import WorstStateMemory
 
 WORST_OVER = ("all", "batch", "memory")
+WORST_CANDIDATES = 64  # memory mode: each update's V* is over W's 64 lowest at the last refresh
 
 
 class RobustTD:
@@ -42,8 +44,15 @@ class RobustTD:
     Where ``V*`` is taken (``worst_over``): ``"all"`` every state (a tabular env: exact
     Alg. 3); ``"batch"`` only the states ``s`` and ``s'`` of the current batch (tabular, an
     approximation that over-estimates the worst value); ``"memory"`` the states of a
-    ``WorstStateMemory`` (any env; an optimistic adversary, DESIGN.md §5). The chains'
+    ``WorstStateMemory`` (any env; an optimistic adversary, DESIGN.md §5): each update takes
+    the min over the ``WORST_CANDIDATES`` members lowest at the memory's last refresh (the
+    argmin of a critic that moves little within one run), not over all of W. The chains'
     visited states are offered to the memory.
+
+    With ``replay = N > 0`` each update still advances the chains by one transition, stores
+    it in a ``ReplayBuffer`` of the last N, and fits a batch drawn uniformly from the
+    buffer instead of the current one (``a'`` drawn afresh from π: the fixed point is still
+    ``Q^π``, DQN/SAC-style experience replay); ``replay = 0`` is Alg. 3.
     """
 
     def __init__(self, critic: Critic, env: BatchedEnv, R: float,
@@ -51,7 +60,8 @@ class RobustTD:
                  worst_over: str = "all", optimizer: str = "sgd",
                  can_terminate: bool | None = None, restart: float = 0.0,
                  restart_measure: Tensor | None = None,
-                 memory: WorstStateMemory | None = None, explore: float = 0.0) -> None:
+                 memory: WorstStateMemory | None = None, explore: float = 0.0,
+                 replay: int = 0) -> None:
         if worst_over not in WORST_OVER:
             raise ValueError(f"worst_over must be one of {WORST_OVER}, got {worst_over!r}")
         if worst_over in ("all", "batch") and not is_tabular(env):
@@ -64,7 +74,10 @@ class RobustTD:
             raise ValueError(f"restart must lie in [0, 1], got {restart}")
         if not 0.0 <= explore <= 1.0:
             raise ValueError(f"explore must lie in [0, 1], got {explore}")
+        if replay < 0:
+            raise ValueError(f"replay must be >= 0, got {replay}")
         self.explore = float(explore)
+        self.replay = ReplayBuffer(replay) if replay > 0 else None
         self.critic, self.env = critic, env
         self.R, self.sigma = RContamination(R).R, check_sigma(sigma)
         self.gamma = env.gamma
@@ -144,7 +157,8 @@ class RobustTD:
         pi_worst = obs_worst = None
         if self.worst_over == "memory":
             assert self.memory is not None
-            pi_worst, obs_worst = _worst_inputs(policy, self.memory.states, self.generator)
+            candidates = self.memory.lowest(WORST_CANDIDATES)
+            pi_worst, obs_worst = _worst_inputs(policy, candidates, self.generator)
         s = self.states
         a = self._behave(policy.sample(s, self.generator))
         total = torch.zeros((), dtype=torch.float64, device=s.device)
@@ -161,10 +175,17 @@ class RobustTD:
                 boot_s = torch.where(_rows(cut, s_next), step.final_states, s_next)
                 fresh_a = policy.sample(boot_s, self.generator)
                 boot_a = torch.where(_rows(cut, a_next), fresh_a, a_next)
-            target = self.targets(policy, step.rewards, boot_s, boot_a, step.terminated, s,
+            fit_s, fit_a, fit_r, fit_next, fit_term = (s, a, step.rewards, boot_s,
+                                                       step.terminated)
+            if self.replay is not None:  # fit a batch of the last N transitions instead
+                self.replay.add(s, a, step.rewards, boot_s, step.terminated)
+                fit_s, fit_a, fit_r, fit_next, fit_term = self.replay.sample(self.batch,
+                                                                              self.generator)
+                boot_a = policy.sample(fit_next, self.generator)
+            target = self.targets(policy, fit_r, fit_next, boot_a, fit_term, fit_s,
                                   pi_worst, obs_worst)
             # ALGO LOGIC: ζ ← ζ - β mean δ ∇Q(s,a) (semi-gradient)
-            delta = self._q_sa(s, a) - target
+            delta = self._q_sa(fit_s, fit_a) - target
             self.optimizer.zero_grad(set_to_none=True)
             squared = (delta * delta).mean()
             (0.5 * squared).backward()
@@ -222,8 +243,11 @@ class RobustTD:
 
     def state_dict(self) -> dict[str, Any]:
         """The chains' states and the critic optimiser (the critic is saved by its owner)."""
-        return {"states": self.states.clone(), "optimizer": self.optimizer.state_dict(),
-                "episode": (self._return.clone(), self._length.clone())}
+        state = {"states": self.states.clone(), "optimizer": self.optimizer.state_dict(),
+                 "episode": (self._return.clone(), self._length.clone())}
+        if self.replay is not None:
+            state["replay"] = self.replay.state_dict()
+        return state
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         states = state["states"].to(self.states.device)
@@ -234,6 +258,8 @@ class RobustTD:
         self.optimizer.load_state_dict(state["optimizer"])
         if "episode" in state:
             self._return, self._length = (t.to(states.device) for t in state["episode"])
+        if self.replay is not None and "replay" in state:
+            self.replay.load_state_dict(state["replay"])
 
 
 def _worst_inputs(policy: FrozenPolicy, states: Tensor,

@@ -7,9 +7,12 @@ bounded set of states the learner visited (TD chains, resets), re-scored with th
 critic every iteration. W ⊂ S, so the memory is an *optimistic* adversary: ``min_W V`` is an
 upper bound on the true worst value.
 
-Keeping rule (``refresh``): of the current members and the states visited since the last
-refresh, keep the ``capacity // 2`` of lowest value and fill the rest with a uniform draw of
-the others, so that states whose value rose can leave and new regions enter.
+Keeping rule (``refresh``): of the current members and at most ``capacity`` states drawn
+uniformly from those visited since the last refresh (the scoring cost stays that of
+``2 capacity`` states however many transitions the TD chains make), keep the
+``capacity // 2`` of lowest value and fill the rest with a uniform draw of the others, so
+that states whose value rose can leave and new regions enter. The members are kept sorted
+by that value, lowest first (``lowest``).
 """
 
 from __future__ import annotations
@@ -59,19 +62,29 @@ class WorstStateMemory:
         if self.exhaustive or not self._visited:
             return
         assert self.capacity is not None
-        pool = torch.cat([self.states, *self._visited])
+        visited = torch.cat(self._visited)
         self._visited = []
-        if pool.shape[0] <= self.capacity:
-            self.states = pool
-            return
+        if visited.shape[0] > self.capacity:
+            draw = torch.randperm(visited.shape[0], generator=self.generator,
+                                  device=visited.device)[: self.capacity]
+            visited = visited[draw]
+        pool = torch.cat([self.states, visited])
         with torch.no_grad():
             V = value(pool)
         order = torch.argsort(V)
-        low = self.capacity // 2
-        rest = order[low:]
-        pick = torch.randperm(rest.shape[0], generator=self.generator,
-                              device=rest.device)[: self.capacity - low]
-        self.states = pool[torch.cat([order[:low], rest[pick]])]
+        if pool.shape[0] > self.capacity:
+            low = self.capacity // 2
+            rest = order[low:]
+            pick = torch.randperm(rest.shape[0], generator=self.generator,
+                                  device=rest.device)[: self.capacity - low]
+            order = torch.cat([order[:low], rest[pick]])
+            order = order[torch.argsort(V[order])]
+        self.states = pool[order]
+
+    def lowest(self, k: int) -> Tensor:
+        """The ``k`` members of lowest value at the last ``refresh`` (all of S when
+        exhaustive; any ``k`` members before the first refresh)."""
+        return self.states if self.exhaustive else self.states[:k]
 
     def state_dict(self) -> dict[str, Tensor]:
         return {"states": self.states.clone()}
