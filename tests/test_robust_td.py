@@ -317,14 +317,40 @@ def test_replay_converges_to_the_current_policys_robust_q(terminate: bool) -> No
         RobustTD(TabularCritic(6, 3), td.env, R, replay=-1)
 
 
-def test_replay_resumes_bit_for_bit() -> None:
+def test_target_network_keeps_the_fixed_point() -> None:
+    """Targets from a Polyak-averaged copy of the critic (target_tau < 1) converge to the
+    same robust Q^π; target_tau = 1 is Alg. 3 exactly."""
+    mdp = random_mdp(n=6, A=3, terminate=True, seed=3)
+    pi, R = random_policy(6, 3, seed=1), 0.3
+    critic = TabularCritic(6, 3)
+    td = RobustTD(critic, BatchedSimulator(mdp, torch.Generator().manual_seed(0)), R,
+                  lr=1.0, batch=512, target_tau=0.1)
+    run_schedule(td, pi, [(5.0, 400), (1.0, 600), (0.2, 800)])
+    exact = robust_q(mdp, pi, R)
+    assert float((critic.table().detach() - exact).abs().max()) < 0.06
+    assert td._target is not None and float((td._target.table() - exact).abs().max()) < 0.06
+    tables = []
+    for tau in (None, 1.0):
+        c = TabularCritic(6, 3)
+        kwargs = {} if tau is None else {"target_tau": tau}
+        t = RobustTD(c, BatchedSimulator(mdp, torch.Generator().manual_seed(0)), R, lr=1.0,
+                     batch=64, **kwargs)
+        t.run(pi, 50)
+        tables.append(c.table().detach())
+    assert torch.equal(tables[0], tables[1])
+    with pytest.raises(ValueError, match="target_tau must lie"):
+        RobustTD(TabularCritic(6, 3), td.env, R, target_tau=0.0)
+
+
+@pytest.mark.parametrize("tau", [1.0, 0.1], ids=["no-target", "target"])
+def test_replay_resumes_bit_for_bit(tau: float) -> None:
     mdp = random_mdp(n=6, A=3, terminate=True, seed=5)
     pi = random_policy(6, 3, seed=5)
     torch.manual_seed(0)
     critic = MLPCritic(6, 3, hidden=(8,))
     gen = torch.Generator().manual_seed(3)
     td = RobustTD(critic, BatchedSimulator(mdp, gen), 0.2, lr=0.01, batch=16,
-                  optimizer="adam", replay=100)
+                  optimizer="adam", replay=100, target_tau=tau)
     td.run(pi, 20)
     saved = (copy.deepcopy(critic.state_dict()), copy.deepcopy(td.state_dict()),
              gen.get_state())
@@ -332,7 +358,7 @@ def test_replay_resumes_bit_for_bit() -> None:
     first = critic.table().detach().clone()
     critic.load_state_dict(saved[0])
     td = RobustTD(critic, BatchedSimulator(mdp, gen), 0.2, lr=0.01, batch=16,
-                  optimizer="adam", replay=100)
+                  optimizer="adam", replay=100, target_tau=tau)
     td.load_state_dict(saved[1])
     gen.set_state(saved[2])
     td.run(pi, 20)

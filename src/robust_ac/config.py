@@ -270,6 +270,7 @@ class ActorCriticConfig(AlgoConfig):
     actor_step: str = MISSING  # gradient: Alg. 4's B + κD | natural (discrete) | pathwise
     td_explore: float = MISSING  # chance a TD chain's action is uniform instead of π's (0: Alg. 3)
     td_replay: int = MISSING  # replay buffer of the last N TD transitions (0: Alg. 3, no replay)
+    td_target_tau: float = MISSING  # Polyak rate of the TD targets' critic copy (1: Alg. 3, none)
 
     def check(self) -> None:
         super().check()
@@ -291,6 +292,8 @@ class ActorCriticConfig(AlgoConfig):
               self.td_explore, "a probability in [0, 1]")
         check(isinstance(self.td_replay, int) and self.td_replay >= 0, "algo.td_replay",
               self.td_replay, "an integer >= 0")
+        check(_number(self.td_target_tau) and 0.0 < self.td_target_tau <= 1.0,
+              "algo.td_target_tau", self.td_target_tau, "a number in (0, 1]")
 
 
 @dataclass

@@ -19,6 +19,7 @@ and the all-actions actor step trusts them (DESIGN.md §5).
 
 from __future__ import annotations
 
+import copy
 import math
 from typing import Any
 
@@ -61,7 +62,7 @@ class RobustTD:
                  can_terminate: bool | None = None, restart: float = 0.0,
                  restart_measure: Tensor | None = None,
                  memory: WorstStateMemory | None = None, explore: float = 0.0,
-                 replay: int = 0) -> None:
+                 replay: int = 0, target_tau: float = 1.0) -> None:
         if worst_over not in WORST_OVER:
             raise ValueError(f"worst_over must be one of {WORST_OVER}, got {worst_over!r}")
         if worst_over in ("all", "batch") and not is_tabular(env):
@@ -76,6 +77,10 @@ class RobustTD:
             raise ValueError(f"explore must lie in [0, 1], got {explore}")
         if replay < 0:
             raise ValueError(f"replay must be >= 0, got {replay}")
+        if not 0.0 < target_tau <= 1.0:
+            raise ValueError(f"target_tau must lie in (0, 1], got {target_tau}")
+        self.target_tau = float(target_tau)
+        self._target: Critic | None = None  # the bootstrap copy (target_tau < 1), made lazily
         self.explore = float(explore)
         self.replay = ReplayBuffer(replay) if replay > 0 else None
         self.critic, self.env = critic, env
@@ -96,6 +101,27 @@ class RobustTD:
 
     def _q(self, states: Tensor) -> Tensor:
         return self.critic.q(self.env.observe(states))
+
+    @property
+    def bootstrap(self) -> Critic:
+        """The critic the targets use: the critic itself (Alg. 3), or with ``target_tau < 1``
+        a copy that follows it by Polyak averaging ``ζ̄ ← (1-τ) ζ̄ + τ ζ`` after every update
+        (DQN/SAC's target network; the fixed point is the same)."""
+        if self.target_tau == 1.0:
+            return self.critic
+        if self._target is None:  # made at first use, after the critic's units are set
+            self._target = copy.deepcopy(self.critic).requires_grad_(False)
+        return self._target
+
+    def _follow(self) -> None:
+        """``ζ̄ ← (1-τ) ζ̄ + τ ζ`` (buffers, e.g. the output scale, copied)."""
+        if self._target is None:
+            return
+        with torch.no_grad():
+            for p_bar, p in zip(self._target.parameters(), self.critic.parameters(), strict=True):
+                p_bar.lerp_(p, self.target_tau)
+            for b_bar, b in zip(self._target.buffers(), self.critic.buffers(), strict=True):
+                b_bar.copy_(b)
 
     def _q_sa(self, states: Tensor, actions: Tensor) -> Tensor:
         return self.critic.q_sa(self.env.observe(states), actions)
@@ -125,9 +151,10 @@ class RobustTD:
                 pi_worst: Tensor | None = None, obs_worst: Tensor | None = None) -> Tensor:
         """``r + γ(1-R) Q(s',a') (1-terminated) + γR V*`` (no gradient)."""
         with torch.no_grad():
+            critic = self.bootstrap
             if self.worst_over == "all":
                 assert policy.table is not None
-                table = critic_table(self.critic, self.env)
+                table = critic_table(critic, self.env)
                 v_star = soft_min((policy.table * table).sum(-1), self.sigma, self.can_terminate)
                 q_next = table[next_states, next_actions]
             else:
@@ -135,9 +162,9 @@ class RobustTD:
                     v_star = self.v_star(policy, torch.cat([states, next_states]))
                 else:
                     assert pi_worst is not None and obs_worst is not None
-                    V = _worst_values(self.critic, pi_worst, obs_worst)
+                    V = _worst_values(critic, pi_worst, obs_worst)
                     v_star = soft_min(V, self.sigma, self.can_terminate)
-                q_next = self._q_sa(next_states, next_actions)
+                q_next = critic.q_sa(self.env.observe(next_states), next_actions)
             q_next = torch.where(terminated, torch.zeros_like(q_next), q_next)
             return rewards + self.gamma * (1.0 - self.R) * q_next + self.gamma * self.R * v_star
 
@@ -190,6 +217,7 @@ class RobustTD:
             squared = (delta * delta).mean()
             (0.5 * squared).backward()
             self.optimizer.step()
+            self._follow()
             total += squared.detach()
             # EPISODE STATISTICS: undiscounted return and length of the episodes that ended
             self._return += step.rewards
@@ -247,6 +275,8 @@ class RobustTD:
                  "episode": (self._return.clone(), self._length.clone())}
         if self.replay is not None:
             state["replay"] = self.replay.state_dict()
+        if self._target is not None:
+            state["target"] = copy.deepcopy(self._target.state_dict())
         return state
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -260,6 +290,8 @@ class RobustTD:
             self._return, self._length = (t.to(states.device) for t in state["episode"])
         if self.replay is not None and "replay" in state:
             self.replay.load_state_dict(state["replay"])
+        if self.target_tau < 1.0 and "target" in state:
+            self.bootstrap.load_state_dict(state["target"])
 
 
 def _worst_inputs(policy: FrozenPolicy, states: Tensor,

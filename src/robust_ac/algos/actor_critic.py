@@ -166,7 +166,8 @@ class ActorCriticLearner:
         self.td = RobustTD(critic, env, self.R, self.sigma, critic_lr, cfg.td_batch, mode,
                            cfg.critic_optimizer or cfg.optimizer, restart=cfg.td_restart,
                            restart_measure=self.measure, memory=self.memory,
-                           explore=float(cfg.td_explore), replay=int(cfg.td_replay))
+                           explore=float(cfg.td_explore), replay=int(cfg.td_replay),
+                           target_tau=float(cfg.td_target_tau))
         if cfg.value_scale == "auto":
             set_value_scale(critic, env, policy, self.td.states)
         self.actor_lr = float(actor_lr)
