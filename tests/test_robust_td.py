@@ -14,13 +14,14 @@ import pytest
 import torch
 from conftest import random_mdp, random_policy
 
-from robust_ac.actions import cdf_table, sample_actions
+from robust_ac.actions import FrozenPolicy, cdf_table, sample_actions
 from robust_ac.critics import MLPCritic, TabularCritic, make_critic
 from robust_ac.envs import BatchedSimulator, make_tabular
 from robust_ac.mdp import TabularMDP, robust_q
 from robust_ac.optim import make_optimizer
 from robust_ac.replay import ReplayBuffer
 from robust_ac.robust_td import RobustTD
+from robust_ac.uncertainty import soft_min
 
 torch.set_num_threads(1)
 
@@ -201,14 +202,15 @@ def test_batch_mode_runs_and_learns() -> None:
     assert float((critic.table().detach() - robust_q(mdp, pi, R)).abs().max()) < 0.03
 
 
-def test_state_dict_resumes_bit_for_bit() -> None:
+@pytest.mark.parametrize("n_step", [1, 3])
+def test_state_dict_resumes_bit_for_bit(n_step: int) -> None:
     mdp = random_mdp(n=6, A=3, terminate=True, seed=5)
     pi = random_policy(6, 3, seed=5)
     torch.manual_seed(0)
     critic = MLPCritic(6, 3, hidden=(8,))
     gen = torch.Generator().manual_seed(3)
     td = RobustTD(critic, BatchedSimulator(mdp, gen), 0.2, lr=0.01, batch=16, optimizer="adam",
-                  restart=0.1)
+                  restart=0.1, n_step=n_step)
     td.run(pi, 20)
     saved = (copy.deepcopy(critic.state_dict()), copy.deepcopy(td.state_dict()),
              gen.get_state())
@@ -363,3 +365,53 @@ def test_replay_resumes_bit_for_bit(tau: float) -> None:
     gen.set_state(saved[2])
     td.run(pi, 20)
     assert torch.equal(critic.table().detach(), first)
+
+
+# --------------------------------------------------------------------------- n-step
+
+
+@pytest.mark.parametrize("terminate", [False, True], ids=["no-termination", "termination"])
+def test_n_step_converges_to_robust_q(terminate: bool) -> None:
+    """The n-step robust target (V* at each step, sum stopped at termination or restart)
+    has the same fixed point: the exact robust Q^π."""
+    mdp = random_mdp(n=6, A=3, terminate=terminate, seed=3)
+    pi, R = random_policy(6, 3, seed=1), 0.3
+    uniform = torch.full((6,), 1 / 6, dtype=torch.float64)
+    critic = TabularCritic(6, 3)
+    td = RobustTD(critic, BatchedSimulator(mdp, torch.Generator().manual_seed(0)), R,
+                  lr=1.0, batch=512, n_step=4, restart=0.05, restart_measure=uniform)
+    run_schedule(td, pi, SCHEDULE)
+    exact = robust_q(mdp, pi, R)
+    err = float((critic.table().detach() - exact).abs().max())
+    assert err < 0.06
+    # a target that ignores nature's V* beyond the first step is detectably wrong
+    assert float((robust_q(mdp, pi, 0.0) - exact).abs().max()) > 10 * err
+    with pytest.raises(ValueError, match="n_step must be"):
+        RobustTD(TabularCritic(6, 3), td.env, R, n_step=0)
+    with pytest.raises(ValueError, match="on-policy"):
+        RobustTD(TabularCritic(6, 3), td.env, R, n_step=3, replay=10)
+
+
+def test_n_step_target_by_hand() -> None:
+    """Two steps of a chain, against the formula written out: r0 + γR V* + γ'(r1 + γR V*)
+    + γ'^2 Q(s2, a2), γ' = γ(1-R); and the sum stops at a termination."""
+    mdp = random_mdp(n=5, A=2, terminate=True, seed=9)
+    pi, R = random_policy(5, 2, seed=9), 0.2
+    critic = TabularCritic(5, 2)
+    with torch.no_grad():
+        critic.values.copy_(torch.randn(5, 2, generator=torch.Generator().manual_seed(1),
+                                        dtype=torch.float64))
+    env = BatchedSimulator(mdp, torch.Generator().manual_seed(0))
+    td = RobustTD(critic, env, R, lr=0.0, batch=64, n_step=2)
+    td.run(pi, 2)  # lr 0: the critic is unchanged, the window holds two steps
+    first, second = td._window
+    table, g = critic.table().detach(), mdp.gamma * (1 - R)
+    v_star = soft_min((pi * table).sum(-1), math.inf, True)
+    bonus = mdp.gamma * R * v_star
+    q2 = table[second.boot_states, second.boot_actions] * (~second.terminated)
+    q1 = table[first.boot_states, first.boot_actions] * (~first.terminated)
+    expected = torch.where(first.cut, first.rewards + bonus + g * q1,
+                           first.rewards + bonus + g * (second.rewards + bonus) + g * g * q2)
+    got = td.n_step_targets(FrozenPolicy(None, env, table=pi))
+    torch.testing.assert_close(got, expected.double())
+    assert bool(first.cut.any()) and bool((~first.cut).any())  # both branches are checked

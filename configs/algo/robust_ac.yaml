@@ -24,6 +24,7 @@ value_scale: ${env.value_scale}  # fixed: Q = MLP (the paper) | auto: Q = m/(1-�
 actor_step: gradient  # gradient: Alg. 4's B + κD (likelihood-ratio form for continuous actions) | natural: its softmax natural-gradient form (discrete) | pathwise: reparameterised through Q(s, a) (continuous)
 td_replay: 0          # N > 0: each TD update fits a batch drawn from the last N transitions (experience replay; Q^π still the fixed point); 0: Alg. 3
 td_target_tau: 1.0    # < 1: the TD targets use a copy of the critic that follows it by Polyak averaging at this rate (DQN/SAC's target network); 1: Alg. 3
+td_n_step: 1          # n > 1: each TD update fits the pair of n steps ago with the n-step robust target along its chain (on-policy; no replay or td_explore); 1: Alg. 3
 td_explore: 0.0       # chance a TD chain's action is uniform instead of π's (the target still uses π: Q^π); 0: Alg. 3
 worst_over: auto      # auto: all states on a tabular env (Alg. 3), the worst-state memory elsewhere | all | batch | memory
 memory_size: 1024     # capacity of the worst-state memory (an optimistic adversary: W is a subset of S)

@@ -271,6 +271,7 @@ class ActorCriticConfig(AlgoConfig):
     td_explore: float = MISSING  # chance a TD chain's action is uniform instead of π's (0: Alg. 3)
     td_replay: int = MISSING  # replay buffer of the last N TD transitions (0: Alg. 3, no replay)
     td_target_tau: float = MISSING  # Polyak rate of the TD targets' critic copy (1: Alg. 3, none)
+    td_n_step: int = MISSING  # n-step robust TD targets along the chains (1: Alg. 3)
 
     def check(self) -> None:
         super().check()
@@ -294,6 +295,9 @@ class ActorCriticConfig(AlgoConfig):
               self.td_replay, "an integer >= 0")
         check(_number(self.td_target_tau) and 0.0 < self.td_target_tau <= 1.0,
               "algo.td_target_tau", self.td_target_tau, "a number in (0, 1]")
+        check_positive("algo.td_n_step", self.td_n_step)
+        check(self.td_n_step == 1 or (self.td_replay == 0 and self.td_explore == 0),
+              "algo.td_n_step", self.td_n_step, "1 when td_replay or td_explore is set")
 
 
 @dataclass

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import copy
 import math
+from dataclasses import asdict, dataclass
 from typing import Any
 
 import torch
@@ -28,7 +29,7 @@ from torch import Tensor
 
 from robust_ac.actions import FrozenPolicy, critic_table, explore, is_tabular, state_values
 from robust_ac.critics import Critic
-from robust_ac.envs.protocol import BatchedEnv, Enumerable
+from robust_ac.envs.protocol import BatchedEnv, Enumerable, Transition
 from robust_ac.optim import make_optimizer
 from robust_ac.policies import GaussianPolicy
 from robust_ac.replay import ReplayBuffer
@@ -37,6 +38,19 @@ from robust_ac.worst_states import WorstStateMemory
 
 WORST_OVER = ("all", "batch", "memory")
 WORST_CANDIDATES = 64  # memory mode: each update's V* is over W's 64 lowest at the last refresh
+
+
+@dataclass
+class _Step:
+    """One transition of every chain, as the n-step target reads it."""
+
+    states: Tensor
+    actions: Tensor
+    rewards: Tensor
+    terminated: Tensor
+    boot_states: Tensor  # the successor to bootstrap from (pre-reset where truncated)
+    boot_actions: Tensor  # a' ~ π there
+    cut: Tensor  # the chain's trajectory ends after this step (terminated, truncated, restarted)
 
 
 class RobustTD:
@@ -53,7 +67,10 @@ class RobustTD:
     With ``replay = N > 0`` each update still advances the chains by one transition, stores
     it in a ``ReplayBuffer`` of the last N, and fits a batch drawn uniformly from the
     buffer instead of the current one (``a'`` drawn afresh from π: the fixed point is still
-    ``Q^π``, DQN/SAC-style experience replay); ``replay = 0`` is Alg. 3.
+    ``Q^π``, DQN/SAC-style experience replay); ``replay = 0`` is Alg. 3. With
+    ``n_step = n > 1`` each update fits the pair of n steps ago with the n-step robust target
+    along its chain (``n_step_targets``; the window persists across calls, so its first
+    n-1 steps after a policy change still hold the previous policy's actions).
     """
 
     def __init__(self, critic: Critic, env: BatchedEnv, R: float,
@@ -62,7 +79,7 @@ class RobustTD:
                  can_terminate: bool | None = None, restart: float = 0.0,
                  restart_measure: Tensor | None = None,
                  memory: WorstStateMemory | None = None, explore: float = 0.0,
-                 replay: int = 0, target_tau: float = 1.0) -> None:
+                 replay: int = 0, target_tau: float = 1.0, n_step: int = 1) -> None:
         if worst_over not in WORST_OVER:
             raise ValueError(f"worst_over must be one of {WORST_OVER}, got {worst_over!r}")
         if worst_over in ("all", "batch") and not is_tabular(env):
@@ -80,6 +97,12 @@ class RobustTD:
         if not 0.0 < target_tau <= 1.0:
             raise ValueError(f"target_tau must lie in (0, 1], got {target_tau}")
         self.target_tau = float(target_tau)
+        if n_step < 1:
+            raise ValueError(f"n_step must be >= 1, got {n_step}")
+        if n_step > 1 and (replay > 0 or explore > 0.0):
+            raise ValueError("n_step > 1 needs on-policy chains: no replay, explore = 0")
+        self.n_step = int(n_step)
+        self._window: list[_Step] = []  # the chains' last n_step transitions (n_step > 1)
         self._target: Critic | None = None  # the bootstrap copy (target_tau < 1), made lazily
         self.explore = float(explore)
         self.replay = ReplayBuffer(replay) if replay > 0 else None
@@ -146,27 +169,68 @@ class RobustTD:
                 V = (policy.table * critic_table(self.critic, self.env)).sum(-1)
             return soft_min(V, self.sigma, self.can_terminate)
 
+    def _v_star_now(self, policy: FrozenPolicy, states: Tensor, next_states: Tensor,
+                    pi_worst: Tensor | None, obs_worst: Tensor | None) -> Tensor:
+        """``V*`` of the bootstrap critic for one update (no gradient)."""
+        critic = self.bootstrap
+        if self.worst_over == "all":
+            assert policy.table is not None
+            V = (policy.table * critic_table(critic, self.env)).sum(-1)
+        elif self.worst_over == "batch":
+            return self.v_star(policy, torch.cat([states, next_states]))
+        else:
+            assert pi_worst is not None and obs_worst is not None
+            V = _worst_values(critic, pi_worst, obs_worst)
+        return soft_min(V, self.sigma, self.can_terminate)
+
+    def _q_boot(self, states: Tensor, actions: Tensor) -> Tensor:
+        """``Q(s, a)`` of the bootstrap critic (no gradient)."""
+        critic = self.bootstrap
+        if self.worst_over == "all":
+            return critic_table(critic, self.env)[states, actions]
+        return critic.q_sa(self.env.observe(states), actions)
+
     def targets(self, policy: FrozenPolicy, rewards: Tensor, next_states: Tensor,
                 next_actions: Tensor, terminated: Tensor, states: Tensor,
                 pi_worst: Tensor | None = None, obs_worst: Tensor | None = None) -> Tensor:
         """``r + γ(1-R) Q(s',a') (1-terminated) + γR V*`` (no gradient)."""
         with torch.no_grad():
-            critic = self.bootstrap
-            if self.worst_over == "all":
-                assert policy.table is not None
-                table = critic_table(critic, self.env)
-                v_star = soft_min((policy.table * table).sum(-1), self.sigma, self.can_terminate)
-                q_next = table[next_states, next_actions]
-            else:
-                if self.worst_over == "batch":
-                    v_star = self.v_star(policy, torch.cat([states, next_states]))
-                else:
-                    assert pi_worst is not None and obs_worst is not None
-                    V = _worst_values(critic, pi_worst, obs_worst)
-                    v_star = soft_min(V, self.sigma, self.can_terminate)
-                q_next = critic.q_sa(self.env.observe(next_states), next_actions)
+            v_star = self._v_star_now(policy, states, next_states, pi_worst, obs_worst)
+            q_next = self._q_boot(next_states, next_actions)
             q_next = torch.where(terminated, torch.zeros_like(q_next), q_next)
             return rewards + self.gamma * (1.0 - self.R) * q_next + self.gamma * self.R * v_star
+
+    def n_step_targets(self, policy: FrozenPolicy, pi_worst: Tensor | None = None,
+                       obs_worst: Tensor | None = None) -> Tensor:
+        """The n-step robust target of the window's first pair ``(s_j, a_j)``:
+        ``Σ_{k<m} (γ(1-R))^k (r_{j+k} + γR V*) + (γ(1-R))^m Q(s_{j+m}, a') (1 - terminated)``,
+        the sum stopping after the first step that terminated, was truncated (bootstrap
+        from the pre-reset successor) or restarted, else after n steps: the robust Bellman
+        operator of π applied n times along the chain, with ``V*`` held at the current
+        critic's (its fixed point is the same ``Q^π``). No gradient."""
+        with torch.no_grad():
+            first = self._window[0]
+            v_star = self._v_star_now(policy, first.states, first.boot_states, pi_worst,
+                                      obs_worst)
+            g = self.gamma * (1.0 - self.R)
+            ret = torch.zeros_like(first.rewards)
+            disc = torch.ones_like(first.rewards)
+            ended = torch.zeros_like(first.terminated)
+            boot_s, boot_a = first.boot_states.clone(), first.boot_actions.clone()
+            weight = torch.zeros_like(first.rewards)
+            last = len(self._window) - 1
+            for k, step in enumerate(self._window):
+                live = ~ended
+                ret = ret + torch.where(live, disc * (step.rewards + self.gamma * self.R
+                                                      * v_star), 0.0)
+                stop = live & (step.cut | (k == last))
+                boot_s = torch.where(_rows(stop, boot_s), step.boot_states, boot_s)
+                boot_a = torch.where(_rows(stop, boot_a), step.boot_actions, boot_a)
+                weight = torch.where(stop, disc * g * (~step.terminated).to(disc.dtype),
+                                     weight)
+                disc = disc * g
+                ended = ended | step.cut
+            return ret + weight * self._q_boot(boot_s, boot_a)
 
     def run(self, policy: Tensor | FrozenPolicy, steps: int) -> dict[str, float]:
         """``steps`` robust TD updates (``T_c`` of Alg. 4) for the fixed ``policy`` (a
@@ -189,6 +253,7 @@ class RobustTD:
         s = self.states
         a = self._behave(policy.sample(s, self.generator))
         total = torch.zeros((), dtype=torch.float64, device=s.device)
+        updates = 0
         returns: list[Tensor] = []
         lengths: list[Tensor] = []
         for _ in range(steps):
@@ -202,15 +267,26 @@ class RobustTD:
                 boot_s = torch.where(_rows(cut, s_next), step.final_states, s_next)
                 fresh_a = policy.sample(boot_s, self.generator)
                 boot_a = torch.where(_rows(cut, a_next), fresh_a, a_next)
-            fit_s, fit_a, fit_r, fit_next, fit_term = (s, a, step.rewards, boot_s,
-                                                       step.terminated)
-            if self.replay is not None:  # fit a batch of the last N transitions instead
-                self.replay.add(s, a, step.rewards, boot_s, step.terminated)
-                fit_s, fit_a, fit_r, fit_next, fit_term = self.replay.sample(self.batch,
-                                                                              self.generator)
-                boot_a = policy.sample(fit_next, self.generator)
-            target = self.targets(policy, fit_r, fit_next, boot_a, fit_term, fit_s,
-                                  pi_worst, obs_worst)
+            if self.n_step > 1:  # the window's first pair, with its n-step target
+                self._window.append(_Step(s, a, step.rewards, step.terminated, boot_s, boot_a,
+                                          step.terminated | step.truncated))
+                if len(self._window) > self.n_step:
+                    self._window.pop(0)
+                if len(self._window) < self.n_step:  # the chains' first n-1 steps
+                    s, a = self._advance(policy, step, s_next, a_next, returns, lengths)
+                    continue
+                fit_s, fit_a = self._window[0].states, self._window[0].actions
+                target = self.n_step_targets(policy, pi_worst, obs_worst)
+            else:
+                fit_s, fit_a, fit_r, fit_next, fit_term = (s, a, step.rewards, boot_s,
+                                                           step.terminated)
+                if self.replay is not None:  # fit a batch of the last N transitions instead
+                    self.replay.add(s, a, step.rewards, boot_s, step.terminated)
+                    fit_s, fit_a, fit_r, fit_next, fit_term = self.replay.sample(
+                        self.batch, self.generator)
+                    boot_a = policy.sample(fit_next, self.generator)
+                target = self.targets(policy, fit_r, fit_next, boot_a, fit_term, fit_s,
+                                      pi_worst, obs_worst)
             # ALGO LOGIC: ζ ← ζ - β mean δ ∇Q(s,a) (semi-gradient)
             delta = self._q_sa(fit_s, fit_a) - target
             self.optimizer.zero_grad(set_to_none=True)
@@ -219,33 +295,43 @@ class RobustTD:
             self.optimizer.step()
             self._follow()
             total += squared.detach()
-            # EPISODE STATISTICS: undiscounted return and length of the episodes that ended
-            self._return += step.rewards
-            self._length += 1
-            done = step.terminated | step.truncated
-            if bool(done.any()):
-                returns.append(self._return[done])
-                lengths.append(self._length[done])
-                self._return = self._return.masked_fill(done, 0.0)
-                self._length = self._length.masked_fill(done, 0)
-            if self.restart > 0.0:
-                s_next, a_next = self._restart(policy, s_next, a_next)
-            if self.memory is not None:
-                self.memory.add(s_next)
-            s, a = s_next, self._behave(a_next)
+            updates += 1
+            s, a = self._advance(policy, step, s_next, a_next, returns, lengths)
         self.states = s
-        out = {"losses/value_loss": float(total) / max(steps, 1),
+        out = {"losses/value_loss": float(total) / max(updates, 1),
                "transitions": float(steps * self.batch)}
         if returns:
             out["charts/episodic_return"] = float(torch.cat(returns).mean())
             out["charts/episodic_length"] = float(torch.cat(lengths).double().mean())
         return out
 
+    def _advance(self, policy: FrozenPolicy, step: Transition, s_next: Tensor, a_next: Tensor,
+                 returns: list[Tensor], lengths: list[Tensor]) -> tuple[Tensor, Tensor]:
+        """After an update: episode statistics, restarts, the memory; the chains' next
+        ``(s, a)``."""
+        # EPISODE STATISTICS: undiscounted return and length of the episodes that ended
+        self._return += step.rewards
+        self._length += 1
+        done = step.terminated | step.truncated
+        if bool(done.any()):
+            returns.append(self._return[done])
+            lengths.append(self._length[done])
+            self._return = self._return.masked_fill(done, 0.0)
+            self._length = self._length.masked_fill(done, 0)
+        if self.restart > 0.0:
+            s_next, a_next, jump = self._restart(policy, s_next, a_next)
+            if self._window:  # a restart ends the chain's n-step sum here
+                self._window[-1].cut = self._window[-1].cut | jump
+        if self.memory is not None:
+            self.memory.add(s_next)
+        return s_next, self._behave(a_next)
+
     def _behave(self, actions: Tensor) -> Tensor:
         """The chains' behaviour: π's actions, each uniform with probability ``explore``."""
         return explore(actions, self.env, self.explore, self.generator)
 
-    def _restart(self, policy: FrozenPolicy, s: Tensor, a: Tensor) -> tuple[Tensor, Tensor]:
+    def _restart(self, policy: FrozenPolicy, s: Tensor,
+                 a: Tensor) -> tuple[Tensor, Tensor, Tensor]:
         """Move each chain, with probability ``restart``, to a fresh state: ``s ~ μ``
         (``restart_measure``, ρ when ``None``) on a tabular env, a uniform draw from the
         worst-state memory W elsewhere.
@@ -267,7 +353,8 @@ class RobustTD:
         fresh_a = policy.sample(fresh, self.generator)
         self._return = self._return.masked_fill(jump, 0.0)
         self._length = self._length.masked_fill(jump, 0)
-        return torch.where(_rows(jump, s), fresh, s), torch.where(_rows(jump, a), fresh_a, a)
+        return (torch.where(_rows(jump, s), fresh, s), torch.where(_rows(jump, a), fresh_a, a),
+                jump)
 
     def state_dict(self) -> dict[str, Any]:
         """The chains' states and the critic optimiser (the critic is saved by its owner)."""
@@ -277,6 +364,9 @@ class RobustTD:
             state["replay"] = self.replay.state_dict()
         if self._target is not None:
             state["target"] = copy.deepcopy(self._target.state_dict())
+        if self._window:
+            state["window"] = [{k: v.clone() for k, v in asdict(step).items()}
+                               for step in self._window]
         return state
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -292,6 +382,8 @@ class RobustTD:
             self.replay.load_state_dict(state["replay"])
         if self.target_tau < 1.0 and "target" in state:
             self.bootstrap.load_state_dict(state["target"])
+        self._window = [_Step(**{k: v.to(states.device) for k, v in step.items()})
+                        for step in state.get("window", [])]
 
 
 def _worst_inputs(policy: FrozenPolicy, states: Tensor,

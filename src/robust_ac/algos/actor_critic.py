@@ -167,7 +167,7 @@ class ActorCriticLearner:
                            cfg.critic_optimizer or cfg.optimizer, restart=cfg.td_restart,
                            restart_measure=self.measure, memory=self.memory,
                            explore=float(cfg.td_explore), replay=int(cfg.td_replay),
-                           target_tau=float(cfg.td_target_tau))
+                           target_tau=float(cfg.td_target_tau), n_step=int(cfg.td_n_step))
         if cfg.value_scale == "auto":
             set_value_scale(critic, env, policy, self.td.states)
         self.actor_lr = float(actor_lr)
