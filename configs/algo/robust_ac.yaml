@@ -13,7 +13,7 @@ optimizer: adam       # sgd (the paper's step) | adam; sgd stalls on G(30,20) wi
 critic_optimizer: null  # null: the same as optimizer
 actor_lr: ${env.actor_lr}    # the env family's Adam step sizes (configs/env/*.yaml)
 critic_lr: ${env.critic_lr}
-critic_steps: 30      # T_c robust TD updates per iteration (the paper runs Alg. 3 30 times)
+critic_steps: ${env.critic_steps}  # T_c robust TD updates per iteration (the env family's: the paper runs Alg. 3 30 times)
 td_batch: 256         # transitions per TD update (persistent chains); 1: the paper's sequential TD
 pairs: ${env.pairs}   # M trajectory pairs per actor step (the env family's; all advance as one batch)
 mu: uniform           # s_0 ~ mu for B (paper §3): uniform over states (tabular), the TD chains' states elsewhere; rho: Alg. 4 literally

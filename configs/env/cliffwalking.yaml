@@ -7,6 +7,7 @@ critic_hidden: [20]
 actor_lr: 0.01        # the actor-critic's Adam steps and actor batch for the paper's envs:
 critic_lr: 0.01       # measured on the paper's Garnets (docs/results.md), not tuned per env
 pairs: 512
+critic_steps: 30      # T_c robust TD updates per iteration (the paper runs Alg. 3 30 times)
 td_restart: 0.02      # exploring starts of the TD chains from the uniform mu (measured on the paper's envs)
 value_scale: fixed    # the paper's critic Q = MLP (auto: in the units of the returns)
 lr_schedule: constant # the paper's constant step

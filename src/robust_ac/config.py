@@ -69,6 +69,7 @@ class EnvConfig:
     actor_lr: float = MISSING  # the actor-critic's step sizes and actor batch for this env
     critic_lr: float = MISSING  # family (algo/robust_ac.yaml reads them)
     pairs: int = MISSING
+    critic_steps: int = MISSING
     td_restart: float = MISSING  # exploring starts of the TD chains (tabular envs: from mu)
     value_scale: str = MISSING  # the critic's units for this env family (fixed | auto)
     lr_schedule: str = MISSING  # the actor step over the budget (constant | linear)
@@ -78,7 +79,7 @@ class EnvConfig:
         check_unit("env.gamma", self.gamma)
         check_choice("env.value_scale", self.value_scale, ("fixed", "auto"))
         check_choice("env.lr_schedule", self.lr_schedule, ("constant", "linear"))
-        for key in ("actor_lr", "critic_lr", "pairs"):
+        for key in ("actor_lr", "critic_lr", "pairs", "critic_steps"):
             check_positive(f"env.{key}", getattr(self, key))
         check(_number(self.td_restart) and 0.0 <= self.td_restart <= 1.0, "env.td_restart",
               self.td_restart, "a probability in [0, 1]")
