@@ -7,10 +7,10 @@ critic_hidden: [64, 64]
 actor_lr: 0.001       # the actor-critic's family values for deep-RL envs: step sizes and pairs
 critic_lr: 0.001      # chosen on CartPole (R=0.05, seed 0), value_scale on Acrobot (R=0, seed 0),
 pairs: 2048           # used unchanged on every env of the family (docs/results.md)
-critic_steps: 300     # TD updates per iteration (10 x the paper's 30: an Acrobot seed finds the goal; docs/results.md)
+critic_steps: 30      # TD updates per iteration (300 with policy_head_scale 0.01 rescued Acrobot seed 1 at R=0 but cost CartPole; docs/results.md)
 td_restart: 0.0       # whole episodes: no state table, so no uniform mu for exploring starts
 value_scale: auto     # the critic in the units of the returns (r/(1-γ) is ~100 here; an MLP starts near 0)
 lr_schedule: linear   # the actor's step decays linearly to 0 over the budget (the final policy settles)
-policy_head_scale: 0.01  # the MLP policy's output layer at init: near-uniform, as SB3/CleanRL (1: PyTorch's)
+policy_head_scale: 1.0  # the MLP policy's output layer at init (1: PyTorch's; 0.01: near-uniform, as SB3/CleanRL)
 max_episode_steps: null   # null: gymnasium's time limit (truncation, which bootstraps)
 params: {}                # physical parameters (nominal: empty); see robust_ac.envs.classic PARAMS
