@@ -56,8 +56,7 @@ class ReplayBuffer:
         return tuple(self.data[k][rows] for k in FIELDS)
 
     def state_dict(self) -> dict[str, object]:
-        return {"data": {k: v[: self.size].clone() if self.size < self.capacity else v.clone()
-                         for k, v in self.data.items()},
+        return {"data": {k: v[: self.size].clone() for k, v in self.data.items()},
                 "size": self.size, "cursor": self.cursor}
 
     def load_state_dict(self, state: dict[str, object]) -> None:

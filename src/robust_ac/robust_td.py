@@ -169,13 +169,18 @@ class RobustTD:
                 V = (policy.table * critic_table(self.critic, self.env)).sum(-1)
             return soft_min(V, self.sigma, self.can_terminate)
 
+    def _table(self) -> Tensor | None:
+        """The bootstrap critic's (n, A) table where V* is over all states, else ``None``."""
+        return critic_table(self.bootstrap, self.env) if self.worst_over == "all" else None
+
     def _v_star_now(self, policy: FrozenPolicy, states: Tensor, next_states: Tensor,
-                    pi_worst: Tensor | None, obs_worst: Tensor | None) -> Tensor:
-        """``V*`` of the bootstrap critic for one update (no gradient)."""
+                    pi_worst: Tensor | None, obs_worst: Tensor | None,
+                    table: Tensor | None) -> Tensor:
+        """``V*`` of the bootstrap critic for one update (``table``: its ``_table()``)."""
         critic = self.bootstrap
-        if self.worst_over == "all":
+        if table is not None:
             assert policy.table is not None
-            V = (policy.table * critic_table(critic, self.env)).sum(-1)
+            V = (policy.table * table).sum(-1)
         elif self.worst_over == "batch":
             return self.v_star(policy, torch.cat([states, next_states]))
         else:
@@ -183,20 +188,20 @@ class RobustTD:
             V = _worst_values(critic, pi_worst, obs_worst)
         return soft_min(V, self.sigma, self.can_terminate)
 
-    def _q_boot(self, states: Tensor, actions: Tensor) -> Tensor:
-        """``Q(s, a)`` of the bootstrap critic (no gradient)."""
-        critic = self.bootstrap
-        if self.worst_over == "all":
-            return critic_table(critic, self.env)[states, actions]
-        return critic.q_sa(self.env.observe(states), actions)
+    def _q_boot(self, states: Tensor, actions: Tensor, table: Tensor | None) -> Tensor:
+        """``Q(s, a)`` of the bootstrap critic (``table``: its ``_table()``)."""
+        if table is not None:
+            return table[states, actions]
+        return self.bootstrap.q_sa(self.env.observe(states), actions)
 
     def targets(self, policy: FrozenPolicy, rewards: Tensor, next_states: Tensor,
                 next_actions: Tensor, terminated: Tensor, states: Tensor,
                 pi_worst: Tensor | None = None, obs_worst: Tensor | None = None) -> Tensor:
         """``r + γ(1-R) Q(s',a') (1-terminated) + γR V*`` (no gradient)."""
         with torch.no_grad():
-            v_star = self._v_star_now(policy, states, next_states, pi_worst, obs_worst)
-            q_next = self._q_boot(next_states, next_actions)
+            table = self._table()
+            v_star = self._v_star_now(policy, states, next_states, pi_worst, obs_worst, table)
+            q_next = self._q_boot(next_states, next_actions, table)
             q_next = torch.where(terminated, torch.zeros_like(q_next), q_next)
             return rewards + self.gamma * (1.0 - self.R) * q_next + self.gamma * self.R * v_star
 
@@ -210,8 +215,9 @@ class RobustTD:
         critic's (its fixed point is the same ``Q^π``). No gradient."""
         with torch.no_grad():
             first = self._window[0]
+            table = self._table()
             v_star = self._v_star_now(policy, first.states, first.boot_states, pi_worst,
-                                      obs_worst)
+                                      obs_worst, table)
             g = self.gamma * (1.0 - self.R)
             ret = torch.zeros_like(first.rewards)
             disc = torch.ones_like(first.rewards)
@@ -230,7 +236,7 @@ class RobustTD:
                                      weight)
                 disc = disc * g
                 ended = ended | step.cut
-            return ret + weight * self._q_boot(boot_s, boot_a)
+            return ret + weight * self._q_boot(boot_s, boot_a, table)
 
     def run(self, policy: Tensor | FrozenPolicy, steps: int) -> dict[str, float]:
         """``steps`` robust TD updates (``T_c`` of Alg. 4) for the fixed ``policy`` (a
