@@ -202,21 +202,30 @@ def test_batch_mode_runs_and_learns() -> None:
     assert float((critic.table().detach() - robust_q(mdp, pi, R)).abs().max()) < 0.03
 
 
-@pytest.mark.parametrize("n_step", [1, 3])
-def test_state_dict_resumes_bit_for_bit(n_step: int) -> None:
+@pytest.mark.parametrize("options", [{}, {"n_step": 3}, {"replay": 100},
+                                     {"replay": 100, "target_tau": 0.1}],
+                         ids=["alg3", "n-step", "replay", "replay+target"])
+def test_state_dict_resumes_bit_for_bit(options: dict[str, float]) -> None:
+    """A fresh RobustTD loaded from a state dict continues exactly (chains, optimiser, the
+    n-step window, the replay buffer, the target network)."""
     mdp = random_mdp(n=6, A=3, terminate=True, seed=5)
     pi = random_policy(6, 3, seed=5)
     torch.manual_seed(0)
     critic = MLPCritic(6, 3, hidden=(8,))
     gen = torch.Generator().manual_seed(3)
-    td = RobustTD(critic, BatchedSimulator(mdp, gen), 0.2, lr=0.01, batch=16, optimizer="adam",
-                  restart=0.1, n_step=n_step)
+
+    def make() -> RobustTD:
+        return RobustTD(critic, BatchedSimulator(mdp, gen), 0.2, lr=0.01, batch=16,
+                        optimizer="adam", restart=0.1, **options)  # type: ignore[arg-type]
+
+    td = make()
     td.run(pi, 20)
     saved = (copy.deepcopy(critic.state_dict()), copy.deepcopy(td.state_dict()),
              gen.get_state())
     td.run(pi, 20)
     first = critic.table().detach().clone()
     critic.load_state_dict(saved[0])
+    td = make()
     td.load_state_dict(saved[1])
     gen.set_state(saved[2])
     td.run(pi, 20)
@@ -342,29 +351,6 @@ def test_target_network_keeps_the_fixed_point() -> None:
     assert torch.equal(tables[0], tables[1])
     with pytest.raises(ValueError, match="target_tau must lie"):
         RobustTD(TabularCritic(6, 3), td.env, R, target_tau=0.0)
-
-
-@pytest.mark.parametrize("tau", [1.0, 0.1], ids=["no-target", "target"])
-def test_replay_resumes_bit_for_bit(tau: float) -> None:
-    mdp = random_mdp(n=6, A=3, terminate=True, seed=5)
-    pi = random_policy(6, 3, seed=5)
-    torch.manual_seed(0)
-    critic = MLPCritic(6, 3, hidden=(8,))
-    gen = torch.Generator().manual_seed(3)
-    td = RobustTD(critic, BatchedSimulator(mdp, gen), 0.2, lr=0.01, batch=16,
-                  optimizer="adam", replay=100, target_tau=tau)
-    td.run(pi, 20)
-    saved = (copy.deepcopy(critic.state_dict()), copy.deepcopy(td.state_dict()),
-             gen.get_state())
-    td.run(pi, 20)
-    first = critic.table().detach().clone()
-    critic.load_state_dict(saved[0])
-    td = RobustTD(critic, BatchedSimulator(mdp, gen), 0.2, lr=0.01, batch=16,
-                  optimizer="adam", replay=100, target_tau=tau)
-    td.load_state_dict(saved[1])
-    gen.set_state(saved[2])
-    td.run(pi, 20)
-    assert torch.equal(critic.table().detach(), first)
 
 
 # --------------------------------------------------------------------------- n-step
