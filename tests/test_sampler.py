@@ -17,12 +17,17 @@ from conftest import chi_square, random_mdp, random_policy
 
 from robust_ac.actions import FrozenPolicy, cdf_table, sample_actions
 from robust_ac.envs import BatchedSimulator, make_tabular
-from robust_ac.gradients import robust_gradient_table, robust_policy_gradient
+from robust_ac.gradients import (
+    normalized_advantage,
+    robust_gradient_table,
+    robust_policy_gradient,
+)
 from robust_ac.mdp import TabularMDP, robust_q, robust_value, visitation
 from robust_ac.policies import DirectPolicy, MLPPolicy, SoftmaxPolicy
 from robust_ac.sampler import (
     GradientSample,
     geometric_horizons,
+    mirror_target,
     rollout,
     sample_robust_gradient,
 )
@@ -262,6 +267,43 @@ def test_natural_step_is_the_centred_exact_gradient_in_logit_space() -> None:
     # it is not the plain gradient (which is π-weighted)
     plain = flat(robust_policy_gradient(mdp, policy, R, math.inf)).view(8, 3)
     assert (plain - exact).norm() > 0.2 * exact.norm()
+
+
+def test_mirror_target_is_rpgs_scale_free_step() -> None:
+    """``mirror_target``: π ∝ π_t exp(η Â) with rpg's normalized advantage, the same for Q
+    scaled by any c > 0, and π_t itself where π_t is already greedy."""
+    torch.manual_seed(0)
+    probs = torch.softmax(torch.randn(5, 4, dtype=torch.float64), -1)
+    q = torch.randn(5, 4, dtype=torch.float64)
+    target = mirror_target(probs, q, 1.0)
+    expected = torch.softmax(probs.log() + normalized_advantage(q, probs), -1)
+    assert torch.allclose(target, expected, atol=1e-14, rtol=0)
+    assert torch.allclose(mirror_target(probs, 37.0 * q, 1.0), target, atol=1e-13, rtol=0)
+    V = (probs * q).sum(-1)
+    assert bool(((target * q).sum(-1) > V).all())  # every state improves
+    greedy = torch.nn.functional.one_hot(q.argmax(-1), 4).to(torch.float64)
+    assert torch.allclose(mirror_target(greedy, q, 1.0), greedy, atol=1e-12, rtol=0)
+
+
+def test_mirror_step_in_expectation_is_the_weighted_move_to_the_target() -> None:
+    """``mirror=η`` on a tabular softmax policy: E[g] with respect to the logits is
+    ``ν(s) (π'(·|s) - π_t(·|s))``, the cross-entropy's gradient towards the mirror target
+    π' weighted by the exact gradient's state weights ``ν(s) = ∂J/∂π(a|s) / Q(s,a)``
+    (B and D terms, κ included)."""
+    mdp = make_tabular("garnet", n_states=8, n_actions=3, seed=2, reward="random")
+    torch.manual_seed(0)
+    policy = SoftmaxPolicy(8, 3)
+    with torch.no_grad():
+        policy.logits.normal_()
+    R = 0.25
+    pi = policy.matrix().detach().to(torch.float64)
+    samples = draws(policy, mdp, R, math.inf, pairs=20_000, repeats=30, mirror=1.0)
+    g = torch.stack([s.grads[0] for s in samples]).to(torch.float64)
+    Q = robust_q(mdp, pi, R)
+    nu = (robust_gradient_table(mdp, pi, R, math.inf) / Q)[:, :1]  # the same in every column
+    exact = nu * (mirror_target(pi, Q, 1.0) - pi)
+    assert z_scores(g, exact).abs().max() < 4.5
+    assert (g.mean(0) - exact).norm() < 0.02 * exact.norm()
 
 
 def test_again_recomputes_the_gradient_at_the_current_parameters() -> None:

@@ -268,7 +268,9 @@ class ActorCriticConfig(AlgoConfig):
     actor_steps: int = MISSING  # optimiser steps per iteration on one sample (Alg. 4: 1)
     value_scale: str = MISSING  # fixed: Q = MLP | auto: Q in the units of the returns
     lr_schedule: str = MISSING  # constant | linear: actor step decays to 0 over the budget
-    actor_step: str = MISSING  # gradient: Alg. 4's B + κD | natural (discrete) | pathwise
+    critic_lr_schedule: str = MISSING  # constant | linear: the critic's step decays likewise
+    actor_step: str = MISSING  # gradient: Alg. 4's B + κD | natural | mirror (discrete) | pathwise
+    mirror_eta: float = MISSING  # actor_step=mirror: the mirror-descent step η of its target
     td_explore: float = MISSING  # chance a TD chain's action is uniform instead of π's (0: Alg. 3)
     td_replay: int = MISSING  # replay buffer of the last N TD transitions (0: Alg. 3, no replay)
     td_target_tau: float = MISSING  # Polyak rate of the TD targets' critic copy (1: Alg. 3, none)
@@ -286,10 +288,13 @@ class ActorCriticConfig(AlgoConfig):
         check_choice("algo.mu", self.mu, ("uniform", "rho"))
         check(_number(self.td_restart) and 0.0 <= self.td_restart <= 1.0, "algo.td_restart",
               self.td_restart, "a probability in [0, 1]")
-        check_choice("algo.actor_step", self.actor_step, ("gradient", "natural", "pathwise"))
+        check_choice("algo.actor_step", self.actor_step,
+                     ("gradient", "natural", "mirror", "pathwise"))
+        check_positive("algo.mirror_eta", self.mirror_eta)
         check_positive("algo.actor_steps", self.actor_steps)
         check_choice("algo.value_scale", self.value_scale, ("fixed", "auto"))
         check_choice("algo.lr_schedule", self.lr_schedule, ("constant", "linear"))
+        check_choice("algo.critic_lr_schedule", self.critic_lr_schedule, ("constant", "linear"))
         check(_number(self.td_explore) and 0.0 <= self.td_explore <= 1.0, "algo.td_explore",
               self.td_explore, "a probability in [0, 1]")
         check(isinstance(self.td_replay, int) and self.td_replay >= 0, "algo.td_replay",

@@ -26,6 +26,7 @@ from torch import Tensor
 
 from robust_ac.actions import FrozenPolicy, cdf_table, sample_from_cdf
 from robust_ac.envs.protocol import BatchedEnv, Enumerable
+from robust_ac.gradients import normalized_advantage
 from robust_ac.policies import GaussianPolicy, Policy
 from robust_ac.uncertainty import check_sigma, d_term_coefficient, min_weights
 
@@ -106,7 +107,8 @@ def sample_robust_gradient(policy: Policy, Q: Tensor | QFunction, env: BatchedEn
                            frozen: FrozenPolicy | None = None,
                            starts: Tensor | None = None,
                            likelihood_ratio: bool | None = None,
-                           natural: bool = False, pathwise: bool = False) -> GradientSample:
+                           natural: bool = False, pathwise: bool = False,
+                           mirror: float = 0.0) -> GradientSample:
     """Estimate ``∇J_μ`` from ``pairs`` trajectory pairs (paper Alg. 4 lines 5-15; Alg. 6).
 
     ``Q`` is the critic, treated as a constant: its (n, A) table on a tabular env, a
@@ -155,25 +157,12 @@ def sample_robust_gradient(policy: Policy, Q: Tensor | QFunction, env: BatchedEn
     kappa = float(d_term_coefficient(gamma, R, alive_rho, mass * alive_worst)) if with_d \
         else 0.0
     params = [p for p in policy.parameters() if p.requires_grad]
-    q_end: Tensor | None = None  # the critic at the ends, once for every step on this sample
-    if natural or not (pathwise or likelihood_ratio):
-        with torch.no_grad():
-            q_end = q_of(end).detach()
+    surrogate_of = _surrogate(policy, q_of, frozen, end, obs_end, generator, natural=natural,
+                              pathwise=pathwise, likelihood_ratio=likelihood_ratio,
+                              mirror=mirror)
 
     def terms() -> tuple[list[Tensor], list[Tensor], list[Tensor]]:
-        # ALGO LOGIC: the surrogate Σ_a π(a|S_T) Q(S_T, a) of the live trajectories
-        # (discrete), its likelihood-ratio form (continuous, docs/method.md §5) or its
-        # natural-gradient form, for the policy's current parameters
-        if natural:
-            assert q_end is not None
-            surrogate = _natural_surrogate(policy, q_end, obs_end)
-        elif pathwise:
-            surrogate = _pathwise_surrogate(policy, q_of, end, obs_end, generator)
-        elif likelihood_ratio:
-            surrogate = _likelihood_ratio_surrogate(policy, q_of, end, obs_end, generator)
-        else:
-            assert q_end is not None
-            surrogate = (policy.probs(obs_end) * q_end).sum(-1)
+        surrogate = surrogate_of()
         per_traj = surrogate * live / (c * pairs)
         B = list(torch.autograd.grad(per_traj[:pairs].sum(), params, retain_graph=with_d))
         if with_d:
@@ -187,12 +176,47 @@ def sample_robust_gradient(policy: Policy, Q: Tensor | QFunction, env: BatchedEn
                           lambda: terms()[0])
 
 
+def _surrogate(policy: Policy, q_of: Callable[..., Tensor], frozen: FrozenPolicy,
+               end: Tensor, obs_end: Tensor, generator: torch.Generator, *, natural: bool,
+               pathwise: bool, likelihood_ratio: bool,
+               mirror: float) -> Callable[[], Tensor]:
+    """The per-trajectory surrogate at the ends ``S_T`` for the policy's current parameters
+    (ALGO LOGIC): ``Σ_a π(a|S_T) Q(S_T, a)`` (discrete, Alg. 4), its likelihood-ratio form
+    (continuous, docs/method.md §5), its pathwise, natural-gradient or mirror-descent form.
+    The critic at the ends is read once, for every step on this sample."""
+    if pathwise:
+        return lambda: _pathwise_surrogate(policy, q_of, end, obs_end, generator)
+    if likelihood_ratio and not (natural or mirror > 0):
+        return lambda: _likelihood_ratio_surrogate(policy, q_of, end, obs_end, generator)
+    with torch.no_grad():
+        q_end = q_of(end).detach()
+    if mirror > 0:
+        target = mirror_target(frozen.probs(end), q_end, mirror)
+        return lambda: (target * torch.log(policy.probs(obs_end).clamp(min=1e-300))).sum(-1)
+    if natural:
+        return lambda: _natural_surrogate(policy, q_end, obs_end)
+    return lambda: (policy.probs(obs_end) * q_end).sum(-1)
+
+
 def _draw(weights: Tensor, size: int, generator: torch.Generator) -> Tensor:
     """``size`` i.i.d. indices from the normalised ``weights`` (inverse CDF)."""
     cum = torch.cumsum(weights.to(torch.float64), 0)
     cum = cum / cum[-1]
     u = torch.rand(size, generator=generator, device=weights.device, dtype=torch.float64)
     return torch.searchsorted(cum, u, right=True).clamp_(max=weights.shape[0] - 1)
+
+
+def mirror_target(probs: Tensor, q: Tensor, eta: float) -> Tensor:
+    """The policy mirror-descent step at states ``S`` (B, A): ``π'(·|S) ∝ π(·|S) exp(η Â)``
+    with the scale-free normalized advantage ``Â`` of rpg's default step
+    (``robust_ac.gradients.normalized_advantage``). The ``mirror`` actor step fits π_θ to it
+    by ascent on ``Σ_a π'(a|S) log π_θ(a|S)`` (the cross-entropy; its gradient with respect
+    to the logits at θ_t is ``π' - π_t``, which vanishes where π_t is already greedy)."""
+    if probs.dim() != 2:
+        raise ValueError("the mirror actor step needs a discrete (softmax) policy")
+    A = normalized_advantage(q.to(torch.float64), probs.to(torch.float64))
+    logits = torch.log(probs.to(torch.float64).clamp(min=1e-300)) + eta * A
+    return torch.softmax(logits, -1).to(q.dtype)
 
 
 def _natural_surrogate(policy: Policy, q: Tensor, obs: Tensor) -> Tensor:

@@ -156,7 +156,8 @@ class ActorCriticLearner:
         self.R, self.sigma = float(R), float(sigma)
         self.measure = optimisation_measure(cfg.mu, env)
         continuous = bool(getattr(policy, "continuous", False))
-        if (cfg.actor_step, continuous) in (("natural", True), ("pathwise", False)):
+        if (cfg.actor_step, continuous) in (("natural", True), ("mirror", True),
+                                            ("pathwise", False)):
             raise ValueError(f"actor_step={cfg.actor_step} needs "
                              f"{'discrete' if continuous else 'continuous'} actions")
         mode = worst_over(cfg.worst_over, env)
@@ -170,7 +171,7 @@ class ActorCriticLearner:
                            target_tau=float(cfg.td_target_tau), n_step=int(cfg.td_n_step))
         if cfg.value_scale == "auto":
             set_value_scale(critic, env, policy, self.td.states)
-        self.actor_lr = float(actor_lr)
+        self.actor_lr, self.critic_lr = float(actor_lr), float(critic_lr)
         self.optimizer = make_optimizer(cfg.optimizer, policy.parameters(), actor_lr)
         self.fitted: dict[str, Tensor] = {}  # the last iteration's π_t and Q_t (tabular)
 
@@ -179,12 +180,17 @@ class ActorCriticLearner:
                             self.env.generator)
 
     def anneal(self, t: int) -> None:
-        """The actor's step at iteration ``t``: ``actor_lr`` (``lr_schedule=constant``) or
-        ``actor_lr (1 - t/iterations)`` (``linear``, as RL Zoo's ``lin_`` schedules)."""
-        if self.cfg.lr_schedule == "linear":
-            frac = max(0.0, 1.0 - t / max(int(self.cfg.iterations), 1))
-            for group in self.optimizer.param_groups:
-                group["lr"] = self.actor_lr * frac
+        """The steps at iteration ``t``: ``lr`` (schedule ``constant``) or
+        ``lr (1 - t/iterations)`` (``linear``, as RL Zoo's ``lin_`` schedules), for the actor
+        (``lr_schedule``) and the critic (``critic_lr_schedule``)."""
+        frac = max(0.0, 1.0 - t / max(int(self.cfg.iterations), 1))
+        for schedule, optimizer, lr in (
+                (self.cfg.lr_schedule, self.optimizer, self.actor_lr),
+                (self.cfg.critic_lr_schedule, self.td.optimizer,
+                 self.critic_lr)):
+            if schedule == "linear":
+                for group in optimizer.param_groups:
+                    group["lr"] = lr * frac
 
     def iteration(self) -> tuple[dict[str, float], GradientSample]:
         """Critic, then actor; returns the TD statistics and the gradient sample."""
@@ -223,7 +229,9 @@ class ActorCriticLearner:
                                         self.cfg.max_horizon, measure=self.measure,
                                         worst=worst, frozen=frozen, starts=starts,
                                         natural=self.cfg.actor_step == "natural",
-                                        pathwise=self.cfg.actor_step == "pathwise")
+                                        pathwise=self.cfg.actor_step == "pathwise",
+                                        mirror=float(self.cfg.mirror_eta)
+                                        if self.cfg.actor_step == "mirror" else 0.0)
         ascent_step(self.policy, self.optimizer, sample.grads)
         for _ in range(int(self.cfg.actor_steps) - 1):  # further steps on the same ends
             assert sample.again is not None

@@ -31,12 +31,11 @@ from torch import Tensor
 
 from robust_ac.algos.base import Algorithm
 from robust_ac.config import ConfigError
-from robust_ac.gradients import robust_policy_gradient
+from robust_ac.gradients import normalized_advantage, robust_policy_gradient
 from robust_ac.mdp import TabularMDP, evaluate_policy
 from robust_ac.policies import DirectPolicy, SoftmaxPolicy, make_policy
 
 STEPS = ("pmd", "paper")
-_GAIN_FLOOR = 1e-10  # relative to max |Q|: states already greedy up to round-off stay put
 
 
 def step_size(lr: float, schedule: str, exponent: float, t: int) -> float:
@@ -46,23 +45,6 @@ def step_size(lr: float, schedule: str, exponent: float, t: int) -> float:
     if schedule == "robbins_monro":
         return lr / (t + 1) ** exponent
     raise ValueError(f"schedule must be constant or robbins_monro, got {schedule!r}")
-
-
-def normalized_advantage(Q: Tensor, policy: Tensor) -> Tensor:
-    """``Â(s,a) = max(-1, (Q(s,a) - V(s)) / g_s)`` (n, A), with ``V(s) = Σ_b π(b|s) Q(s,b)``
-    and the greedy gain ``g_s = max_b Q(s,b) - V(s)``: the greedy action scores 1, actions
-    worse than ``V - g`` score -1. 0 in states where ``π`` is greedy up to round-off
-    (``g_s <= 1e-10 · max |Q|``). Invariant to scaling ``Q`` by any ``c > 0``.
-
-    Every mirror step along ``Â`` (projected or exponentiated) moves mass only towards
-    actions of higher ``Q`` in the stochastic-order sense, so ``Σ_a π'(a|s) Q(s,a) >= V(s)``
-    in every state: the policy improves (the robust Bellman operator is monotone).
-    """
-    V = (policy * Q).sum(-1, keepdim=True)
-    gain = Q.max(-1, keepdim=True).values - V
-    floor = _GAIN_FLOOR * float(Q.abs().max())
-    A = ((Q - V) / gain.clamp_min(1e-300)).clamp_min(-1.0)
-    return torch.where(gain > floor, A, torch.zeros_like(A))
 
 
 class RobustPolicyGradient(Algorithm):
