@@ -15,10 +15,9 @@ import pytest
 import torch
 from conftest import chi_square, random_mdp, random_policy
 
-from robust_ac.actions import FrozenPolicy, cdf_table, sample_actions
+from robust_ac.actions import FrozenPolicy, cdf_table, normalized_advantage, sample_actions
 from robust_ac.envs import BatchedSimulator, make_tabular
 from robust_ac.gradients import (
-    normalized_advantage,
     robust_gradient_table,
     robust_policy_gradient,
 )

@@ -19,15 +19,15 @@ pairs: ${env.pairs}   # M trajectory pairs per actor step (the env family's; all
 mu: uniform           # s_0 ~ mu for B (paper §3): uniform over states (tabular), the TD chains' states elsewhere; rho: Alg. 4 literally
 td_restart: ${env.td_restart}  # per-step chance a TD chain restarts: from mu on tabular envs (exploring starts), from the worst-state memory elsewhere; 0: Alg. 3
 lr_schedule: ${env.lr_schedule}  # constant | linear: the actor's step decays linearly to 0 over the budget (RL Zoo's lin_)
-critic_lr_schedule: constant  # constant | linear: the critic's step decays likewise (Adam's TD noise floor is proportional to its step)
-actor_steps: 1        # optimiser steps per iteration on the same trajectory ends (Alg. 4: 1)
+critic_lr_schedule: ${env.critic_lr_schedule}  # constant | linear: the critic's step decays likewise (Adam's TD noise floor is proportional to its step)
+actor_steps: ${env.actor_steps}  # optimiser steps per iteration on the same trajectory ends (Alg. 4: 1)
 value_scale: ${env.value_scale}  # fixed: Q = MLP (the paper) | auto: Q = m/(1-γ) + s/(1-γ) MLP, m, s the mean and RMS of the initial policy's rewards
-actor_step: gradient  # gradient: Alg. 4's B + κD (likelihood-ratio form for continuous actions) | natural: its softmax natural-gradient form (discrete) | mirror: fit π to rpg's scale-free mirror-descent step at the same states (discrete) | pathwise: reparameterised through Q(s, a) (continuous)
+actor_step: ${env.actor_step}  # the env family's; gradient: Alg. 4's B + κD (likelihood-ratio form for continuous actions) | natural: its softmax natural-gradient form (discrete) | mirror: fit π to rpg's scale-free mirror-descent step at the same states (discrete) | pathwise: reparameterised through Q(s, a) (continuous)
 mirror_eta: 1.0       # actor_step=mirror: the step η of the target π ∝ π_t exp(η Â) (rpg's eta)
 td_replay: 0          # N > 0: each TD update fits a batch drawn from the last N transitions (experience replay; Q^π still the fixed point); 0: Alg. 3
 td_target_tau: 1.0    # < 1: the TD targets use a copy of the critic that follows it by Polyak averaging at this rate (DQN/SAC's target network); 1: Alg. 3
 td_n_step: 1          # n > 1: each TD update fits the pair of n steps ago with the n-step robust target along its chain (on-policy; no replay or td_explore); 1: Alg. 3
-td_explore: 0.0       # chance a TD chain's action is uniform instead of π's (the target still uses π: Q^π); 0: Alg. 3
+td_explore: ${env.td_explore}  # the env family's; chance a TD chain's action is uniform instead of π's (the target still uses π: Q^π); 0: Alg. 3
 worst_over: auto      # auto: all states on a tabular env (Alg. 3), the worst-state memory elsewhere | all | batch | memory
 memory_size: 1024     # capacity of the worst-state memory (an optimistic adversary: W is a subset of S)
 max_horizon: 10000    # cap on the geometric horizon T (a safety net)

@@ -11,3 +11,9 @@ optimizer: sgd        # projected SGD, as the paper (adam: not a projection meth
 actor_lr: 2.0         # the direct class: large steps are fine (the projection bounds them)
 critic_lr: 20.0       # SGD on the batch-mean TD loss: ~0.08 per transition with td_batch 256
 iterations: 300
+# the paper's actor and critic steps on every env (the tabular family's mirror defaults were
+# measured for robust_ac and ac only)
+actor_step: gradient
+actor_steps: 1
+td_explore: 0.0
+critic_lr_schedule: constant

@@ -11,6 +11,11 @@ model:
   policy: direct       # the paper's appendix: direct parameterisation, projected ascent
   critic: mlp
 algo:
+  # the paper's Alg. 4 actor and critic steps (the tabular family's defaults are newer)
+  actor_step: gradient
+  actor_steps: 1
+  td_explore: 0.0
+  critic_lr_schedule: constant
   # The actor takes the paper's projected gradient step (SGD): with robust_ac's default Adam,
   # the per-coordinate scaling makes the steps of one state's actions (all of the same sign:
   # Q > 0) equal, and the simplex projection cancels them, so the direct policy never moves.

@@ -7,6 +7,12 @@ defaults:
   - override /env: taxi
   - override /algo: robust_ac
   - override /model: mlp_tabular   # MLP actor, Q-table critic: with the MLP critic neither method leaves the "never pick up" plateau on Taxi
+algo:
+  # the paper's Alg. 4 actor and critic steps (the tabular family's defaults are newer)
+  actor_step: gradient
+  actor_steps: 1
+  td_explore: 0.0
+  critic_lr_schedule: constant
 iterations: 300        # the paper does not state its budget; 300 fits a 2-core machine
 log_every: 10
 save_policies: true    # policies.npz for the paper's Alg. 5 estimate of J

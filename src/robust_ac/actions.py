@@ -139,3 +139,23 @@ def state_values(policy: Policy, critic: Critic, obs: Tensor, generator: torch.G
         rep = obs.unsqueeze(0).expand(k, *obs.shape).reshape(k * b, *obs.shape[1:])
         q = critic.q_sa(rep, policy.clip(raw).reshape(k * b, -1))
         return q.view(k, b).mean(0)
+
+
+_GAIN_FLOOR = 1e-10  # relative to max |Q|: states already greedy up to round-off stay put
+
+
+def normalized_advantage(Q: Tensor, policy: Tensor) -> Tensor:
+    """``Â(s,a) = max(-1, (Q(s,a) - V(s)) / g_s)`` (n, A), with ``V(s) = Σ_b π(b|s) Q(s,b)``
+    and the greedy gain ``g_s = max_b Q(s,b) - V(s)``: the greedy action scores 1, actions
+    worse than ``V - g`` score -1. 0 in states where ``π`` is greedy up to round-off
+    (``g_s <= 1e-10 · max |Q|``). Invariant to scaling ``Q`` by any ``c > 0``.
+
+    Every mirror step along ``Â`` (projected or exponentiated) moves mass only towards
+    actions of higher ``Q`` in the stochastic-order sense, so ``Σ_a π'(a|s) Q(s,a) >= V(s)``
+    in every state: the policy improves (the robust Bellman operator is monotone).
+    """
+    V = (policy * Q).sum(-1, keepdim=True)
+    gain = Q.max(-1, keepdim=True).values - V
+    floor = _GAIN_FLOOR * float(Q.abs().max())
+    A = ((Q - V) / gain.clamp_min(1e-300)).clamp_min(-1.0)
+    return torch.where(gain > floor, A, torch.zeros_like(A))

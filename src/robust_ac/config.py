@@ -74,9 +74,19 @@ class EnvConfig:
     value_scale: str = MISSING  # the critic's units for this env family (fixed | auto)
     lr_schedule: str = MISSING  # the actor step over the budget (constant | linear)
     policy_head_scale: float = MISSING  # the MLP policy's output layer at init (1: PyTorch's)
+    actor_step: str = MISSING  # the actor step rule for this family (gradient | mirror | ...)
+    actor_steps: int = MISSING  # optimiser steps per iteration on one sample
+    td_explore: float = MISSING  # chance a TD chain's action is uniform (0: Alg. 3)
+    critic_lr_schedule: str = MISSING  # the critic step over the budget (constant | linear)
 
     def check(self) -> None:
         check_unit("env.gamma", self.gamma)
+        check_choice("env.actor_step", self.actor_step,
+                     ("gradient", "natural", "mirror", "pathwise"))
+        check_positive("env.actor_steps", self.actor_steps)
+        check(_number(self.td_explore) and 0.0 <= self.td_explore <= 1.0, "env.td_explore",
+              self.td_explore, "a probability in [0, 1]")
+        check_choice("env.critic_lr_schedule", self.critic_lr_schedule, ("constant", "linear"))
         check_choice("env.value_scale", self.value_scale, ("fixed", "auto"))
         check_choice("env.lr_schedule", self.lr_schedule, ("constant", "linear"))
         for key in ("actor_lr", "critic_lr", "pairs", "critic_steps"):

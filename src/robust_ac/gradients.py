@@ -22,8 +22,6 @@ from robust_ac.mdp import TabularMDP, check_policy, evaluate_policy, visitation
 from robust_ac.policies import Policy
 from robust_ac.uncertainty import d_term_coefficient, min_weights
 
-_GAIN_FLOOR = 1e-10  # relative to max |Q|: states already greedy up to round-off stay put
-
 
 def robust_gradient_table(mdp: TabularMDP, policy: Tensor, R: float, sigma: float = math.inf,
                           measure: Tensor | None = None) -> Tensor:
@@ -56,20 +54,3 @@ def robust_policy_gradient(mdp: TabularMDP, policy: Policy, R: float,
     G = robust_gradient_table(mdp, pi.detach().to(torch.float64), R, sigma, measure)
     params = [p for p in policy.parameters() if p.requires_grad]
     return list(torch.autograd.grad((G.to(pi) * pi).sum(), params))
-
-
-def normalized_advantage(Q: Tensor, policy: Tensor) -> Tensor:
-    """``Â(s,a) = max(-1, (Q(s,a) - V(s)) / g_s)`` (n, A), with ``V(s) = Σ_b π(b|s) Q(s,b)``
-    and the greedy gain ``g_s = max_b Q(s,b) - V(s)``: the greedy action scores 1, actions
-    worse than ``V - g`` score -1. 0 in states where ``π`` is greedy up to round-off
-    (``g_s <= 1e-10 · max |Q|``). Invariant to scaling ``Q`` by any ``c > 0``.
-
-    Every mirror step along ``Â`` (projected or exponentiated) moves mass only towards
-    actions of higher ``Q`` in the stochastic-order sense, so ``Σ_a π'(a|s) Q(s,a) >= V(s)``
-    in every state: the policy improves (the robust Bellman operator is monotone).
-    """
-    V = (policy * Q).sum(-1, keepdim=True)
-    gain = Q.max(-1, keepdim=True).values - V
-    floor = _GAIN_FLOOR * float(Q.abs().max())
-    A = ((Q - V) / gain.clamp_min(1e-300)).clamp_min(-1.0)
-    return torch.where(gain > floor, A, torch.zeros_like(A))

@@ -24,9 +24,8 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor
 
-from robust_ac.actions import FrozenPolicy, cdf_table, sample_from_cdf
+from robust_ac.actions import FrozenPolicy, cdf_table, normalized_advantage, sample_from_cdf
 from robust_ac.envs.protocol import BatchedEnv, Enumerable
-from robust_ac.gradients import normalized_advantage
 from robust_ac.policies import GaussianPolicy, Policy
 from robust_ac.uncertainty import check_sigma, d_term_coefficient, min_weights
 

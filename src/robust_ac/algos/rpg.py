@@ -29,9 +29,10 @@ from typing import Any
 import torch
 from torch import Tensor
 
+from robust_ac.actions import normalized_advantage
 from robust_ac.algos.base import Algorithm
 from robust_ac.config import ConfigError
-from robust_ac.gradients import normalized_advantage, robust_policy_gradient
+from robust_ac.gradients import robust_policy_gradient
 from robust_ac.mdp import TabularMDP, evaluate_policy
 from robust_ac.policies import DirectPolicy, SoftmaxPolicy, make_policy
 
