@@ -196,16 +196,22 @@ def test_value_scale_uses_the_initial_policys_reward_moments() -> None:
 def test_linear_schedule_anneals_the_actor_step_to_zero_over_the_budget(
         garnet: TabularMDP) -> None:
     algo = build("robust_ac", garnet, 0, *SMALL, "algo.lr_schedule=linear",
-                 "algo.iterations=4", "algo.actor_lr=0.02")
-    lrs = []
+                 "algo.critic_lr_schedule=constant", "algo.iterations=4",
+                 "algo.actor_lr=0.02", "algo.critic_lr=0.1")
+    lrs, critic_lrs = [], []
     for t in range(4):
         algo.update(t)
         lrs.append(algo.actor_optimizer.param_groups[0]["lr"])
+        critic_lrs.append(algo.td.optimizer.param_groups[0]["lr"])
     assert lrs == pytest.approx([0.02, 0.015, 0.01, 0.005])
+    assert critic_lrs == [0.1] * 4
     const = build("robust_ac", garnet, 0, *SMALL, "algo.lr_schedule=constant",
-                  "algo.actor_lr=0.02")
-    const.update(3)
+                  "algo.critic_lr_schedule=linear", "algo.iterations=4",
+                  "algo.actor_lr=0.02", "algo.critic_lr=0.1")
+    for t in range(4):
+        const.update(t)
     assert const.actor_optimizer.param_groups[0]["lr"] == 0.02
+    assert const.td.optimizer.param_groups[0]["lr"] == pytest.approx(0.025)  # the critic's
 
 
 def test_policy_head_scale_gives_a_near_uniform_initial_policy(garnet: TabularMDP) -> None:

@@ -12,9 +12,3 @@ agent_steps: 1        # agent AC iterations per alternation (adversary held fixe
 adversary_steps: 1    # adversary AC iterations per alternation (agent held fixed)
 adversary_actor_lr: null   # null: actor_lr
 adversary_critic_lr: null  # null: critic_lr
-# the paper's actor and critic steps on every env (the tabular family's mirror defaults were
-# measured for robust_ac and ac only)
-actor_step: gradient
-actor_steps: 1
-td_explore: 0.0
-critic_lr_schedule: constant

@@ -11,8 +11,8 @@ optimizer: sgd        # projected SGD, as the paper (adam: not a projection meth
 actor_lr: 2.0         # the direct class: large steps are fine (the projection bounds them)
 critic_lr: 20.0       # SGD on the batch-mean TD loss: ~0.08 per transition with td_batch 256
 iterations: 300
-# the paper's actor and critic steps on every env (the tabular family's mirror defaults were
-# measured for robust_ac and ac only)
+# Alg. 6's gradient step on every env (the tabular family's mirror step is for the MLP and
+# softmax classes; srac's direct class takes the projected gradient)
 actor_step: gradient
 actor_steps: 1
 td_explore: 0.0
