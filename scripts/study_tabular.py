@@ -424,12 +424,15 @@ def provenance() -> str:
     parts = []
     for a, cfg in algos.items():
         node = OmegaConf.to_container(cfg.algo, resolve=False)
-        assert isinstance(node, dict)
+        values = OmegaConf.to_container(cfg.algo, resolve=True)
+        assert isinstance(node, dict) and isinstance(values, dict)
+        # the env family's values (env=garnet; the toy-text and npz files state the same)
+        node = {k: values[k] if str(v).startswith("${env.") else v for k, v in node.items()}
         keys = ", ".join(f"{k}={v}" for k, v in node.items() if k not in ("name",))
         parts.append(f"`{a}` (model {cfg.model.policy}/{cfg.model.critic}): {keys}")
     return (f"Commit {git('rev-parse', '--short', 'HEAD') or '?'}"
             f"{' with uncommitted changes in src/ or configs/' if dirty else ''}; "
-            f"defaults used: " + "; ".join(parts) + ".")
+            f"defaults used (the tabular env family's values): " + "; ".join(parts) + ".")
 
 
 # ---------------------------------------------------------------------------------- main
