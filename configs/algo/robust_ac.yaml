@@ -31,4 +31,4 @@ td_explore: ${env.td_explore}  # the env family's; chance a TD chain's action is
 worst_over: auto      # auto: all states on a tabular env (Alg. 3), the worst-state memory elsewhere | all | batch | memory
 memory_size: 1024     # capacity of the worst-state memory (an optimistic adversary: W is a subset of S)
 max_horizon: 10000    # cap on the geometric horizon T (a safety net)
-iterations: 500
+iterations: ${env.ac_iterations}  # the env family's budget (configs/env/*.yaml)

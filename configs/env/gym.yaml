@@ -18,5 +18,6 @@ actor_step: gradient  # Alg. 4's B + κD (the measured CartPole/Acrobot/Pendulum
 actor_steps: 1        # optimiser steps per iteration on one sample
 td_explore: 0.0       # TD chains follow π (Alg. 3)
 critic_lr_schedule: constant  # the critic's constant step
+ac_iterations: 500    # the actor-critic budget (the measured classic-control runs)
 observation: index    # tabular envs only: index | features
 kwargs: {}            # keyword arguments of gymnasium.make

@@ -16,5 +16,6 @@ actor_step: gradient  # Alg. 4's B + κD (the measured CartPole/Acrobot/Pendulum
 actor_steps: 1        # optimiser steps per iteration on one sample
 td_explore: 0.0       # TD chains follow π (Alg. 3)
 critic_lr_schedule: constant  # the critic's constant step
+ac_iterations: 500    # the actor-critic budget (the measured classic-control runs)
 max_episode_steps: null   # null: gymnasium's time limit (truncation, which bootstraps)
 params: {}                # physical parameters (nominal: empty); see robust_ac.envs.classic PARAMS

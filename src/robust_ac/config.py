@@ -78,9 +78,11 @@ class EnvConfig:
     actor_steps: int = MISSING  # optimiser steps per iteration on one sample
     td_explore: float = MISSING  # chance a TD chain's action is uniform (0: Alg. 3)
     critic_lr_schedule: str = MISSING  # the critic step over the budget (constant | linear)
+    ac_iterations: int = MISSING  # the actor-critic methods' default budget for this family
 
     def check(self) -> None:
         check_unit("env.gamma", self.gamma)
+        check_positive("env.ac_iterations", self.ac_iterations)
         check_choice("env.actor_step", self.actor_step,
                      ("gradient", "natural", "mirror", "pathwise"))
         check_positive("env.actor_steps", self.actor_steps)
