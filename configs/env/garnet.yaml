@@ -16,7 +16,7 @@ actor_step: mirror    # fit π to rpg's scale-free mirror-descent step (docs/met
 actor_steps: 3        # optimiser steps per iteration towards the mirror target (chosen on FrozenLake 4x4, CliffWalking, G(30,20) seed 0-1 at R = 0.1: 1 and 10 each missed on one)
 td_explore: 0.2       # TD chains take a uniform action w.p. 0.2, so Q is fitted at every action the mirror step reads
 critic_lr_schedule: linear  # the critic's step decays to 0 over the budget (Adam's TD noise floor)
-ac_iterations: 1000   # the actor-critic budget: at 500 the tabular study's curves were still rising (CliffWalking seeds 1 and 4: 6.9% and 12.9% gap at 500, 0.2% at 1000)
+ac_iterations: 500    # the actor-critic budget (1000 lifted the tabular study's worst runs but was not re-measured on the whole study: docs/results.md)
 n_states: 12
 n_actions: 6
 branching: null   # null: dense kernels, as the paper; k: k random successors per (s, a)
