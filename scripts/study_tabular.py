@@ -6,6 +6,8 @@
     python scripts/study_tabular.py --part robustness    # (b) where robustness matters
     python scripts/study_tabular.py --quick              # a smoke run, < 1 min
     python scripts/study_tabular.py --jobs 2 --docs      # two processes; write docs/results.md
+    python scripts/study_tabular.py --part targets --envs "CliffWalking,Taxi" --ac-iterations 1000
+                                   # some target envs at another robust_ac budget (own --out)
 
 (a) **Targets**: rpg and robust_ac with their default configs (``configs/algo/``; nothing is
 tuned here), relative gap ``(J* - J) / |J*|`` of the exact worst-case J, median of 5 seeds
@@ -40,7 +42,7 @@ import sys
 import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
@@ -482,13 +484,33 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--jobs", type=int, default=1, help="processes (one torch thread each)")
     ap.add_argument("--out", type=Path, default=None,
                     help="default runs/study_tabular (runs/study_tabular_quick with --quick)")
+    ap.add_argument("--envs", default=None,
+                    help="comma list of target env labels to keep (substrings, e.g. "
+                    "'CliffWalking,Taxi'); default: all")
+    ap.add_argument("--ac-iterations", type=int, default=None,
+                    help="robust_ac/ac budget instead of their default (runs go to "
+                    "runs/study_tabular_it<N> unless --out; not with --docs)")
     ap.add_argument("--docs", action="store_true",
                     help="rewrite the study's generated block of docs/results.md")
     args = ap.parse_args(argv)
-    out = args.out or ROOT / "runs" / ("study_tabular_quick" if args.quick else "study_tabular")
+    if args.docs and (args.envs or args.ac_iterations):
+        ap.error("--docs writes the default study only (no --envs or --ac-iterations)")
+    name = "study_tabular_quick" if args.quick else "study_tabular"
+    if args.ac_iterations is not None:
+        name += f"_it{args.ac_iterations}"
+    out = args.out or ROOT / "runs" / name
     out.mkdir(parents=True, exist_ok=True)
     budget = QUICK if args.quick else FULL
+    if args.ac_iterations is not None:
+        budget = replace(budget, iterations={**budget.iterations, "robust_ac":
+                                             args.ac_iterations, "ac": args.ac_iterations})
     envs = QUICK_TARGETS if args.quick else TARGET_ENVS
+    if args.envs:
+        keep = [k.strip() for k in args.envs.split(",") if k.strip()]
+        envs = tuple(e for e in envs if any(k in e.label for k in keep))
+        if not envs:
+            ap.error(f"--envs {args.envs!r} matches none of: "
+                     + ", ".join(e.label for e in TARGET_ENVS))
     suite = QUICK_SUITE if args.quick else SUITE
     t0 = time.perf_counter()
     jobs: list[Job] = []

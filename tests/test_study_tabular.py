@@ -95,3 +95,21 @@ def test_signed_garnet_keeps_the_garnet_kernel() -> None:
     assert torch.equal(s.P, g.P) and torch.allclose(s.r, 2 * g.r - 1)
     assert s.can_terminate and float(s.r.min()) < 0 < float(s.r.max())
     assert np.isclose(float(s.rho.sum()), 1.0)
+
+
+def test_env_filter_and_budget_options_are_checked(tmp_path: Path) -> None:
+    """``--envs`` that matches nothing and ``--docs`` with a partial study exit 2; a
+    filtered, re-budgeted study builds only those jobs, with ``iterations=N``."""
+    study = _script()
+    for argv in (["--envs", "Nope", "--part", "targets"],
+                 ["--envs", "Taxi", "--docs"], ["--ac-iterations", "7", "--docs"]):
+        with pytest.raises(SystemExit) as err:
+            study.main([*argv, "--out", str(tmp_path)])
+        assert err.value.code == 2
+    budget = study.replace(study.FULL, iterations={"robust_ac": 7, "ac": 7})
+    envs = [e for e in study.TARGET_ENVS if "Taxi" in e.label]
+    jobs = study.target_jobs(envs, budget)
+    assert {j.key.split("/")[1] for j in jobs} == {"Taxi"}
+    ac = [j for j in jobs if "robust_ac" in j.key]
+    assert ac and all("iterations=7" in j.overrides for j in ac)
+    assert not any("iterations=7" in j.overrides for j in jobs if "rpg" in j.key)
