@@ -246,16 +246,21 @@ def test_optimisation_measure() -> None:
     assert (exact - robust_gradient_table(mdp, pi, R)).abs().max() > 0.1  # μ ≠ ρ matters
 
 
-def test_natural_step_is_the_centred_exact_gradient_in_logit_space() -> None:
-    """``natural=True`` on a tabular softmax policy: E[g] with respect to the logits is
-    ``ν(s) (Q(s,a) - mean_a Q(s,a))`` (softmax NPG), i.e. the exact gradient of the direct
-    class ``∂J/∂π(a|s) = ν(s) Q(s,a)`` centred over actions (B and D terms, κ included)."""
+def _softmax_on_a_garnet() -> tuple[TabularMDP, SoftmaxPolicy, float]:
+    """A random-reward G(8,3), a tabular softmax policy with N(0,1) logits, R = 0.25."""
     mdp = make_tabular("garnet", n_states=8, n_actions=3, seed=2, reward="random")
     torch.manual_seed(0)
     policy = SoftmaxPolicy(8, 3)
     with torch.no_grad():
         policy.logits.normal_()
-    R = 0.25
+    return mdp, policy, 0.25
+
+
+def test_natural_step_is_the_centred_exact_gradient_in_logit_space() -> None:
+    """``natural=True`` on a tabular softmax policy: E[g] with respect to the logits is
+    ``ν(s) (Q(s,a) - mean_a Q(s,a))`` (softmax NPG), i.e. the exact gradient of the direct
+    class ``∂J/∂π(a|s) = ν(s) Q(s,a)`` centred over actions (B and D terms, κ included)."""
+    mdp, policy, R = _softmax_on_a_garnet()
     pi = policy.matrix().detach()
     samples = draws(policy, mdp, R, math.inf, pairs=20_000, repeats=30, natural=True)
     g = torch.stack([s.grads[0] for s in samples])
@@ -289,12 +294,7 @@ def test_mirror_step_in_expectation_is_the_weighted_move_to_the_target() -> None
     ``ν(s) (π'(·|s) - π_t(·|s))``, the cross-entropy's gradient towards the mirror target
     π' weighted by the exact gradient's state weights ``ν(s) = ∂J/∂π(a|s) / Q(s,a)``
     (B and D terms, κ included)."""
-    mdp = make_tabular("garnet", n_states=8, n_actions=3, seed=2, reward="random")
-    torch.manual_seed(0)
-    policy = SoftmaxPolicy(8, 3)
-    with torch.no_grad():
-        policy.logits.normal_()
-    R = 0.25
+    mdp, policy, R = _softmax_on_a_garnet()
     pi = policy.matrix().detach().to(torch.float64)
     samples = draws(policy, mdp, R, math.inf, pairs=20_000, repeats=30, mirror=1.0)
     g = torch.stack([s.grads[0] for s in samples]).to(torch.float64)
