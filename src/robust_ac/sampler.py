@@ -208,7 +208,7 @@ def _draw(weights: Tensor, size: int, generator: torch.Generator) -> Tensor:
 def mirror_target(probs: Tensor, q: Tensor, eta: float) -> Tensor:
     """The policy mirror-descent step at states ``S`` (B, A): ``π'(·|S) ∝ π(·|S) exp(η Â)``
     with the scale-free normalized advantage ``Â`` of rpg's default step
-    (``robust_ac.gradients.normalized_advantage``). The ``mirror`` actor step fits π_θ to it
+    (``robust_ac.actions.normalized_advantage``). The ``mirror`` actor step fits π_θ to it
     by ascent on ``Σ_a π'(a|S) log π_θ(a|S)`` (the cross-entropy; its gradient with respect
     to the logits at θ_t is ``π' - π_t``, which vanishes where π_t is already greedy)."""
     if probs.dim() != 2:

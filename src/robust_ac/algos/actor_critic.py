@@ -186,8 +186,7 @@ class ActorCriticLearner:
         frac = max(0.0, 1.0 - t / max(int(self.cfg.iterations), 1))
         for schedule, optimizer, lr in (
                 (self.cfg.lr_schedule, self.optimizer, self.actor_lr),
-                (self.cfg.critic_lr_schedule, self.td.optimizer,
-                 self.critic_lr)):
+                (self.cfg.critic_lr_schedule, self.td.optimizer, self.critic_lr)):
             if schedule == "linear":
                 for group in optimizer.param_groups:
                     group["lr"] = lr * frac
