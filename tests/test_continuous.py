@@ -111,6 +111,29 @@ def test_gaussian_policy_clips_to_the_box_and_logs_unclipped_draws() -> None:
     assert torch.allclose(policy.log_prob(obs, raw), expected)
 
 
+def test_tanh_mean_stays_inside_the_box() -> None:
+    """model.gaussian_mean=tanh: μ = c + h tanh(MLP(o)) for a Box [low, high], however
+    large the network's output; the draws and their score are those of N(μ, σ²)."""
+    policy = make_policy("mlp", 3, 2, (8,), "tanh", index_input=False,
+                         box=([-2.0, 0.0], [2.0, 1.0]), gaussian_mean="tanh")
+    assert isinstance(policy, GaussianPolicy) and policy.spec["mean"] == "tanh"
+    obs = 100.0 * torch.randn(500, 3, generator=torch.Generator().manual_seed(0),
+                              dtype=torch.float64)
+    with torch.no_grad():
+        policy.net[-1].weight.mul_(50.0)  # outputs far beyond the Box
+        out, mean = policy.net(obs), policy.mean(obs)
+    assert float(out.abs().max()) > 10
+    torch.testing.assert_close(mean, torch.tensor([0.0, 0.5], dtype=torch.float64)
+                               + torch.tensor([2.0, 0.5], dtype=torch.float64) * torch.tanh(out))
+    assert bool((mean >= policy.low).all() and (mean <= policy.high).all())
+    raw = policy.sample_raw(obs, torch.Generator().manual_seed(1))[0]
+    expected = (-0.5 * (raw - mean) ** 2 - 0.5 * math.log(2 * math.pi)).sum(-1)  # σ = 1
+    torch.testing.assert_close(policy.log_prob(obs, raw), expected)
+    with pytest.raises(ValueError, match="finite Box"):
+        make_policy("mlp", 3, 1, (8,), "tanh", index_input=False,
+                    box=([-math.inf], [math.inf]), gaussian_mean="tanh")
+
+
 def test_state_values_average_q_over_the_policy() -> None:
     """V(s) = E_{a~π} Q(s, a): for Q(s, a) = -a² and a ~ N(m, σ²), V = -(m² + σ²)."""
     policy = GaussianPolicy(1, 1, hidden=())
@@ -158,3 +181,57 @@ def test_pathwise_gradient_matches_the_closed_form() -> None:
     with pytest.raises(ValueError, match="needs a Gaussian policy"):
         sample_robust_gradient(SoftmaxPolicy(2, 2), q_quadratic, env, 0.0, 0.0, math.inf,
                                4, env.generator, worst=dummy, pathwise=True)
+
+
+def test_clipped_gradient_is_the_likelihood_ratio_direction(make_mdp) -> None:
+    """actor_step=clipped at θ_t: the same draws as the likelihood-ratio form, the same
+    gradient up to one positive factor (its advantages are divided by their std), on the
+    one-step Gaussian problem and on a tabular softmax policy."""
+    policy, _ = linear_gaussian()
+    dummy = (OneStep(0).reset(2), torch.zeros(2, dtype=torch.float64))
+    grads = []
+    for clip in (0.0, 0.2):
+        env = OneStep(3)
+        sample = sample_robust_gradient(policy, q_quadratic, env, 0.0, 0.0, math.inf, 5000,
+                                        env.generator, worst=dummy, clip=clip)
+        grads.append(torch.cat([g.reshape(-1) for g in sample.grads]))
+    mdp = make_mdp(n=5, A=3, terminate=True, seed=4)
+    softmax = SoftmaxPolicy(5, 3)
+    rng = np.random.default_rng(1)
+    with torch.no_grad():
+        softmax.logits.copy_(torch.as_tensor(rng.normal(size=(5, 3))))
+    Q = torch.as_tensor(rng.normal(size=(5, 3)))
+    for clip in (0.0, 0.2):
+        tab = BatchedSimulator(mdp, torch.Generator().manual_seed(7))
+        grads.append(sample_robust_gradient(softmax, Q, tab, mdp.gamma, 0.2, math.inf, 5000,
+                                            tab.generator, likelihood_ratio=True,
+                                            clip=clip).grads[0].reshape(-1))
+    for plain, clipped in (grads[:2], grads[2:]):
+        factor = float(clipped.norm() / plain.norm())
+        assert factor > 0 and float(plain.norm()) > 1e-3
+        torch.testing.assert_close(clipped, factor * plain, rtol=1e-9, atol=1e-12)
+
+
+def test_clipped_repeats_stay_in_the_trust_region() -> None:
+    """Many steps on one sample: the likelihood-ratio repeats (fresh draws each step) walk
+    the mean to the optimum b = 0 from b = 0.3; the clipped ones stop once the draws'
+    ratios leave [1 - ε, 1 + ε], a bounded move towards it."""
+    moves = {}
+    for clip in (0.0, 0.2):
+        env = OneStep(5)
+        policy, (_, b, _) = linear_gaussian()
+        dummy = (env.reset(2), torch.zeros(2, dtype=torch.float64))
+        sample = sample_robust_gradient(policy, q_quadratic, env, 0.0, 0.0, math.inf, 4000,
+                                        env.generator, worst=dummy, clip=clip)
+        optimizer = torch.optim.Adam(policy.parameters(), lr=0.01)
+        grads = sample.grads
+        for _ in range(300):
+            optimizer.zero_grad()
+            for p, g in zip(policy.parameters(), grads, strict=True):
+                p.grad = -g
+            optimizer.step()
+            assert sample.again is not None
+            grads = sample.again()
+        moves[clip] = b - float(policy.net[0].bias)
+    assert moves[0.0] == pytest.approx(0.3, abs=0.05)  # the plain repeats reach b = 0
+    assert 0.01 < moves[0.2] < 0.15, moves  # towards it, inside the trust region

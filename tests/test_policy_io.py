@@ -26,9 +26,12 @@ def _train(tmp_path: Path, *overrides: str) -> Path:
     return tmp_path
 
 
-def test_gaussian_policy_runs_on_gymnasiums_pendulum(tmp_path: Path) -> None:
-    run = _train(tmp_path, "env=pendulum", "algo=ac", "algo.pairs=8")
+@pytest.mark.parametrize("mean", ["linear", "tanh"])
+def test_gaussian_policy_runs_on_gymnasiums_pendulum(tmp_path: Path, mean: str) -> None:
+    run = _train(tmp_path, "env=pendulum", "algo=ac", "algo.pairs=8",
+                 f"model.gaussian_mean={mean}")
     policy = load_policy(run)
+    assert policy.policy.spec["mean"] == mean
     env = gym.make("Pendulum-v1")
     obs, _ = env.reset(seed=0)
     for _ in range(5):

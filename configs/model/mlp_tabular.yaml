@@ -5,3 +5,4 @@ policy_hidden: ${env.policy_hidden}
 critic_hidden: ${env.critic_hidden}   # unused by the Q table
 activation: tanh
 policy_head_scale: ${env.policy_head_scale}   # 1: PyTorch's init; 0.01: a near-uniform initial policy (SB3, CleanRL)
+gaussian_mean: linear   # Box actions only: the Gaussian's mean, linear (unbounded) | tanh (inside the Box)

@@ -84,7 +84,7 @@ class EnvConfig:
         check_unit("env.gamma", self.gamma)
         check_positive("env.ac_iterations", self.ac_iterations)
         check_choice("env.actor_step", self.actor_step,
-                     ("gradient", "natural", "mirror", "pathwise"))
+                     ("gradient", "natural", "mirror", "pathwise", "clipped"))
         check_positive("env.actor_steps", self.actor_steps)
         check(_number(self.td_explore) and 0.0 <= self.td_explore <= 1.0, "env.td_explore",
               self.td_explore, "a probability in [0, 1]")
@@ -209,9 +209,11 @@ class ModelConfig:
     critic_hidden: list[int] = MISSING
     activation: str = MISSING
     policy_head_scale: float = MISSING  # the MLP policy's output layer at init: x scale, bias 0
+    gaussian_mean: str = MISSING  # Box actions: the Gaussian's mean linear | tanh (inside the Box)
 
     def check(self) -> None:
         check_choice("model.policy", self.policy, ("direct", "softmax", "mlp"))
+        check_choice("model.gaussian_mean", self.gaussian_mean, ("linear", "tanh"))
         check(_number(self.policy_head_scale) and 0.0 < self.policy_head_scale <= 1.0,
               "model.policy_head_scale", self.policy_head_scale, "a number in (0, 1]")
         check_choice("model.critic", self.critic, ("tabular", "mlp"))
@@ -283,6 +285,7 @@ class ActorCriticConfig(AlgoConfig):
     critic_lr_schedule: str = MISSING  # constant | linear: the critic's step decays likewise
     actor_step: str = MISSING  # gradient: Alg. 4's B + κD | natural | mirror (discrete) | pathwise
     mirror_eta: float = MISSING  # actor_step=mirror: the mirror-descent step η of its target
+    clip_range: float = MISSING  # actor_step=clipped: PPO's ε (the ratio's trust region)
     td_explore: float = MISSING  # chance a TD chain's action is uniform instead of π's (0: Alg. 3)
     td_replay: int = MISSING  # replay buffer of the last N TD transitions (0: Alg. 3, no replay)
     td_target_tau: float = MISSING  # Polyak rate of the TD targets' critic copy (1: Alg. 3, none)
@@ -301,8 +304,10 @@ class ActorCriticConfig(AlgoConfig):
         check(_number(self.td_restart) and 0.0 <= self.td_restart <= 1.0, "algo.td_restart",
               self.td_restart, "a probability in [0, 1]")
         check_choice("algo.actor_step", self.actor_step,
-                     ("gradient", "natural", "mirror", "pathwise"))
+                     ("gradient", "natural", "mirror", "pathwise", "clipped"))
         check_positive("algo.mirror_eta", self.mirror_eta)
+        check(_number(self.clip_range) and 0.0 < self.clip_range < 1.0, "algo.clip_range",
+              self.clip_range, "a number in (0, 1)")
         check_positive("algo.actor_steps", self.actor_steps)
         check_choice("algo.value_scale", self.value_scale, ("fixed", "auto"))
         check_choice("algo.lr_schedule", self.lr_schedule, ("constant", "linear"))

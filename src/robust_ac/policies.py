@@ -118,7 +118,10 @@ class GaussianPolicy(Policy):
     default, initialised to 0). A draw is CLIPPED to ``[low, high]`` before it reaches the
     env (as SB3's PPO and CleanRL do; no tanh squashing), and the critic is fitted to the
     clipped action; ``log_prob`` is that of the unclipped draw (the likelihood-ratio
-    estimator's score, docs/method.md §5)."""
+    estimator's score, docs/method.md §5). ``mean="tanh"`` keeps the mean itself inside a
+    finite Box, ``μ = c + h tanh(MLP(o))`` (c, h the Box's centre and half-width), so that a
+    share of the draws always lands inside it (``linear``: ``μ = MLP(o)``, which can leave
+    the Box, where every draw clips to the same action and the gradient vanishes)."""
 
     continuous = True
     low: Tensor
@@ -127,18 +130,29 @@ class GaussianPolicy(Policy):
     def __init__(self, n_inputs: int, n_actions: int, hidden: tuple[int, ...] = (64, 64),
                  activation: str = "tanh", dtype: torch.dtype = torch.float64,
                  index_input: bool = False, low: list[float] | None = None,
-                 high: list[float] | None = None, log_std_init: float = 0.0):
+                 high: list[float] | None = None, log_std_init: float = 0.0,
+                 mean: str = "linear"):
         super().__init__(n_inputs, n_actions, dtype)
+        if mean not in GAUSSIAN_MEANS:
+            raise ValueError(f"the Gaussian mean must be one of {GAUSSIAN_MEANS}, got {mean!r}")
         self.index_input = index_input
         self.net = ObsMLP(n_inputs, n_actions, tuple(hidden), activation, dtype, index_input)
         self.log_std = nn.Parameter(torch.full((n_actions,), float(log_std_init), dtype=dtype))
         inf = float("inf")
         self.register_buffer("low", torch.tensor(low or [-inf] * n_actions, dtype=dtype))
         self.register_buffer("high", torch.tensor(high or [inf] * n_actions, dtype=dtype))
+        self.squash_mean = mean == "tanh"
+        if self.squash_mean and not bool(torch.isfinite(self.low).all()
+                                         and torch.isfinite(self.high).all()):
+            raise ValueError("a tanh-bounded Gaussian mean needs a finite Box")
 
     def mean(self, obs: Tensor) -> Tensor:
-        """The mean action (B, n_actions) (unclipped)."""
-        return self.net(obs)
+        """The mean action (B, n_actions) (unclipped; inside the Box with ``mean="tanh"``)."""
+        out = self.net(obs)
+        if not self.squash_mean:
+            return out
+        half = 0.5 * (self.high - self.low)
+        return self.low + half + half * torch.tanh(out)
 
     def clip(self, actions: Tensor) -> Tensor:
         """Actions clipped to the Box, as the env receives them."""
@@ -163,24 +177,26 @@ class GaussianPolicy(Policy):
 
 
 POLICIES = ("direct", "softmax", "mlp")
+GAUSSIAN_MEANS = ("linear", "tanh")
 
 
 def make_policy(kind: str, n_inputs: int, n_actions: int, hidden: tuple[int, ...] = (15,),
                 activation: str = "tanh", dtype: torch.dtype = torch.float64,
-                index_input: bool = True, box: tuple[list[float], list[float]] | None = None
-                ) -> Policy:
+                index_input: bool = True, box: tuple[list[float], list[float]] | None = None,
+                gaussian_mean: str = "linear") -> Policy:
     """A policy of class ``kind`` in ``POLICIES`` (direct and softmax: index input only).
     With ``box = (low, high)`` (a Box action space of ``n_actions`` dimensions) ``mlp`` is
-    the ``GaussianPolicy``."""
+    the ``GaussianPolicy`` (its mean ``gaussian_mean``, one of ``GAUSSIAN_MEANS``)."""
     if box is not None:
         if kind != "mlp":
             raise ValueError(f"policy {kind!r} needs discrete actions; this env's actions are "
                              "continuous: use the mlp policy (Gaussian)")
         gauss = GaussianPolicy(n_inputs, n_actions, tuple(hidden), activation, dtype,
-                               index_input, box[0], box[1])
+                               index_input, box[0], box[1], mean=gaussian_mean)
         gauss.spec = {"kind": "gaussian", "n_inputs": n_inputs, "n_actions": n_actions,
                       "hidden": list(hidden), "activation": activation,
-                      "index_input": index_input, "box": [list(box[0]), list(box[1])]}
+                      "index_input": index_input, "box": [list(box[0]), list(box[1])],
+                      "mean": gaussian_mean}
         return gauss
     if kind in ("direct", "softmax") and not index_input:
         raise ValueError(f"policy {kind!r} is a table over states; this env's observations "

@@ -105,6 +105,7 @@ def load_policy(run_dir: str | Path) -> LoadedPolicy:
     policy = make_policy("mlp" if spec["kind"] == "gaussian" else spec["kind"],
                          spec["n_inputs"], spec["n_actions"], tuple(spec["hidden"]),
                          spec["activation"], index_input=spec["index_input"],
-                         box=None if box is None else (box[0], box[1]))
+                         box=None if box is None else (box[0], box[1]),
+                         gaussian_mean=spec.get("mean", "linear"))  # older runs: linear
     policy.load_state_dict(payload["state_dict"])
     return LoadedPolicy(policy, payload["env_id"], payload["features"])

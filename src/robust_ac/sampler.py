@@ -107,7 +107,7 @@ def sample_robust_gradient(policy: Policy, Q: Tensor | QFunction, env: BatchedEn
                            starts: Tensor | None = None,
                            likelihood_ratio: bool | None = None,
                            natural: bool = False, pathwise: bool = False,
-                           mirror: float = 0.0) -> GradientSample:
+                           mirror: float = 0.0, clip: float = 0.0) -> GradientSample:
     """Estimate ``∇J_μ`` from ``pairs`` trajectory pairs (paper Alg. 4 lines 5-15; Alg. 6).
 
     ``Q`` is the critic, treated as a constant: its (n, A) table on a tabular env, a
@@ -124,7 +124,9 @@ def sample_robust_gradient(policy: Policy, Q: Tensor | QFunction, env: BatchedEn
     from ``x_0`` (hard: ``argmin_W V``; smoothed: ``x_0 ~ softmin(σ, V)`` normalised, the D
     term multiplied by the weights' mass). ``g`` is the autograd of the all-actions surrogate
     ``Σ_a π(a|S_T) Q(S_T, a)`` weighted by the alive masks. With R = 0 this is the vanilla
-    actor-critic gradient (no D trajectories are run).
+    actor-critic gradient (no D trajectories are run). ``clip > 0`` takes the
+    likelihood-ratio form with PPO's clipped ratio (``_clipped_surrogate``): the same ``g``
+    at the policy's parameters, and a trust region for further steps on the same sample.
     """
     sigma = check_sigma(sigma)
     if can_terminate is None:
@@ -158,7 +160,7 @@ def sample_robust_gradient(policy: Policy, Q: Tensor | QFunction, env: BatchedEn
     params = [p for p in policy.parameters() if p.requires_grad]
     surrogate_of = _surrogate(policy, q_of, frozen, end, obs_end, generator, natural=natural,
                               pathwise=pathwise, likelihood_ratio=likelihood_ratio,
-                              mirror=mirror)
+                              mirror=mirror, clip=clip)
 
     def terms() -> tuple[list[Tensor], list[Tensor], list[Tensor]]:
         surrogate = surrogate_of()
@@ -178,11 +180,13 @@ def sample_robust_gradient(policy: Policy, Q: Tensor | QFunction, env: BatchedEn
 def _surrogate(policy: Policy, q_of: Callable[..., Tensor], frozen: FrozenPolicy,
                end: Tensor, obs_end: Tensor, generator: torch.Generator, *, natural: bool,
                pathwise: bool, likelihood_ratio: bool,
-               mirror: float) -> Callable[[], Tensor]:
+               mirror: float, clip: float = 0.0) -> Callable[[], Tensor]:
     """The per-trajectory surrogate at the ends ``S_T`` for the policy's current parameters
     (ALGO LOGIC): ``Σ_a π(a|S_T) Q(S_T, a)`` (discrete, Alg. 4), its likelihood-ratio form
-    (continuous, docs/method.md §5), its pathwise, natural-gradient or mirror-descent form.
-    The critic at the ends is read once, for every step on this sample."""
+    (continuous, docs/method.md §5), its clipped-ratio, pathwise, natural-gradient or
+    mirror-descent form. The critic at the ends is read once, for every step on this sample."""
+    if clip > 0:
+        return _clipped_surrogate(policy, q_of, end, obs_end, generator, clip)
     if pathwise:
         return lambda: _pathwise_surrogate(policy, q_of, end, obs_end, generator)
     if likelihood_ratio and not (natural or mirror > 0):
@@ -275,6 +279,49 @@ def _likelihood_ratio_surrogate(policy: Policy, q_of: Callable[..., Tensor], sta
         q = q_of(rep, policy.clip(raw).reshape(k * b, -1)).view(k, b)
         baseline = (q.sum(0, keepdim=True) - q) / (k - 1)
     return (policy.log_prob(obs, raw) * (q - baseline)).mean(0)
+
+
+def _clipped_surrogate(policy: Policy, q_of: Callable[..., Tensor], states: Tensor,
+                       obs: Tensor, generator: torch.Generator, clip: float,
+                       samples: int = LR_SAMPLES) -> Callable[[], Tensor]:
+    """PPO's clipped form of the likelihood-ratio surrogate (Schulman et al. 2017, eq. 7):
+    ``K`` actions ``A_k ~ π_t(.|S)`` are drawn once, with advantages
+    ``Â_k = (Q(S, A_k) - b_k(S)) / std(Q - b)`` (``b_k`` the leave-one-out baseline, the std
+    over the whole sample: one positive scale per sample, so the direction is that of the
+    likelihood-ratio estimator), and the returned function gives, for the policy's current
+    θ, ``mean_k min(r_k Â_k, clip(r_k, 1-ε, 1+ε) Â_k)`` (B,) with
+    ``r_k = π_θ(A_k|S) / π_t(A_k|S)``. At ``θ = θ_t`` its gradient is the likelihood-ratio
+    estimator's (``r_k = 1``; the clip is inactive); further steps on the same draws stop
+    moving a draw's probability once its ratio leaves ``[1-ε, 1+ε]`` (the trust region
+    that lets one sample carry many steps)."""
+    with torch.no_grad():
+        if policy.continuous:
+            assert isinstance(policy, GaussianPolicy)
+            actions = policy.sample_raw(obs, generator, samples)  # (K, B, d), unclipped
+            k, b = actions.shape[0], actions.shape[1]
+            rep = states.unsqueeze(0).expand(k, *states.shape).reshape(k * b, *states.shape[1:])
+            q = q_of(rep, policy.clip(actions).reshape(k * b, -1)).view(k, b)
+        else:
+            cum = cdf_table(policy.probs(obs))
+            actions = torch.stack([sample_from_cdf(cum, generator) for _ in range(samples)])
+            q = q_of(states).detach().gather(1, actions.T).T  # (K, B)
+            k = samples
+        adv = q - (q.sum(0, keepdim=True) - q) / (k - 1)
+        adv = adv / adv.std().clamp_min(1e-12)
+
+    def log_prob() -> Tensor:
+        if policy.continuous:
+            assert isinstance(policy, GaussianPolicy)
+            return policy.log_prob(obs, actions)
+        return torch.log(policy.probs(obs).gather(1, actions.T).T.clamp(min=1e-300))
+
+    with torch.no_grad():
+        old = log_prob()
+
+    def surrogate() -> Tensor:
+        ratio = torch.exp(log_prob() - old)
+        return torch.minimum(ratio * adv, ratio.clamp(1.0 - clip, 1.0 + clip) * adv).mean(0)
+    return surrogate
 
 
 def _all_states(env: BatchedEnv, Q: Tensor | QFunction,

@@ -103,7 +103,8 @@ def build_modules(env: BatchedEnv, model: Any, seed: int,
         torch.manual_seed(seed)
         policy = make_policy(model.policy, n_in, n_actions,
                              tuple(model.policy_hidden), model.activation,
-                             index_input=index_input, box=box).to(env.device)
+                             index_input=index_input, box=box,
+                             gaussian_mean=model.gaussian_mean).to(env.device)
         scale_policy_head(policy, float(model.policy_head_scale))
         critic = make_critic(model.critic, n_in, n_actions,
                              tuple(model.critic_hidden), model.activation,
@@ -230,7 +231,9 @@ class ActorCriticLearner:
                                         natural=self.cfg.actor_step == "natural",
                                         pathwise=self.cfg.actor_step == "pathwise",
                                         mirror=float(self.cfg.mirror_eta)
-                                        if self.cfg.actor_step == "mirror" else 0.0)
+                                        if self.cfg.actor_step == "mirror" else 0.0,
+                                        clip=float(self.cfg.clip_range)
+                                        if self.cfg.actor_step == "clipped" else 0.0)
         ascent_step(self.policy, self.optimizer, sample.grads)
         for _ in range(int(self.cfg.actor_steps) - 1):  # further steps on the same ends
             assert sample.again is not None
