@@ -17,18 +17,20 @@ from conftest import chi_square, random_mdp, random_policy
 
 from robust_ac.actions import FrozenPolicy, cdf_table, normalized_advantage, sample_actions
 from robust_ac.envs import BatchedSimulator, make_tabular
+from robust_ac.envs.classic import BatchedPendulum
 from robust_ac.gradients import (
     robust_gradient_table,
     robust_policy_gradient,
 )
-from robust_ac.mdp import TabularMDP, robust_q, robust_value, visitation
-from robust_ac.policies import DirectPolicy, MLPPolicy, SoftmaxPolicy
+from robust_ac.mdp import TabularMDP, evaluate_policy, robust_q, robust_value, visitation
+from robust_ac.policies import DirectPolicy, MLPPolicy, SoftmaxPolicy, make_policy
 from robust_ac.sampler import (
     GradientSample,
     geometric_horizons,
     mirror_target,
     rollout,
     sample_robust_gradient,
+    vine_q,
 )
 from robust_ac.uncertainty import min_weights
 
@@ -317,3 +319,39 @@ def test_again_recomputes_the_gradient_at_the_current_parameters() -> None:
             p.add_(0.5)
     moved = sample.again()
     assert any(not torch.allclose(a, b) for a, b in zip(moved, sample.grads, strict=True))
+
+
+@pytest.mark.parametrize("horizon", [1, 4])
+def test_vine_rollouts_are_unbiased_for_the_exact_robust_q(horizon: int) -> None:
+    """``vine_q`` with the exact robust Q as its bootstrap and the exact V*: its mean at
+    every (s, a) is the exact robust ``Q^π`` (the robust operator unrolled H times has the
+    same fixed point), on a terminating random MDP, R = 0.2."""
+    mdp = random_mdp(n=6, A=3, terminate=True, seed=2)
+    pi = random_policy(6, 3, seed=3)
+    exact = evaluate_policy(mdp, pi, 0.2)
+    env = BatchedSimulator(mdp, torch.Generator().manual_seed(0))
+    frozen = FrozenPolicy(None, env, table=pi)
+    copies = 20_000
+    states = torch.arange(6).repeat(copies)
+    actions = torch.arange(3).unsqueeze(1).expand(3, states.shape[0])
+    q = vine_q(env, frozen, exact.Q.__getitem__, states, actions, mdp.gamma, 0.2,
+               float(exact.m), horizon, env.generator).view(3, copies, 6)
+    mean, se = q.mean(1).T, q.std(1).T / math.sqrt(copies)  # (6, 3)
+    z = (mean - exact.Q).abs() / se
+    assert float(z.max()) < 4.5, (mean, exact.Q)
+    assert float(se.max()) < 0.02  # a real test: the error bar resolves Q
+
+
+def test_vine_copies_share_their_noise() -> None:
+    """On deterministic dynamics (the Pendulum port) copies of one state that take the same
+    first action return exactly the same score: every later draw is shared."""
+    env = BatchedPendulum(gamma=0.99, generator=torch.Generator().manual_seed(0))
+    policy = make_policy("mlp", 3, 1, (8,), "tanh", index_input=False, box=([-2.0], [2.0]))
+    frozen = FrozenPolicy(policy, env)
+    states = env.reset(64)
+    first = torch.full((64, 1), 0.5, dtype=torch.float64)
+    actions = torch.stack([first, first, -first])  # K = 3: two identical, one different
+    critic = lambda s, a: torch.zeros(s.shape[0], dtype=torch.float64)  # noqa: E731
+    q = vine_q(env, frozen, critic, states, actions, env.gamma, 0.1, -5.0, 20, env.generator)
+    torch.testing.assert_close(q[0], q[1], rtol=0, atol=0)
+    assert float((q[0] - q[2]).abs().max()) > 1e-3

@@ -15,6 +15,7 @@ policy_head_scale: 1.0  # the MLP policy's output layer at init (1: PyTorch's; 0
 actor_step: gradient  # Alg. 4's B + κD (the measured CartPole/Acrobot/Pendulum runs)
 actor_steps: 1        # optimiser steps per iteration on one sample
 td_explore: 0.0       # TD chains follow π (Alg. 3)
+td_replay: 0          # TD updates fit the chains' newest transitions (Alg. 3)
 critic_lr_schedule: constant  # the critic's constant step
 ac_iterations: 500    # the actor-critic budget (the measured classic-control runs)
 max_episode_steps: null   # null: gymnasium's time limit (truncation, which bootstraps)

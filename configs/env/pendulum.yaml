@@ -5,16 +5,17 @@ gamma: 0.99           # the usual discount of classic control
 policy_hidden: [64, 64]   # the SB3 and CleanRL defaults for classic control
 critic_hidden: [64, 64]
 actor_lr: 0.001       # the actor-critic's family values for deep-RL envs: step sizes and pairs
-critic_lr: 0.001      # chosen on CartPole (R=0.05, seed 0), value_scale on Acrobot (R=0, seed 0),
-pairs: 2048           # used unchanged on every env of the family (docs/results.md)
-critic_steps: 30      # TD updates per iteration (300 with policy_head_scale 0.01 rescued Acrobot seed 1 at R=0 but cost CartPole; docs/results.md)
+critic_lr: 0.0003     # the continuous-action family (Box actions): critic_lr, critic_steps, td_replay,
+pairs: 2048           # policy_head_scale, actor_step, actor_steps chosen on Pendulum (R=0.1, seed 0; docs/results.md)
+critic_steps: 300     # TD updates per iteration (Q(s, a) needs them: its action differences are small)
 td_restart: 0.0       # whole episodes: no state table, so no uniform mu for exploring starts
 value_scale: auto     # the critic in the units of the returns (r/(1-γ) is ~100 here; an MLP starts near 0)
 lr_schedule: linear   # the actor's step decays linearly to 0 over the budget (the final policy settles)
-policy_head_scale: 1.0  # the MLP policy's output layer at init (1: PyTorch's; 0.01: near-uniform, as SB3/CleanRL)
-actor_step: gradient  # Alg. 4's B + κD (the measured CartPole/Acrobot/Pendulum runs)
-actor_steps: 1        # optimiser steps per iteration on one sample
+policy_head_scale: 0.01  # the Gaussian's mean starts near 0 (SB3/CleanRL's init); with 1.0 the runs stalled near -950
+actor_step: clipped   # Alg. 4's likelihood-ratio B + κD with PPO's clipped ratio (a trust region for the repeats)
+actor_steps: 10       # optimiser steps per iteration on one sample (PPO's 10 epochs)
 td_explore: 0.0       # TD chains follow π (Alg. 3)
+td_replay: 100000     # TD updates fit batches from the last 1e5 transitions (experience replay)
 critic_lr_schedule: constant  # the critic's constant step
 ac_iterations: 500    # the actor-critic budget (the measured classic-control runs)
 max_episode_steps: null   # null: gymnasium's time limit (truncation, which bootstraps)

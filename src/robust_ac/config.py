@@ -77,6 +77,7 @@ class EnvConfig:
     actor_step: str = MISSING  # the actor step rule for this family (gradient | mirror | ...)
     actor_steps: int = MISSING  # optimiser steps per iteration on one sample
     td_explore: float = MISSING  # chance a TD chain's action is uniform (0: Alg. 3)
+    td_replay: int = MISSING  # replay buffer of the last N TD transitions (0: none)
     critic_lr_schedule: str = MISSING  # the critic step over the budget (constant | linear)
     ac_iterations: int = MISSING  # the actor-critic methods' default budget for this family
 
@@ -88,6 +89,8 @@ class EnvConfig:
         check_positive("env.actor_steps", self.actor_steps)
         check(_number(self.td_explore) and 0.0 <= self.td_explore <= 1.0, "env.td_explore",
               self.td_explore, "a probability in [0, 1]")
+        check(isinstance(self.td_replay, int) and self.td_replay >= 0, "env.td_replay",
+              self.td_replay, "an integer >= 0")
         check_choice("env.critic_lr_schedule", self.critic_lr_schedule, ("constant", "linear"))
         check_choice("env.value_scale", self.value_scale, ("fixed", "auto"))
         check_choice("env.lr_schedule", self.lr_schedule, ("constant", "linear"))
@@ -286,6 +289,7 @@ class ActorCriticConfig(AlgoConfig):
     actor_step: str = MISSING  # gradient: Alg. 4's B + κD | natural | mirror (discrete) | pathwise
     mirror_eta: float = MISSING  # actor_step=mirror: the mirror-descent step η of its target
     clip_range: float = MISSING  # actor_step=clipped: PPO's ε (the ratio's trust region)
+    vine_horizon: int = MISSING  # H > 0: the clipped step's draws scored by H-step rollouts
     td_explore: float = MISSING  # chance a TD chain's action is uniform instead of π's (0: Alg. 3)
     td_replay: int = MISSING  # replay buffer of the last N TD transitions (0: Alg. 3, no replay)
     td_target_tau: float = MISSING  # Polyak rate of the TD targets' critic copy (1: Alg. 3, none)
@@ -308,6 +312,8 @@ class ActorCriticConfig(AlgoConfig):
         check_positive("algo.mirror_eta", self.mirror_eta)
         check(_number(self.clip_range) and 0.0 < self.clip_range < 1.0, "algo.clip_range",
               self.clip_range, "a number in (0, 1)")
+        check(isinstance(self.vine_horizon, int) and self.vine_horizon >= 0,
+              "algo.vine_horizon", self.vine_horizon, "an integer >= 0")
         check_positive("algo.actor_steps", self.actor_steps)
         check_choice("algo.value_scale", self.value_scale, ("fixed", "auto"))
         check_choice("algo.lr_schedule", self.lr_schedule, ("constant", "linear"))

@@ -27,7 +27,7 @@ from torch import Tensor
 from robust_ac.actions import FrozenPolicy, cdf_table, normalized_advantage, sample_from_cdf
 from robust_ac.envs.protocol import BatchedEnv, Enumerable
 from robust_ac.policies import GaussianPolicy, Policy
-from robust_ac.uncertainty import check_sigma, d_term_coefficient, min_weights
+from robust_ac.uncertainty import check_sigma, d_term_coefficient, min_weights, soft_min
 
 
 def geometric_horizons(size: int, p: float, generator: torch.Generator,
@@ -107,7 +107,8 @@ def sample_robust_gradient(policy: Policy, Q: Tensor | QFunction, env: BatchedEn
                            starts: Tensor | None = None,
                            likelihood_ratio: bool | None = None,
                            natural: bool = False, pathwise: bool = False,
-                           mirror: float = 0.0, clip: float = 0.0) -> GradientSample:
+                           mirror: float = 0.0, clip: float = 0.0,
+                           vine: int = 0) -> GradientSample:
     """Estimate ``∇J_μ`` from ``pairs`` trajectory pairs (paper Alg. 4 lines 5-15; Alg. 6).
 
     ``Q`` is the critic, treated as a constant: its (n, A) table on a tabular env, a
@@ -127,6 +128,8 @@ def sample_robust_gradient(policy: Policy, Q: Tensor | QFunction, env: BatchedEn
     actor-critic gradient (no D trajectories are run). ``clip > 0`` takes the
     likelihood-ratio form with PPO's clipped ratio (``_clipped_surrogate``): the same ``g``
     at the policy's parameters, and a trust region for further steps on the same sample.
+    ``vine = H > 0`` (with ``clip``) scores the drawn actions by ``H``-step rollouts from the
+    ends instead of the critic (``vine_q``; the critic bootstraps their last state).
     """
     sigma = check_sigma(sigma)
     if can_terminate is None:
@@ -158,9 +161,19 @@ def sample_robust_gradient(policy: Policy, Q: Tensor | QFunction, env: BatchedEn
     kappa = float(d_term_coefficient(gamma, R, alive_rho, mass * alive_worst)) if with_d \
         else 0.0
     params = [p for p in policy.parameters() if p.requires_grad]
+    score = None
+    if vine > 0:
+        if clip <= 0:
+            raise ValueError("vine rollouts score the clipped step's draws: set clip > 0")
+        with torch.no_grad():
+            v_star = float(soft_min(V, sigma, can_terminate)) if R > 0 else 0.0
+
+        def score(states: Tensor, actions: Tensor) -> Tensor:
+            return vine_q(env, frozen, q_of, states, actions, gamma, R, v_star, vine,
+                          generator)
     surrogate_of = _surrogate(policy, q_of, frozen, end, obs_end, generator, natural=natural,
                               pathwise=pathwise, likelihood_ratio=likelihood_ratio,
-                              mirror=mirror, clip=clip)
+                              mirror=mirror, clip=clip, score=score)
 
     def terms() -> tuple[list[Tensor], list[Tensor], list[Tensor]]:
         surrogate = surrogate_of()
@@ -180,13 +193,15 @@ def sample_robust_gradient(policy: Policy, Q: Tensor | QFunction, env: BatchedEn
 def _surrogate(policy: Policy, q_of: Callable[..., Tensor], frozen: FrozenPolicy,
                end: Tensor, obs_end: Tensor, generator: torch.Generator, *, natural: bool,
                pathwise: bool, likelihood_ratio: bool,
-               mirror: float, clip: float = 0.0) -> Callable[[], Tensor]:
+               mirror: float, clip: float = 0.0,
+               score: Callable[[Tensor, Tensor], Tensor] | None = None
+               ) -> Callable[[], Tensor]:
     """The per-trajectory surrogate at the ends ``S_T`` for the policy's current parameters
     (ALGO LOGIC): ``Σ_a π(a|S_T) Q(S_T, a)`` (discrete, Alg. 4), its likelihood-ratio form
     (continuous, docs/method.md §5), its clipped-ratio, pathwise, natural-gradient or
     mirror-descent form. The critic at the ends is read once, for every step on this sample."""
     if clip > 0:
-        return _clipped_surrogate(policy, q_of, end, obs_end, generator, clip)
+        return _clipped_surrogate(policy, q_of, end, obs_end, generator, clip, score=score)
     if pathwise:
         return lambda: _pathwise_surrogate(policy, q_of, end, obs_end, generator)
     if likelihood_ratio and not (natural or mirror > 0):
@@ -283,7 +298,9 @@ def _likelihood_ratio_surrogate(policy: Policy, q_of: Callable[..., Tensor], sta
 
 def _clipped_surrogate(policy: Policy, q_of: Callable[..., Tensor], states: Tensor,
                        obs: Tensor, generator: torch.Generator, clip: float,
-                       samples: int = LR_SAMPLES) -> Callable[[], Tensor]:
+                       samples: int = LR_SAMPLES,
+                       score: Callable[[Tensor, Tensor], Tensor] | None = None
+                       ) -> Callable[[], Tensor]:
     """PPO's clipped form of the likelihood-ratio surrogate (Schulman et al. 2017, eq. 7):
     ``K`` actions ``A_k ~ π_t(.|S)`` are drawn once, with advantages
     ``Â_k = (Q(S, A_k) - b_k(S)) / std(Q - b)`` (``b_k`` the leave-one-out baseline, the std
@@ -293,18 +310,24 @@ def _clipped_surrogate(policy: Policy, q_of: Callable[..., Tensor], states: Tens
     ``r_k = π_θ(A_k|S) / π_t(A_k|S)``. At ``θ = θ_t`` its gradient is the likelihood-ratio
     estimator's (``r_k = 1``; the clip is inactive); further steps on the same draws stop
     moving a draw's probability once its ratio leaves ``[1-ε, 1+ε]`` (the trust region
-    that lets one sample carry many steps)."""
+    that lets one sample carry many steps). ``score(states, executed (K, B, ...)) -> (K, B)``,
+    if given, replaces the critic's ``Q(S, A_k)`` (``vine_q``)."""
     with torch.no_grad():
         if policy.continuous:
             assert isinstance(policy, GaussianPolicy)
             actions = policy.sample_raw(obs, generator, samples)  # (K, B, d), unclipped
             k, b = actions.shape[0], actions.shape[1]
-            rep = states.unsqueeze(0).expand(k, *states.shape).reshape(k * b, *states.shape[1:])
-            q = q_of(rep, policy.clip(actions).reshape(k * b, -1)).view(k, b)
+            if score is not None:
+                q = score(states, policy.clip(actions))
+            else:
+                rep = states.unsqueeze(0).expand(k, *states.shape).reshape(k * b,
+                                                                           *states.shape[1:])
+                q = q_of(rep, policy.clip(actions).reshape(k * b, -1)).view(k, b)
         else:
             cum = cdf_table(policy.probs(obs))
             actions = torch.stack([sample_from_cdf(cum, generator) for _ in range(samples)])
-            q = q_of(states).detach().gather(1, actions.T).T  # (K, B)
+            q = (score(states, actions) if score is not None
+                 else q_of(states).detach().gather(1, actions.T).T)  # (K, B)
             k = samples
         adv = q - (q.sum(0, keepdim=True) - q) / (k - 1)
         adv = adv / adv.std().clamp_min(1e-12)
@@ -322,6 +345,58 @@ def _clipped_surrogate(policy: Policy, q_of: Callable[..., Tensor], states: Tens
         ratio = torch.exp(log_prob() - old)
         return torch.minimum(ratio * adv, ratio.clamp(1.0 - clip, 1.0 + clip) * adv).mean(0)
     return surrogate
+
+
+def vine_q(env: BatchedEnv, frozen: FrozenPolicy, q_of: Callable[..., Tensor],
+           states: Tensor, actions: Tensor, gamma: float, R: float, v_star: float,
+           horizon: int, generator: torch.Generator) -> Tensor:
+    """``Q(S_i, A_ki)`` (K, B) from ``horizon``-step nominal rollouts (TRPO's "vine",
+    Schulman et al. 2015 §5.2): copy ``k`` of state ``i`` takes ``A_ki`` first, then π, and
+    scores the robust return of Alg. 3's operator unrolled ``H`` times,
+    ``Σ_{t<H} (γ(1-R))^t alive_t (r_t + γR V*) + (γ(1-R))^H alive_H V(S_H)``, with the
+    critic's ``V = E_π Q`` at the last state and ``V*`` held fixed (the same fixed point as
+    the critic's TD). The K copies of one state share their policy noise at every step
+    (common random numbers), so on deterministic dynamics their difference is the effect of
+    the first action alone. A time limit does not stop a copy (as ``rollout``)."""
+    k, b = actions.shape[0], states.shape[0]
+    s = states.unsqueeze(0).expand(k, *states.shape).reshape(k * b, *states.shape[1:])
+    a = actions.reshape(k * b, *actions.shape[2:])
+    g = gamma * (1.0 - R)
+    ret = torch.zeros(k * b, dtype=torch.float64, device=states.device)
+    alive = torch.ones(k * b, dtype=torch.bool, device=states.device)
+    disc = 1.0
+    policy = frozen.policy
+    for t in range(horizon):
+        step = env.step(s, a)
+        ret += torch.where(alive, disc * (step.rewards.to(torch.float64) + gamma * R * v_star),
+                           0.0)
+        alive = alive & ~step.terminated
+        disc *= g
+        s = step.final_states
+        if t == horizon - 1:
+            break
+        if frozen.continuous:  # one ε per state, shared by its K copies
+            assert isinstance(policy, GaussianPolicy)
+            mean = policy.mean(env.observe(s))
+            eps = torch.randn((b, mean.shape[-1]), generator=generator, dtype=mean.dtype,
+                              device=mean.device)
+            a = policy.clip(mean + policy.log_std.exp() * eps.repeat(k, 1))
+        else:  # one uniform per state, shared by its K copies
+            cum = cdf_table(frozen.probs(s))
+            u = torch.rand(b, 1, generator=generator, device=cum.device, dtype=cum.dtype)
+            a = torch.searchsorted(cum, u.repeat(k, 1), right=True).squeeze(1)
+            a = a.clamp_(max=cum.shape[1] - 1)
+    if frozen.continuous:
+        assert isinstance(policy, GaussianPolicy)
+        obs = env.observe(s)
+        draws = policy.clip(policy.sample_raw(obs, generator, LR_SAMPLES))  # (M, KB, d)
+        m = draws.shape[0]
+        rep = s.unsqueeze(0).expand(m, *s.shape).reshape(m * k * b, *s.shape[1:])
+        v_end = q_of(rep, draws.reshape(m * k * b, -1)).view(m, k * b).mean(0)
+    else:
+        v_end = (frozen.probs(s) * q_of(s)).sum(-1)
+    ret += torch.where(alive, disc * v_end.to(torch.float64), 0.0)
+    return ret.view(k, b)
 
 
 def _all_states(env: BatchedEnv, Q: Tensor | QFunction,

@@ -161,6 +161,9 @@ class ActorCriticLearner:
                                             ("pathwise", False)):
             raise ValueError(f"actor_step={cfg.actor_step} needs "
                              f"{'discrete' if continuous else 'continuous'} actions")
+        if int(cfg.vine_horizon) > 0 and cfg.actor_step != "clipped":
+            raise ValueError("vine_horizon > 0 scores the draws of actor_step=clipped; "
+                             f"actor_step is {cfg.actor_step}")
         mode = worst_over(cfg.worst_over, env)
         self.memory: WorstStateMemory | None = None
         if mode == "memory":
@@ -233,7 +236,8 @@ class ActorCriticLearner:
                                         mirror=float(self.cfg.mirror_eta)
                                         if self.cfg.actor_step == "mirror" else 0.0,
                                         clip=float(self.cfg.clip_range)
-                                        if self.cfg.actor_step == "clipped" else 0.0)
+                                        if self.cfg.actor_step == "clipped" else 0.0,
+                                        vine=int(self.cfg.vine_horizon))
         ascent_step(self.policy, self.optimizer, sample.grads)
         for _ in range(int(self.cfg.actor_steps) - 1):  # further steps on the same ends
             assert sample.again is not None
