@@ -23,7 +23,7 @@ critic_lr_schedule: ${env.critic_lr_schedule}  # constant | linear: the critic's
 actor_steps: ${env.actor_steps}  # optimiser steps per iteration on the same trajectory ends (Alg. 4: 1)
 value_scale: ${env.value_scale}  # fixed: Q = MLP (the paper) | auto: Q = m/(1-γ) + s/(1-γ) MLP, m, s the mean and RMS of the initial policy's rewards
 actor_step: ${env.actor_step}  # the env family's; gradient: Alg. 4's B + κD (likelihood-ratio form for continuous actions) | natural: its softmax natural-gradient form (discrete) | mirror: fit π to rpg's scale-free mirror-descent step at the same states (discrete) | pathwise: reparameterised through Q(s, a) (continuous) | clipped: the likelihood-ratio form with PPO's clipped ratio (any actions)
-vine_horizon: 0       # H > 0 (actor_step=clipped): score each drawn action by an H-step rollout from the end state (shared noise; the critic's V at step H) instead of the critic's Q; 0: the critic (Alg. 4)
+vine_horizon: ${env.vine_horizon}  # the env family's; H > 0 (actor_step=clipped): score each drawn action by an H-step rollout from the end state (shared noise; the critic's V at step H) instead of the critic's Q; 0: the critic (Alg. 4)
 clip_range: 0.2       # actor_step=clipped: PPO's ε, the ratio's trust region for the actor_steps on one sample
 mirror_eta: 1.0       # actor_step=mirror: the step η of the target π ∝ π_t exp(η Â) (rpg's eta)
 td_replay: ${env.td_replay}  # the env family's; N > 0: each TD update fits a batch drawn from the last N transitions (experience replay; Q^π still the fixed point); 0: Alg. 3

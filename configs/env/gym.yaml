@@ -18,6 +18,7 @@ actor_step: gradient  # Alg. 4's B + κD (the measured CartPole/Acrobot/Pendulum
 actor_steps: 1        # optimiser steps per iteration on one sample
 td_explore: 0.0       # TD chains follow π (Alg. 3)
 td_replay: 0          # TD updates fit the chains' newest transitions (Alg. 3)
+vine_horizon: 0       # the actor step reads the critic's Q (Alg. 4)
 critic_lr_schedule: constant  # the critic's constant step
 ac_iterations: 500    # the actor-critic budget (the measured classic-control runs)
 observation: index    # tabular envs only: index | features

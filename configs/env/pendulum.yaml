@@ -5,8 +5,8 @@ gamma: 0.99           # the usual discount of classic control
 policy_hidden: [64, 64]   # the SB3 and CleanRL defaults for classic control
 critic_hidden: [64, 64]
 actor_lr: 0.001       # the actor-critic's family values for deep-RL envs: step sizes and pairs
-critic_lr: 0.0003     # the continuous-action family (Box actions): critic_lr, critic_steps, td_replay,
-pairs: 2048           # policy_head_scale, actor_step, actor_steps chosen on Pendulum (R=0.1, seed 0; docs/results.md)
+critic_lr: 0.0003     # the continuous-action family (Box actions): critic_lr, critic_steps, td_replay, vine_horizon,
+pairs: 2048           # policy_head_scale, actor_step, actor_steps chosen on Pendulum at R=0.1 (how: docs/results.md)
 critic_steps: 300     # TD updates per iteration (Q(s, a) needs them: its action differences are small)
 td_restart: 0.0       # whole episodes: no state table, so no uniform mu for exploring starts
 value_scale: auto     # the critic in the units of the returns (r/(1-γ) is ~100 here; an MLP starts near 0)
@@ -16,6 +16,7 @@ actor_step: clipped   # Alg. 4's likelihood-ratio B + κD with PPO's clipped rat
 actor_steps: 10       # optimiser steps per iteration on one sample (PPO's 10 epochs)
 td_explore: 0.0       # TD chains follow π (Alg. 3)
 td_replay: 100000     # TD updates fit batches from the last 1e5 transitions (experience replay)
+vine_horizon: 50      # the clipped step's draws scored by 50-step rollouts with shared noise (TRPO's vine), not the critic's Q
 critic_lr_schedule: constant  # the critic's constant step
 ac_iterations: 500    # the actor-critic budget (the measured classic-control runs)
 max_episode_steps: null   # null: gymnasium's time limit (truncation, which bootstraps)

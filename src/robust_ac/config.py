@@ -78,6 +78,7 @@ class EnvConfig:
     actor_steps: int = MISSING  # optimiser steps per iteration on one sample
     td_explore: float = MISSING  # chance a TD chain's action is uniform (0: Alg. 3)
     td_replay: int = MISSING  # replay buffer of the last N TD transitions (0: none)
+    vine_horizon: int = MISSING  # H > 0: the clipped step's draws scored by H-step rollouts
     critic_lr_schedule: str = MISSING  # the critic step over the budget (constant | linear)
     ac_iterations: int = MISSING  # the actor-critic methods' default budget for this family
 
@@ -91,6 +92,8 @@ class EnvConfig:
               self.td_explore, "a probability in [0, 1]")
         check(isinstance(self.td_replay, int) and self.td_replay >= 0, "env.td_replay",
               self.td_replay, "an integer >= 0")
+        check(isinstance(self.vine_horizon, int) and self.vine_horizon >= 0,
+              "env.vine_horizon", self.vine_horizon, "an integer >= 0")
         check_choice("env.critic_lr_schedule", self.critic_lr_schedule, ("constant", "linear"))
         check_choice("env.value_scale", self.value_scale, ("fixed", "auto"))
         check_choice("env.lr_schedule", self.lr_schedule, ("constant", "linear"))
