@@ -276,3 +276,18 @@ def test_csv_and_png_are_written(runs: dict[str, Path], tmp_path: Path,
     assert len(band) == 4 and all(float(r["p5"]) <= float(r["median"]) <= float(r["p95"])
                                   and r["runs"] == "2" for r in band)
     assert is_png(tmp_path / "combined" / "perturb_force_mag.png")
+
+
+def test_a_gaussian_policy_is_perturbed_too(tmp_path: Path) -> None:
+    """A Pendulum run (Box actions): at the trained mass, exactly the greedy (clipped-mean)
+    ``nominal_returns``; at another mass, other returns."""
+    with initialize_config_dir(config_dir=CONFIG_DIR, version_base="1.3"):
+        cfg = compose("config", overrides=[*TINY[1:], "env=pendulum", "algo=ac",
+                                           "algo.vine_horizon=2"])
+    train(cfg, tmp_path)
+    env = CLASSIC["Pendulum-v1"]()
+    frozen = FrozenPolicy(load_policy(tmp_path).policy, env)
+    res = perturb_run(tmp_path, "m", [1.0, 2.0], scale=True, episodes=20, seed=3)
+    greedy = nominal_returns(env, frozen.greedy, 20, 200, torch.Generator().manual_seed(3))
+    assert np.array_equal(res.returns[0], greedy.numpy())
+    assert not np.array_equal(res.returns[1], res.returns[0])

@@ -53,6 +53,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 import torch
 import yaml
@@ -262,7 +263,9 @@ def prepare(run_dir: str | Path, param: str, values: Sequence[float], scale: boo
         raise ConfigError(f"invalid config: run={str(run)!r}: policy.pt cannot be loaded "
                           f"({type(err).__name__}: {err})") from err
     spec = loaded.policy.spec
-    n_actions = getattr(env.action_space, "n", None)
+    space = env.action_space  # Discrete: n actions; Box: its dimension (a Gaussian policy)
+    discrete = isinstance(space, gym.spaces.Discrete)
+    n_actions = int(space.n) if discrete else int(np.prod(space.shape))
     if spec["index_input"] or spec["n_inputs"] != env.obs_dim or spec["n_actions"] != n_actions:
         raise ConfigError(f"invalid config: run={str(run)!r}: its policy.pt does not fit "
                           f"{env.name} (policy for env {loaded.env_id}, {spec['n_inputs']} "
