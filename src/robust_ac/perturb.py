@@ -264,8 +264,11 @@ def prepare(run_dir: str | Path, param: str, values: Sequence[float], scale: boo
                           f"({type(err).__name__}: {err})") from err
     spec = loaded.policy.spec
     space = env.action_space  # Discrete: n actions; Box: its dimension (a Gaussian policy)
-    discrete = isinstance(space, gym.spaces.Discrete)
-    n_actions = int(space.n) if discrete else int(np.prod(space.shape))
+    if isinstance(space, gym.spaces.Discrete):
+        n_actions = int(space.n)
+    else:
+        assert isinstance(space, gym.spaces.Box)
+        n_actions = int(np.prod(space.shape))
     if spec["index_input"] or spec["n_inputs"] != env.obs_dim or spec["n_actions"] != n_actions:
         raise ConfigError(f"invalid config: run={str(run)!r}: its policy.pt does not fit "
                           f"{env.name} (policy for env {loaded.env_id}, {spec['n_inputs']} "
