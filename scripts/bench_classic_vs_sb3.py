@@ -98,7 +98,7 @@ def run_ours(env_id: str, overrides: list[str], R: float, target: float, cap_s: 
         frozen = FrozenPolicy(algo.policy, run.env)
 
         def act(states: Tensor, frozen: FrozenPolicy = frozen) -> Tensor:
-            return frozen.probs(states).argmax(-1)
+            return frozen.greedy(states)  # arg-max, or a Gaussian's clipped mean
 
         if race.record(greedy_score(env_id, act, episodes, seed + 1), steps, target):
             break
