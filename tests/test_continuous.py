@@ -4,6 +4,7 @@ against exact gradients (docs/method.md §5)."""
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -75,15 +76,21 @@ def _by_name(policy: GaussianPolicy, grads: list[Tensor]) -> tuple[float, float,
             float(named["log_std"].sum()))
 
 
-def test_all_actions_and_likelihood_ratio_agree_on_a_tabular_env(make_mdp) -> None:
-    """Same expectation, different estimators: the discrete all-actions surrogate and the
-    likelihood-ratio one with a leave-one-out baseline, on a terminating random MDP."""
+def _softmax_problem(make_mdp: Any) -> tuple[Any, SoftmaxPolicy, Tensor]:
+    """A terminating random MDP (5 states, 3 actions), a random softmax policy and a random
+    critic table."""
     mdp = make_mdp(n=5, A=3, terminate=True, seed=4)
     policy = SoftmaxPolicy(5, 3)
     rng = np.random.default_rng(1)
     with torch.no_grad():
         policy.logits.copy_(torch.as_tensor(rng.normal(size=(5, 3))))
-    Q = torch.as_tensor(rng.normal(size=(5, 3)))
+    return mdp, policy, torch.as_tensor(rng.normal(size=(5, 3)))
+
+
+def test_all_actions_and_likelihood_ratio_agree_on_a_tabular_env(make_mdp) -> None:
+    """Same expectation, different estimators: the discrete all-actions surrogate and the
+    likelihood-ratio one with a leave-one-out baseline, on a terminating random MDP."""
+    mdp, policy, Q = _softmax_problem(make_mdp)
     grads = []
     for lr in (False, True):
         env = BatchedSimulator(mdp, torch.Generator().manual_seed(7))
@@ -195,12 +202,7 @@ def test_clipped_gradient_is_the_likelihood_ratio_direction(make_mdp) -> None:
         sample = sample_robust_gradient(policy, q_quadratic, env, 0.0, 0.0, math.inf, 5000,
                                         env.generator, worst=dummy, clip=clip)
         grads.append(torch.cat([g.reshape(-1) for g in sample.grads]))
-    mdp = make_mdp(n=5, A=3, terminate=True, seed=4)
-    softmax = SoftmaxPolicy(5, 3)
-    rng = np.random.default_rng(1)
-    with torch.no_grad():
-        softmax.logits.copy_(torch.as_tensor(rng.normal(size=(5, 3))))
-    Q = torch.as_tensor(rng.normal(size=(5, 3)))
+    mdp, softmax, Q = _softmax_problem(make_mdp)
     for clip in (0.0, 0.2):
         tab = BatchedSimulator(mdp, torch.Generator().manual_seed(7))
         grads.append(sample_robust_gradient(softmax, Q, tab, mdp.gamma, 0.2, math.inf, 5000,
