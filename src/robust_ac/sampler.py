@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import partial
 
 import torch
 from torch import Tensor
@@ -263,9 +264,7 @@ def _pathwise_surrogate(policy: Policy, q_of: Callable[..., Tensor], states: Ten
     eps = torch.randn((samples, *mean.shape), generator=generator, dtype=mean.dtype,
                       device=mean.device)
     actions = policy.clip(mean + policy.log_std.exp() * eps)  # (K, B, d), with gradient
-    k, b = actions.shape[0], actions.shape[1]
-    rep = states.unsqueeze(0).expand(k, *states.shape).reshape(k * b, *states.shape[1:])
-    return q_of(rep, actions.reshape(k * b, -1)).view(k, b).mean(0)
+    return _q_at_draws(q_of, states, actions).mean(0)
 
 
 LR_SAMPLES = 4  # actions per state of the likelihood-ratio estimator (leave-one-out baseline)
@@ -288,10 +287,9 @@ def _likelihood_ratio_surrogate(policy: Policy, q_of: Callable[..., Tensor], sta
         return (logp * (q - baseline)).mean(0)
     assert isinstance(policy, GaussianPolicy)
     raw = policy.sample_raw(obs, generator, samples)  # (K, B, d), unclipped
-    k, b = raw.shape[0], raw.shape[1]
+    k = raw.shape[0]
     with torch.no_grad():
-        rep = states.unsqueeze(0).expand(k, *states.shape).reshape(k * b, *states.shape[1:])
-        q = q_of(rep, policy.clip(raw).reshape(k * b, -1)).view(k, b)
+        q = _q_at_draws(q_of, states, policy.clip(raw))
         baseline = (q.sum(0, keepdim=True) - q) / (k - 1)
     return (policy.log_prob(obs, raw) * (q - baseline)).mean(0)
 
@@ -316,13 +314,8 @@ def _clipped_surrogate(policy: Policy, q_of: Callable[..., Tensor], states: Tens
         if policy.continuous:
             assert isinstance(policy, GaussianPolicy)
             actions = policy.sample_raw(obs, generator, samples)  # (K, B, d), unclipped
-            k, b = actions.shape[0], actions.shape[1]
-            if score is not None:
-                q = score(states, policy.clip(actions))
-            else:
-                rep = states.unsqueeze(0).expand(k, *states.shape).reshape(k * b,
-                                                                           *states.shape[1:])
-                q = q_of(rep, policy.clip(actions).reshape(k * b, -1)).view(k, b)
+            k = actions.shape[0]
+            q = (score or partial(_q_at_draws, q_of))(states, policy.clip(actions))
         else:
             cum = cdf_table(policy.probs(obs))
             actions = torch.stack([sample_from_cdf(cum, generator) for _ in range(samples)])
@@ -390,13 +383,19 @@ def vine_q(env: BatchedEnv, frozen: FrozenPolicy, q_of: Callable[..., Tensor],
         assert isinstance(policy, GaussianPolicy)
         obs = env.observe(s)
         draws = policy.clip(policy.sample_raw(obs, generator, LR_SAMPLES))  # (M, KB, d)
-        m = draws.shape[0]
-        rep = s.unsqueeze(0).expand(m, *s.shape).reshape(m * k * b, *s.shape[1:])
-        v_end = q_of(rep, draws.reshape(m * k * b, -1)).view(m, k * b).mean(0)
+        v_end = _q_at_draws(q_of, s, draws).mean(0)
     else:
         v_end = (frozen.probs(s) * q_of(s)).sum(-1)
     ret += torch.where(alive, disc * v_end.to(torch.float64), 0.0)
     return ret.view(k, b)
+
+
+def _q_at_draws(q_of: Callable[..., Tensor], states: Tensor, actions: Tensor) -> Tensor:
+    """``Q(S_i, A_ki)`` (K, B) for states (B, ...) and K actions each (K, B, d), in one
+    call of the critic ``q_of(states, actions)`` on the K x B pairs."""
+    k, b = actions.shape[0], actions.shape[1]
+    rep = states.unsqueeze(0).expand(k, *states.shape).reshape(k * b, *states.shape[1:])
+    return q_of(rep, actions.reshape(k * b, *actions.shape[2:])).view(k, b)
 
 
 def _all_states(env: BatchedEnv, Q: Tensor | QFunction,
