@@ -17,6 +17,7 @@ td_restart: 0.02      # exploring starts of the TD chains from the uniform mu (m
 value_scale: fixed    # the paper's critic Q = MLP (auto: in the units of the returns)
 lr_schedule: constant # the paper's constant step
 policy_head_scale: 1.0  # the MLP policy's output layer at init (PyTorch's default)
+net_dtype: float64     # the networks' dtype (float64: exact comparisons with the closed-form oracles)
 actor_step: mirror    # fit π to rpg's scale-free mirror-descent step (docs/method.md §4); the paper's figures pin gradient
 actor_steps: 3        # optimiser steps per iteration towards the mirror target (chosen on FrozenLake 4x4, CliffWalking, G(30,20) seed 0-1 at R = 0.1: 1 and 10 each missed on one)
 td_explore: 0.2       # TD chains take a uniform action w.p. 0.2, so Q is fitted at every action the mirror step reads

@@ -16,6 +16,8 @@ from typing import Any
 
 from omegaconf import MISSING, OmegaConf
 
+NET_DTYPES = ("float32", "float64")  # model.dtype / env.net_dtype: torch dtypes by name
+
 
 class ConfigError(ValueError):
     """An invalid configuration value; the message names the key and the allowed range."""
@@ -74,6 +76,7 @@ class EnvConfig:
     value_scale: str = MISSING  # the critic's units for this env family (fixed | auto)
     lr_schedule: str = MISSING  # the actor step over the budget (constant | linear)
     policy_head_scale: float = MISSING  # the MLP policy's output layer at init (1: PyTorch's)
+    net_dtype: str = MISSING  # the networks' dtype for this family (float32 | float64)
     actor_step: str = MISSING  # the actor step rule for this family (gradient | mirror | ...)
     actor_steps: int = MISSING  # optimiser steps per iteration on one sample
     td_explore: float = MISSING  # chance a TD chain's action is uniform (0: Alg. 3)
@@ -95,6 +98,7 @@ class EnvConfig:
         check(isinstance(self.vine_horizon, int) and self.vine_horizon >= 0,
               "env.vine_horizon", self.vine_horizon, "an integer >= 0")
         check_choice("env.critic_lr_schedule", self.critic_lr_schedule, ("constant", "linear"))
+        check_choice("env.net_dtype", self.net_dtype, NET_DTYPES)
         check_choice("env.value_scale", self.value_scale, ("fixed", "auto"))
         check_choice("env.lr_schedule", self.lr_schedule, ("constant", "linear"))
         for key in ("actor_lr", "critic_lr", "pairs", "critic_steps"):
@@ -216,10 +220,12 @@ class ModelConfig:
     activation: str = MISSING
     policy_head_scale: float = MISSING  # the MLP policy's output layer at init: x scale, bias 0
     gaussian_mean: str = MISSING  # Box actions: the Gaussian's mean linear | tanh (inside the Box)
+    dtype: str = MISSING  # the policy's and critic's parameters: float32 | float64
 
     def check(self) -> None:
         check_choice("model.policy", self.policy, ("direct", "softmax", "mlp"))
         check_choice("model.gaussian_mean", self.gaussian_mean, ("linear", "tanh"))
+        check_choice("model.dtype", self.dtype, NET_DTYPES)
         check(_number(self.policy_head_scale) and 0.0 < self.policy_head_scale <= 1.0,
               "model.policy_head_scale", self.policy_head_scale, "a number in (0, 1]")
         check_choice("model.critic", self.critic, ("tabular", "mlp"))

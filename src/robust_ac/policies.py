@@ -196,7 +196,7 @@ def make_policy(kind: str, n_inputs: int, n_actions: int, hidden: tuple[int, ...
         gauss.spec = {"kind": "gaussian", "n_inputs": n_inputs, "n_actions": n_actions,
                       "hidden": list(hidden), "activation": activation,
                       "index_input": index_input, "box": [list(box[0]), list(box[1])],
-                      "mean": gaussian_mean}
+                      "mean": gaussian_mean, "dtype": str(dtype).removeprefix("torch.")}
         return gauss
     if kind in ("direct", "softmax") and not index_input:
         raise ValueError(f"policy {kind!r} is a table over states; this env's observations "
@@ -212,5 +212,6 @@ def make_policy(kind: str, n_inputs: int, n_actions: int, hidden: tuple[int, ...
         raise ValueError(f"policy must be one of {POLICIES}, got {kind!r}")
     # what make_policy needs to build it again (robust_ac.policy_io)
     policy.spec = {"kind": kind, "n_inputs": n_inputs, "n_actions": n_actions,
-                   "hidden": list(hidden), "activation": activation, "index_input": index_input}
+                   "hidden": list(hidden), "activation": activation, "index_input": index_input,
+                   "dtype": str(dtype).removeprefix("torch.")}
     return policy

@@ -104,7 +104,8 @@ def load_policy(run_dir: str | Path) -> LoadedPolicy:
     box = spec.get("box")
     policy = make_policy("mlp" if spec["kind"] == "gaussian" else spec["kind"],
                          spec["n_inputs"], spec["n_actions"], tuple(spec["hidden"]),
-                         spec["activation"], index_input=spec["index_input"],
+                         spec["activation"], getattr(torch, spec.get("dtype", "float64")),
+                         index_input=spec["index_input"],
                          box=None if box is None else (box[0], box[1]),
                          gaussian_mean=spec.get("mean", "linear"))  # older runs: linear
     policy.load_state_dict(payload["state_dict"])

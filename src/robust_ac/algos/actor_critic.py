@@ -99,15 +99,16 @@ def build_modules(env: BatchedEnv, model: Any, seed: int,
     elif n_actions is None:
         assert isinstance(space, gym.spaces.Discrete)
         n_actions = int(space.n)
+    dtype = getattr(torch, str(model.get("dtype", "float64")))  # model.dtype: float32 | float64
     with torch.random.fork_rng(devices=[]):  # module initialisation from the seed only
         torch.manual_seed(seed)
         policy = make_policy(model.policy, n_in, n_actions,
-                             tuple(model.policy_hidden), model.activation,
+                             tuple(model.policy_hidden), model.activation, dtype,
                              index_input=index_input, box=box,
                              gaussian_mean=model.gaussian_mean).to(env.device)
         scale_policy_head(policy, float(model.policy_head_scale))
         critic = make_critic(model.critic, n_in, n_actions,
-                             tuple(model.critic_hidden), model.activation,
+                             tuple(model.critic_hidden), model.activation, dtype,
                              index_input=index_input, continuous=box is not None
                              ).to(env.device)
     return policy, critic
