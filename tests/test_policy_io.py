@@ -85,3 +85,22 @@ def test_cartpole_state_dict_round_trip(tmp_path: Path) -> None:
     run = _train(tmp_path, "env=cartpole")
     payload = torch.load(run / "policy.pt", weights_only=False)
     assert payload["env_id"] == "CartPole-v1" and payload["spec"]["hidden"] == [64, 64]
+
+
+@pytest.mark.parametrize(("overrides", "dtype"), [(["env=cartpole"], torch.float32),
+                                                  (["env=pendulum", "algo=ac"], torch.float32),
+                                                  (["env=taxi"], torch.float64),
+                                                  (["env=cartpole", "model.dtype=float64"],
+                                                   torch.float64)],
+                         ids=["cartpole", "pendulum", "taxi", "cartpole-float64"])
+def test_the_networks_dtype_is_the_familys_and_survives_saving(
+        tmp_path: Path, overrides: list[str], dtype: torch.dtype) -> None:
+    """``model.dtype`` (``env.net_dtype``): float32 on classic control, float64 on the
+    tabular envs (their exact oracles); a loaded policy keeps it and its actions."""
+    run = _train(tmp_path, *overrides)
+    payload = torch.load(run / "policy.pt", weights_only=False)
+    assert all(v.dtype == dtype for v in payload["state_dict"].values()
+               if v.is_floating_point())
+    loaded = load_policy(run)
+    assert next(loaded.policy.parameters()).dtype == dtype
+    assert payload["spec"]["dtype"] == str(dtype).removeprefix("torch.")
