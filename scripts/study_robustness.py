@@ -5,6 +5,7 @@ perturbed physics.
 
     python scripts/study_robustness.py --jobs 2            # the study (docs/results.md)
     python scripts/study_robustness.py --jobs 2 --docs     # ... and rewrite its docs section
+    python scripts/study_robustness.py --jobs 2 --seeds cartpole=5,pendulum=3   # as measured
     python scripts/study_robustness.py --seeds 3 --envs cartpole
     python scripts/study_robustness.py --quick             # a smoke run for CI, < 2 min
 
@@ -132,13 +133,17 @@ def discount_check_gamma(R: float) -> float:
     return round(NOMINAL_GAMMA * (1.0 - R), 6)
 
 
-def study_jobs(envs: Sequence[str], seeds: int, radii: Sequence[float], ppo: bool,
+def study_jobs(seeds: dict[str, int], radii: Sequence[float], ppo: bool,
                discount_check: bool) -> list[Job]:
-    """The study's runs, the slowest family (Pendulum) first so two workers stay busy."""
-    order = sorted(envs, key=lambda e: e != "pendulum")
+    """The study's runs (``seeds``: env group -> number of seeds), seed by seed so that an
+    interrupted study has every method at its first seeds, the slow family (Pendulum)
+    first within a seed so that two workers stay busy."""
+    order = sorted(seeds, key=lambda e: e != "pendulum")
     jobs: list[Job] = []
-    for env in order:
-        for seed in range(seeds):
+    for seed in range(max(seeds.values())):
+        for env in order:
+            if seed >= seeds[env]:
+                continue
             jobs.append(Job(env, "ac", seed))
             jobs += [Job(env, "robust_ac", seed, R) for R in radii]
             if ppo:
@@ -146,6 +151,19 @@ def study_jobs(envs: Sequence[str], seeds: int, radii: Sequence[float], ppo: boo
             if discount_check and env == "cartpole":
                 jobs += [Job(env, "ac", seed, R, discount_check_gamma(R)) for R in radii]
     return jobs
+
+
+def parse_seeds(text: str, envs: Sequence[str]) -> dict[str, int]:
+    """``--seeds``: one number for every env (``5``) or per env (``cartpole=5,pendulum=3``)."""
+    if "=" not in text:
+        return {e: int(text) for e in envs}
+    out = {e: 0 for e in envs}
+    for part in text.split(","):
+        name, _, n = part.partition("=")
+        if name.strip() not in out:
+            raise ValueError(f"{name.strip()!r} is not among --envs {', '.join(envs)}")
+        out[name.strip()] = int(n)
+    return out
 
 
 # ------------------------------------------------------------------------------ training
@@ -551,7 +569,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true", help="a smoke run (< 2 min)")
     ap.add_argument("--envs", default="cartpole,pendulum",
                     help=f"comma-separated env groups among {', '.join(ENVS)}")
-    ap.add_argument("--seeds", type=int, default=5, help="seeds per method (default 5)")
+    ap.add_argument("--seeds", default="5",
+                    help="seeds per method: N, or per env as cartpole=5,pendulum=3 (default 5)")
     ap.add_argument("--radii", default=",".join(f"{r:g}" for r in RADII),
                     help="robust_ac's training radii, also the worst-case J's")
     ap.add_argument("--no-ppo", action="store_true", help="leave SB3 PPO out")
@@ -572,7 +591,11 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(f"--radii: numbers in (0, 1) expected, got {args.radii!r}")
     if not radii or not all(0.0 < r < 1.0 for r in radii):
         ap.error(f"--radii: numbers in (0, 1) expected, got {args.radii!r}")
-    if args.seeds < 1 or args.jobs < 1:
+    try:
+        seeds = parse_seeds(args.seeds, envs)
+    except ValueError as err:
+        ap.error(f"--seeds: {err}")
+    if min(seeds.values()) < 1 or args.jobs < 1:
         ap.error("--seeds and --jobs must be >= 1")
     if args.docs and args.quick:
         ap.error("--docs writes the docs from a full run; not with --quick")
@@ -582,12 +605,13 @@ def main(argv: list[str] | None = None) -> int:
         ppo = False
         notes.append("SB3 PPO left out: stable-baselines3 is not installed "
                      "(pip install -e '.[bench]').")
-    seeds = 1 if args.quick else args.seeds
+    if args.quick:
+        seeds = {e: 1 for e in envs}
     budget = QUICK if args.quick else FULL
     out: Path = args.out
     (out / "figures").mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    jobs = study_jobs(envs, seeds, radii, ppo, not args.no_discount_check)
+    jobs = study_jobs(seeds, radii, ppo, not args.no_discount_check)
     recs = run_all(jobs, out, radii, budget, args.jobs)
     figures: dict[tuple[str, str], str] = {}
     aggregated: dict[str, Any] = {}
