@@ -7,6 +7,8 @@
                                                    # env.reward=paper only (< 5 min)
     python scripts/reproduce.py all --plot-only    # re-collect and re-draw existing sweeps
     python scripts/reproduce.py --list
+    python scripts/reproduce.py classic --jobs 2   # the deep envs' robustness study: the
+                                                   # options of scripts/study_robustness.py
 
 Each sweep is ``python train.py -m +experiment=<fig> hydra/launcher=joblib
 hydra.launcher.n_jobs=<jobs> hydra.sweep.dir=<out>/<fig>/<variant> seed=... iterations=...``
@@ -44,6 +46,19 @@ from robust_ac.paper_eval import estimate_runs
 from robust_ac.plotting import failed_dirs, load_runs
 
 ROOT = Path(__file__).resolve().parents[1]
+
+
+def _script_module(name: str) -> ModuleType:
+    """``scripts/<name>.py`` next to this file, imported by path."""
+    if name in sys.modules:
+        return sys.modules[name]
+    spec = importlib.util.spec_from_file_location(name, Path(__file__).resolve().parent /
+                                                  f"{name}.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module  # its dataclasses look their module up there
+    spec.loader.exec_module(module)
+    return module
 
 
 def _local_package(name: str) -> ModuleType:
@@ -233,6 +248,10 @@ def update_docs(markdown: str, results: list[dict[str, Any]],
 
 
 def main(argv: list[str] | None = None) -> int:
+    args_in = sys.argv[1:] if argv is None else argv
+    if args_in[:1] == ["classic"]:  # the robustness study of the deep envs (issue 11)
+        study = _script_module("study_robustness")
+        return int(study.main(args_in[1:]))
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("figures", nargs="*", help="figure names (fig1 ... fig10) or 'all'")
@@ -252,7 +271,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--docs", action=argparse.BooleanOptionalAction, default=None,
                     help="update docs/figures and docs/results.md (default: full 'all' runs)")
     ap.add_argument("--list", action="store_true", help="list the figures and exit")
-    args = ap.parse_args(argv)
+    args = ap.parse_args(args_in)
     figures = load_figures()
     if args.list or not args.figures:
         for spec in figures.values():

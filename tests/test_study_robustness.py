@@ -117,3 +117,10 @@ def test_an_exported_sb3_policy_acts_as_sb3_predicts(env_id: str, tmp_path: Path
         assert np.array_equal(np.asarray(ours), np.asarray(theirs))
     else:
         np.testing.assert_allclose(ours, theirs, rtol=1e-5, atol=1e-5)
+
+
+def test_reproduce_classic_is_the_study() -> None:
+    proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "reproduce.py"), "classic",
+                           "--help"], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert "robustness study" in proc.stdout and "--seeds" in proc.stdout
