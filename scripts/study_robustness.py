@@ -5,7 +5,8 @@ perturbed physics.
 
     python scripts/study_robustness.py --jobs 2            # the study (docs/results.md)
     python scripts/study_robustness.py --jobs 2 --docs     # ... and rewrite its docs section
-    python scripts/study_robustness.py --jobs 2 --seeds cartpole=5,pendulum=3   # as measured
+    python scripts/study_robustness.py --jobs 2 --seeds 3 \
+        --radii cartpole=0.05/0.1/0.2,pendulum=0.1/0.2          # as measured in docs/
     python scripts/study_robustness.py --seeds 3 --envs cartpole
     python scripts/study_robustness.py --quick             # a smoke run for CI, < 2 min
 
@@ -133,9 +134,9 @@ def discount_check_gamma(R: float) -> float:
     return round(NOMINAL_GAMMA * (1.0 - R), 6)
 
 
-def study_jobs(seeds: dict[str, int], radii: Sequence[float], ppo: bool,
+def study_jobs(seeds: dict[str, int], radii: dict[str, list[float]], ppo: bool,
                discount_check: bool) -> list[Job]:
-    """The study's runs (``seeds``: env group -> number of seeds), seed by seed so that an
+    """The study's runs (``seeds``, ``radii``: per env group), seed by seed so that an
     interrupted study has every method at its first seeds, the slow family (Pendulum)
     first within a seed so that two workers stay busy."""
     order = sorted(seeds, key=lambda e: e != "pendulum")
@@ -145,25 +146,45 @@ def study_jobs(seeds: dict[str, int], radii: Sequence[float], ppo: bool,
             if seed >= seeds[env]:
                 continue
             jobs.append(Job(env, "ac", seed))
-            jobs += [Job(env, "robust_ac", seed, R) for R in radii]
+            jobs += [Job(env, "robust_ac", seed, R) for R in radii[env]]
             if ppo:
                 jobs.append(Job(env, "ppo", seed))
             if discount_check and env == "cartpole":
-                jobs += [Job(env, "ac", seed, R, discount_check_gamma(R)) for R in radii]
+                jobs += [Job(env, "ac", seed, R, discount_check_gamma(R)) for R in radii[env]]
     return jobs
 
 
-def parse_seeds(text: str, envs: Sequence[str]) -> dict[str, int]:
-    """``--seeds``: one number for every env (``5``) or per env (``cartpole=5,pendulum=3``)."""
+def parse_per_env(text: str, envs: Sequence[str], parse: Any) -> dict[str, Any]:
+    """One value for every env (``5``) or per env (``cartpole=5,pendulum=3``); an env not
+    named keeps the first named one's value."""
     if "=" not in text:
-        return {e: int(text) for e in envs}
-    out = {e: 0 for e in envs}
+        return {e: parse(text) for e in envs}
+    out: dict[str, Any] = {}
     for part in text.split(","):
-        name, _, n = part.partition("=")
-        if name.strip() not in out:
+        name, _, value = part.partition("=")
+        if name.strip() not in envs:
             raise ValueError(f"{name.strip()!r} is not among --envs {', '.join(envs)}")
-        out[name.strip()] = int(n)
-    return out
+        out[name.strip()] = parse(value)
+    first = next(iter(out.values()))
+    return {e: out.get(e, first) for e in envs}
+
+
+def parse_seeds(text: str, envs: Sequence[str]) -> dict[str, int]:
+    """``--seeds``: ``5`` or ``cartpole=5,pendulum=3``."""
+    return parse_per_env(text, envs, int)
+
+
+def parse_radii(text: str, envs: Sequence[str]) -> dict[str, list[float]]:
+    """``--radii``: ``0.05,0.1,0.2`` or per env ``cartpole=0.05/0.1/0.2,pendulum=0.1/0.2``."""
+    def radii(value: str) -> list[float]:
+        out = [float(r) for r in value.replace("/", ",").split(",")]
+        if not out or not all(0.0 < r < 1.0 for r in out):
+            raise ValueError(f"radii in (0, 1) expected, got {value!r}")
+        return out
+
+    if "=" not in text:
+        return {e: radii(text) for e in envs}
+    return parse_per_env(text, envs, radii)
 
 
 # ------------------------------------------------------------------------------ training
@@ -572,7 +593,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seeds", default="5",
                     help="seeds per method: N, or per env as cartpole=5,pendulum=3 (default 5)")
     ap.add_argument("--radii", default=",".join(f"{r:g}" for r in RADII),
-                    help="robust_ac's training radii, also the worst-case J's")
+                    help="robust_ac's training radii: 0.05,0.1,0.2 or per env as "
+                    "cartpole=0.05/0.1/0.2,pendulum=0.1/0.2; every policy's worst-case J is "
+                    "estimated at all of them")
     ap.add_argument("--no-ppo", action="store_true", help="leave SB3 PPO out")
     ap.add_argument("--no-discount-check", action="store_true",
                     help="leave out CartPole's ac at γ(1-R)")
@@ -586,11 +609,10 @@ def main(argv: list[str] | None = None) -> int:
     if bad or not envs:
         ap.error(f"--envs: unknown {bad or envs}; allowed: {', '.join(ENVS)}")
     try:
-        radii = [float(r) for r in args.radii.split(",")]
-    except ValueError:
-        ap.error(f"--radii: numbers in (0, 1) expected, got {args.radii!r}")
-    if not radii or not all(0.0 < r < 1.0 for r in radii):
-        ap.error(f"--radii: numbers in (0, 1) expected, got {args.radii!r}")
+        train_radii = parse_radii(args.radii, envs)
+    except ValueError as err:
+        ap.error(f"--radii: {err}")
+    radii = sorted({r for rs in train_radii.values() for r in rs})
     try:
         seeds = parse_seeds(args.seeds, envs)
     except ValueError as err:
@@ -611,7 +633,7 @@ def main(argv: list[str] | None = None) -> int:
     out: Path = args.out
     (out / "figures").mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    jobs = study_jobs(seeds, radii, ppo, not args.no_discount_check)
+    jobs = study_jobs(seeds, train_radii, ppo, not args.no_discount_check)
     recs = run_all(jobs, out, radii, budget, args.jobs)
     figures: dict[tuple[str, str], str] = {}
     aggregated: dict[str, Any] = {}

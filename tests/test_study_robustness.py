@@ -40,7 +40,8 @@ def _call(out: Path, *extra: str) -> tuple[subprocess.CompletedProcess[str], flo
 
 def test_the_jobs_and_their_keys() -> None:
     m = _module()
-    jobs = m.study_jobs({"cartpole": 2, "pendulum": 2}, (0.1, 0.2), ppo=True,
+    jobs = m.study_jobs({"cartpole": 2, "pendulum": 2},
+                        {"cartpole": [0.1, 0.2], "pendulum": [0.1, 0.2]}, ppo=True,
                         discount_check=True)
     keys = [j.key for j in jobs]
     assert keys[0].startswith("pendulum/")  # the slow family first
@@ -54,11 +55,16 @@ def test_the_jobs_and_their_keys() -> None:
         check.overrides(False)
     assert math.isclose(m.discount_check_gamma(0.05), 0.9405)
     assert [j.seed for j in jobs][:5] == [0] * 5  # seed by seed
-    fewer = m.study_jobs(m.parse_seeds("cartpole=2,pendulum=1", ["cartpole", "pendulum"]),
-                         (0.1,), ppo=False, discount_check=False)
+    envs = ["cartpole", "pendulum"]
+    fewer = m.study_jobs(m.parse_seeds("cartpole=2,pendulum=1", envs),
+                         m.parse_radii("pendulum=0.1,cartpole=0.1", envs), ppo=False,
+                         discount_check=False)
     assert sorted(j.key for j in fewer) == sorted([
         "pendulum/ac_s0", "pendulum/robust_ac_R0.1_s0", "cartpole/ac_s0",
         "cartpole/robust_ac_R0.1_s0", "cartpole/ac_s1", "cartpole/robust_ac_R0.1_s1"])
+    assert m.parse_radii("cartpole=0.05/0.2,pendulum=0.1", envs) == {
+        "cartpole": [0.05, 0.2], "pendulum": [0.1]}
+    assert m.parse_radii("0.1,0.2", envs) == {"cartpole": [0.1, 0.2], "pendulum": [0.1, 0.2]}
 
 
 def test_quick_study_runs_every_method_and_resumes(tmp_path: Path) -> None:
@@ -88,7 +94,8 @@ def test_quick_study_runs_every_method_and_resumes(tmp_path: Path) -> None:
 
 def test_bad_arguments_exit_2(tmp_path: Path) -> None:
     for extra in (("--envs", "hopper"), ("--radii", "0.1,2"), ("--seeds", "0"),
-                  ("--seeds", "hopper=3"), ("--seeds", "cartpole=x")):
+                  ("--seeds", "hopper=3"), ("--seeds", "cartpole=x"),
+                  ("--radii", "pendulum=0.1/1.5")):
         proc = subprocess.run([sys.executable, str(SCRIPT), "--out", str(tmp_path), *extra],
                               capture_output=True, text=True, timeout=120)
         assert proc.returncode == 2, (extra, proc.stderr)
