@@ -87,16 +87,15 @@ def test_cartpole_state_dict_round_trip(tmp_path: Path) -> None:
     assert payload["env_id"] == "CartPole-v1" and payload["spec"]["hidden"] == [64, 64]
 
 
-@pytest.mark.parametrize(("overrides", "dtype"), [(["env=cartpole"], torch.float32),
-                                                  (["env=pendulum", "algo=ac"], torch.float32),
-                                                  (["env=taxi"], torch.float64),
-                                                  (["env=cartpole", "model.dtype=float64"],
-                                                   torch.float64)],
-                         ids=["cartpole", "pendulum", "taxi", "cartpole-float64"])
-def test_the_networks_dtype_is_the_familys_and_survives_saving(
+@pytest.mark.parametrize(("overrides", "dtype"), [
+    (["env=cartpole"], torch.float64), (["env=taxi"], torch.float64),
+    (["env=pendulum", "algo=ac", "model.dtype=float32"], torch.float32),
+    (["env=cartpole", "model.dtype=float32"], torch.float32)],
+    ids=["cartpole", "taxi", "pendulum-float32", "cartpole-float32"])
+def test_the_networks_dtype_is_the_configs_and_survives_saving(
         tmp_path: Path, overrides: list[str], dtype: torch.dtype) -> None:
-    """``model.dtype`` (``env.net_dtype``): float32 on classic control, float64 on the
-    tabular envs (their exact oracles); a loaded policy keeps it and its actions."""
+    """``model.dtype`` (``env.net_dtype``, float64 by default on every env): the policy's
+    parameters have it, and a loaded policy keeps it."""
     run = _train(tmp_path, *overrides)
     payload = torch.load(run / "policy.pt", weights_only=False)
     assert all(v.dtype == dtype for v in payload["state_dict"].values()

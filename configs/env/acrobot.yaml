@@ -12,7 +12,7 @@ td_restart: 0.0       # whole episodes: no state table, so no uniform mu for exp
 value_scale: auto     # the critic in the units of the returns (r/(1-γ) is ~100 here; an MLP starts near 0)
 lr_schedule: linear   # the actor's step decays linearly to 0 over the budget (the final policy settles)
 policy_head_scale: 1.0  # the MLP policy's output layer at init (1: PyTorch's; 0.01: near-uniform, as SB3/CleanRL)
-net_dtype: float32     # the networks' dtype (float32: 2-5x faster on CPU; the env's physics stays float64)
+net_dtype: float64     # the networks' dtype (model.dtype=float32 is 2x faster per Pendulum iteration but collapsed CartPole robust_ac on 2 of 3 seeds: docs/results.md)
 actor_step: gradient  # Alg. 4's B + κD (the measured CartPole/Acrobot/Pendulum runs)
 actor_steps: 1        # optimiser steps per iteration on one sample
 td_explore: 0.0       # TD chains follow π (Alg. 3)
