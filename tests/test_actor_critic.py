@@ -224,3 +224,31 @@ def test_policy_head_scale_gives_a_near_uniform_initial_policy(garnet: TabularMD
     assert near < 0.02 * spread
     with pytest.raises(ConfigError):
         build("robust_ac", garnet, 0, *SMALL, "model.policy_head_scale=0")
+
+
+def test_value_scale_takes_the_robust_horizon_where_the_worst_outcome_is_termination() -> None:
+    """Rewards >= 0 and an env that can terminate (CartPole): V* = 0, the robust Q at R is the
+    nominal Q at γ(1-R), so the units are 1/(1-γ(1-R)); with negative rewards (Acrobot) or no
+    termination (Pendulum) they stay 1/(1-γ) at every R."""
+    from robust_ac.algos.actor_critic import set_value_scale
+    from robust_ac.critics import make_critic
+    from robust_ac.envs.classic import CLASSIC
+    from robust_ac.policies import make_policy
+
+    gamma, R = 0.99, 0.2
+    for env_id in ("CartPole-v1", "Acrobot-v1", "Pendulum-v1"):
+        shifts = []
+        for radius in (0.0, R):  # the same seed: the same rewards
+            env = CLASSIC[env_id](gamma, generator=torch.Generator().manual_seed(0))
+            box = ([-2.0], [2.0]) if env_id == "Pendulum-v1" else None
+            n_actions = 1 if box else int(env.action_space.n)
+            torch.manual_seed(0)
+            policy = make_policy("mlp", env.obs_dim, n_actions, (8,), index_input=False,
+                                 box=box)
+            critic = make_critic("mlp", env.obs_dim, n_actions, (8,), index_input=False,
+                                 continuous=box is not None)
+            shifts.append(set_value_scale(critic, env, policy, env.reset(256), R=radius))
+        (shift0, scale0), (shift, scale) = shifts
+        ratio = (1 - gamma) / (1 - gamma * (1 - R)) if env_id == "CartPole-v1" else 1.0
+        assert math.isclose(shift, shift0 * ratio, rel_tol=1e-9), env_id
+        assert math.isclose(scale, scale0 * ratio, rel_tol=1e-9), env_id

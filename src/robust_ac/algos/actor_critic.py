@@ -118,12 +118,15 @@ VALUE_SCALE_STEPS = 32  # transitions per TD chain that set the critic's units (
 
 
 def set_value_scale(critic: Critic, env: BatchedEnv, policy: Policy, states: Tensor,
-                    steps: int = VALUE_SCALE_STEPS) -> tuple[float, float]:
+                    steps: int = VALUE_SCALE_STEPS, R: float = 0.0) -> tuple[float, float]:
     """Put a network critic in the units of the returns: ``Q = m/(1-γ) + s/(1-γ) MLP``,
     ``m`` and ``s`` the mean and root mean square of the rewards of ``steps`` transitions
     of the initial policy from ``states`` (a Q table starts at ``m/(1-γ)``). The fitted
     ``Q^π`` is unchanged; what changes is how far one optimiser step moves it (values of
     order ``r/(1-γ)`` from an MLP initialised near 0 otherwise take hundreds of steps).
+    Where the env can terminate and those rewards are all ``>= 0`` (CartPole), nature's
+    worst outcome is ⊥ (V* = 0), the robust Q at radius ``R`` is the nominal Q at discount
+    γ(1-R) (DESIGN.md §5), and the horizon ``1/(1-γ)`` becomes ``1/(1-γ(1-R))``.
     Returns ``(shift, scale)``."""
     frozen = FrozenPolicy(policy, env)
     rewards = []
@@ -135,7 +138,10 @@ def set_value_scale(critic: Critic, env: BatchedEnv, policy: Policy, states: Ten
             s = step.next_states
     r = torch.cat(rewards)
     mean, rms = float(r.mean()), float(r.square().mean().sqrt())
-    horizon = 1.0 / (1.0 - env.gamma)
+    discount = env.gamma
+    if R > 0.0 and env.can_terminate and float(r.min()) >= 0.0:
+        discount = env.gamma * (1.0 - R)
+    horizon = 1.0 / (1.0 - discount)
     shift, scale = mean * horizon, max(rms, 1e-8) * horizon
     output = getattr(critic, "output", None)
     if output is not None:
@@ -175,7 +181,7 @@ class ActorCriticLearner:
                            explore=float(cfg.td_explore), replay=int(cfg.td_replay),
                            target_tau=float(cfg.td_target_tau), n_step=int(cfg.td_n_step))
         if cfg.value_scale == "auto":
-            set_value_scale(critic, env, policy, self.td.states)
+            set_value_scale(critic, env, policy, self.td.states, R=self.R)
         self.actor_lr, self.critic_lr = float(actor_lr), float(critic_lr)
         self.optimizer = make_optimizer(cfg.optimizer, policy.parameters(), actor_lr)
         self.fitted: dict[str, Tensor] = {}  # the last iteration's π_t and Q_t (tabular)
