@@ -210,11 +210,10 @@ def _compose(overrides: list[str]) -> Any:
 
 
 def train_ours(job: Job, run_dir: Path, quick: bool) -> dict[str, Any]:
-    """``train.py`` with the job's overrides into ``run_dir``: its summary, plus env steps."""
+    """``train.py`` with the job's overrides into ``run_dir``: its summary."""
     from robust_ac.trainer import train
 
-    summary = dict(train(_compose(job.overrides(quick)), run_dir))
-    return summary
+    return dict(train(_compose(job.overrides(quick)), run_dir))
 
 
 def export_sb3_policy(model: Any, env_id: str) -> Any:
