@@ -106,6 +106,18 @@ def run_ours(env_id: str, overrides: list[str], R: float, target: float, cap_s: 
     return race
 
 
+def ppo_hyperparams(env_id: str) -> tuple[int, int, dict[str, Any]]:
+    """RL Zoo's PPO settings for ``env_id``: ``(n_envs, n_timesteps, PPO kwargs)``, its
+    ``lin_<v>`` schedules as functions of SB3's remaining progress."""
+    hp = dict(RL_ZOO_PPO[env_id])
+    n_envs, n_timesteps = int(hp.pop("n_envs")), int(hp.pop("n_timesteps"))
+    for key in ("learning_rate", "clip_range"):
+        if isinstance(hp.get(key), tuple):
+            v0 = hp[key][1]
+            hp[key] = lambda progress, v0=v0: progress * v0  # RL Zoo's lin_<v0>
+    return n_envs, n_timesteps, hp
+
+
 def run_ppo(env_id: str, target: float, cap_s: float, eval_every_steps: int, episodes: int,
             seed: int) -> Race:
     """SB3 PPO with RL Zoo's hyperparameters; evaluated from a callback (time excluded)."""
@@ -113,12 +125,7 @@ def run_ppo(env_id: str, target: float, cap_s: float, eval_every_steps: int, epi
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.env_util import make_vec_env
 
-    hp = dict(RL_ZOO_PPO[env_id])
-    n_envs, n_timesteps = int(hp.pop("n_envs")), int(hp.pop("n_timesteps"))
-    for key in ("learning_rate", "clip_range"):
-        if isinstance(hp.get(key), tuple):
-            v0 = hp[key][1]
-            hp[key] = lambda progress, v0=v0: progress * v0  # RL Zoo's lin_<v0>
+    n_envs, n_timesteps, hp = ppo_hyperparams(env_id)
     race = Race(f"SB3 PPO (RL Zoo {env_id}, {n_envs} envs)")
     vec = make_vec_env(env_id, n_envs=n_envs, seed=seed)
     model = PPO("MlpPolicy", vec, seed=seed, device="cpu", verbose=0, **hp)

@@ -209,13 +209,6 @@ def _compose(overrides: list[str]) -> Any:
         return compose("config", overrides=overrides)
 
 
-def train_ours(job: Job, run_dir: Path, quick: bool) -> dict[str, Any]:
-    """``train.py`` with the job's overrides into ``run_dir``: its summary."""
-    from robust_ac.trainer import train
-
-    return dict(train(_compose(job.overrides(quick)), run_dir))
-
-
 def export_sb3_policy(model: Any, env_id: str) -> Any:
     """SB3's ``MlpPolicy`` actor as this project's policy (``robust_ac.policies``): the same
     tanh MLP and action head, so its greedy action (arg-max logit; a Gaussian's mean, clipped
@@ -264,13 +257,10 @@ def train_ppo(job: Job, run_dir: Path, quick: bool) -> dict[str, Any]:
     from robust_ac.trainer import SUMMARY
 
     env_id = ENVS[job.env][0]
-    hp = dict(_script("bench_classic_vs_sb3").RL_ZOO_PPO[env_id])
-    zoo = {k: (f"lin_{v[1]}" if isinstance(v, tuple) else v) for k, v in hp.items()}
-    n_envs, n_timesteps = int(hp.pop("n_envs")), int(hp.pop("n_timesteps"))
-    for key in ("learning_rate", "clip_range"):
-        if isinstance(hp.get(key), tuple):
-            v0 = hp[key][1]
-            hp[key] = lambda progress, v0=v0: progress * v0  # RL Zoo's lin_<v0>
+    bench = _script("bench_classic_vs_sb3")
+    zoo = {k: (f"lin_{v[1]}" if isinstance(v, tuple) else v)
+           for k, v in bench.RL_ZOO_PPO[env_id].items()}
+    n_envs, n_timesteps, hp = bench.ppo_hyperparams(env_id)
     if quick:
         n_timesteps = n_envs * int(hp["n_steps"])
     torch.set_num_threads(1)
@@ -308,13 +298,14 @@ def train_job(job: Job, out: Path, quick: bool) -> tuple[dict[str, Any], bool]:
     """Train ``job`` (or read its finished ``summary.json``): the summary, whether cached."""
     from robust_ac.trainer import SUMMARY
 
+    if job.method != "ppo":  # train.py's config: the classic study's runner (same layout)
+        summary, cached = _script("study_classic").train_job(job, out, quick)
+        return dict(summary), cached
     run_dir = out / "runs" / job.key
     if (run_dir / SUMMARY).exists():
         return json.loads((run_dir / SUMMARY).read_text()), True
     shutil.rmtree(run_dir, ignore_errors=True)  # an interrupted run starts again
-    if job.method == "ppo":
-        return train_ppo(job, run_dir, quick), False
-    return train_ours(job, run_dir, quick), False
+    return train_ppo(job, run_dir, quick), False
 
 
 # ---------------------------------------------------------------------------- evaluation
