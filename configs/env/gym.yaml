@@ -15,11 +15,11 @@ value_scale: auto     # the critic in the units of the returns (r/(1-γ) is ~100
 lr_schedule: linear   # the actor's step decays linearly to 0 over the budget (the final policy settles)
 policy_head_scale: 1.0  # the MLP policy's output layer at init (1: PyTorch's; 0.01: near-uniform, as SB3/CleanRL)
 net_dtype: float64     # the networks' dtype (model.dtype=float32 is 2x faster per Pendulum iteration but collapsed CartPole robust_ac on 2 of 3 seeds: docs/results.md)
-actor_step: gradient  # Alg. 4's B + κD (the measured CartPole/Acrobot/Pendulum runs)
-actor_steps: 1        # optimiser steps per iteration on one sample
+actor_step: clipped   # Alg. 4's likelihood-ratio B + κD with PPO's clipped ratio (the Pendulum family's; adopted for the
+actor_steps: 10       # discrete family after Acrobot seed 1 never reached the goal with Alg. 4's gradient step: docs/results.md)
 td_explore: 0.0       # TD chains follow π (Alg. 3)
 td_replay: 0          # TD updates fit the chains' newest transitions (Alg. 3)
-vine_horizon: 0       # the actor step reads the critic's Q (Alg. 4)
+vine_horizon: 50      # the clipped step's draws scored by 50-step rollouts with shared noise (TRPO's vine), not the critic's Q
 critic_lr_schedule: constant  # the critic's constant step
 ac_iterations: 500    # the actor-critic budget (the measured classic-control runs)
 observation: index    # tabular envs only: index | features
