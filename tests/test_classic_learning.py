@@ -3,33 +3,26 @@ gymnasium's own CartPole-v1 well with its saved policy."""
 
 from __future__ import annotations
 
+import importlib.util
 from pathlib import Path
 
-import gymnasium as gym
 import numpy as np
 import pytest
 from hydra import compose, initialize_config_dir
 
-from robust_ac import load_policy
 from robust_ac.cli import CONFIG_DIR
 from robust_ac.trainer import train
 
+EVAL_GYM = Path(__file__).resolve().parents[1] / "scripts" / "eval_gym.py"
 
-def gym_returns(run_dir: Path, episodes: int, seed: int = 10_000) -> list[float]:
-    """Undiscounted greedy returns on gymnasium's own env (``scripts/eval_gym.py``)."""
-    policy = load_policy(run_dir)
-    env = gym.make(policy.env_id)
-    returns = []
-    for k in range(episodes):
-        obs, _ = env.reset(seed=seed + k)
-        total, done = 0.0, False
-        while not done:
-            action, _ = policy.predict(obs, deterministic=True)
-            obs, reward, terminated, truncated, _ = env.step(action)
-            total, done = total + float(reward), terminated or truncated
-        returns.append(total)
-    env.close()
-    return returns
+
+def gym_returns(run_dir: Path, episodes: int) -> list[float]:
+    """Greedy returns on gymnasium's own env, by ``scripts/eval_gym.py``."""
+    spec = importlib.util.spec_from_file_location("eval_gym", EVAL_GYM)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.episode_returns(run_dir, episodes, seed=10_000)
 
 
 @pytest.mark.slow
