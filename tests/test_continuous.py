@@ -16,7 +16,7 @@ from robust_ac.actions import FrozenPolicy, state_values
 from robust_ac.critics import ContinuousCritic
 from robust_ac.envs import BatchedSimulator, Transition
 from robust_ac.policies import GaussianPolicy, SoftmaxPolicy, make_policy
-from robust_ac.sampler import sample_robust_gradient
+from robust_ac.sampler import _clipped_surrogate, policy_entropy, sample_robust_gradient
 
 
 class OneStep:
@@ -237,3 +237,47 @@ def test_clipped_repeats_stay_in_the_trust_region() -> None:
         moves[clip] = b - float(policy.net[0].bias)
     assert moves[0.0] == pytest.approx(0.3, abs=0.05)  # the plain repeats reach b = 0
     assert 0.01 < moves[0.2] < 0.15, moves  # towards it, inside the trust region
+
+
+def test_policy_entropy_is_the_distributions_entropy() -> None:
+    """``policy_entropy``: the Categorical's ``-Σ π log π`` and the Gaussian's
+    ``Σ_d (log σ_d + ½ log 2πe)``, as torch.distributions computes them."""
+    obs = torch.randn(7, 3, generator=torch.Generator().manual_seed(2), dtype=torch.float64)
+    discrete = make_policy("mlp", 3, 4, hidden=(5,), index_input=False)
+    torch.testing.assert_close(policy_entropy(discrete, obs),
+                               torch.distributions.Categorical(discrete.probs(obs)).entropy())
+    gaussian = GaussianPolicy(3, 2, hidden=(5,), index_input=False)
+    with torch.no_grad():
+        gaussian.log_std.copy_(torch.tensor([-0.7, 0.4]))
+    normal = torch.distributions.Normal(gaussian.mean(obs), gaussian.log_std.exp())
+    torch.testing.assert_close(policy_entropy(gaussian, obs), normal.entropy().sum(-1))
+
+
+def test_entropy_bonus_adds_beta_times_the_entropy_to_the_clipped_surrogate() -> None:
+    """``ent_coef = β``: on the same draws, the clipped surrogate gains exactly ``β H`` per
+    end (discrete), and on the one-step Gaussian problem the gradient gains exactly ``β``
+    in log σ and nothing in the mean's parameters (``∂H/∂ log σ = 1``)."""
+    policy = make_policy("mlp", 3, 4, hidden=(5,), index_input=False)
+    obs = torch.randn(6, 3, generator=torch.Generator().manual_seed(1), dtype=torch.float64)
+    values = torch.randn(6, 4, generator=torch.Generator().manual_seed(3), dtype=torch.float64)
+
+    def surrogate(beta: float) -> Tensor:
+        return _clipped_surrogate(policy, lambda s: values[s], torch.arange(6), obs,
+                                  torch.Generator().manual_seed(5), 0.2, ent_coef=beta)()
+    torch.testing.assert_close(surrogate(0.3) - surrogate(0.0),
+                               0.3 * policy_entropy(policy, obs))
+    grads = []
+    for beta in (0.0, 0.05):
+        gaussian, _ = linear_gaussian()
+        env = OneStep(3)
+        dummy = (OneStep(0).reset(2), torch.zeros(2, dtype=torch.float64))
+        sample = sample_robust_gradient(gaussian, q_quadratic, env, 0.0, 0.0, math.inf, 500,
+                                        env.generator, worst=dummy, clip=0.2, ent_coef=beta)
+        grads.append(torch.cat([g.reshape(-1) for g in sample.grads]))
+    expected = torch.cat([torch.full_like(p, 0.05 if name == "log_std" else 0.0).reshape(-1)
+                          for name, p in gaussian.named_parameters()])
+    assert float(expected.sum()) == pytest.approx(0.05)
+    torch.testing.assert_close(grads[1] - grads[0], expected)
+    with pytest.raises(ValueError, match="entropy bonus"):
+        sample_robust_gradient(gaussian, q_quadratic, OneStep(3), 0.0, 0.0, math.inf, 4,
+                               env.generator, worst=dummy, ent_coef=0.05)

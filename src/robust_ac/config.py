@@ -299,6 +299,7 @@ class ActorCriticConfig(AlgoConfig):
     mirror_eta: float = MISSING  # actor_step=mirror: the mirror-descent step η of its target
     clip_range: float = MISSING  # actor_step=clipped: PPO's ε (the ratio's trust region)
     vine_horizon: int = MISSING  # H > 0: the clipped step's draws scored by H-step rollouts
+    ent_coef: float = MISSING  # actor_step=clipped: PPO's entropy bonus β (0: none)
     td_explore: float = MISSING  # chance a TD chain's action is uniform instead of π's (0: Alg. 3)
     td_replay: int = MISSING  # replay buffer of the last N TD transitions (0: Alg. 3, no replay)
     td_target_tau: float = MISSING  # Polyak rate of the TD targets' critic copy (1: Alg. 3, none)
@@ -323,6 +324,8 @@ class ActorCriticConfig(AlgoConfig):
               self.clip_range, "a number in (0, 1)")
         check(isinstance(self.vine_horizon, int) and self.vine_horizon >= 0,
               "algo.vine_horizon", self.vine_horizon, "an integer >= 0")
+        check(_number(self.ent_coef) and self.ent_coef >= 0.0, "algo.ent_coef",
+              self.ent_coef, "a number >= 0")
         check_positive("algo.actor_steps", self.actor_steps)
         check_choice("algo.value_scale", self.value_scale, ("fixed", "auto"))
         check_choice("algo.lr_schedule", self.lr_schedule, ("constant", "linear"))

@@ -109,7 +109,7 @@ def sample_robust_gradient(policy: Policy, Q: Tensor | QFunction, env: BatchedEn
                            likelihood_ratio: bool | None = None,
                            natural: bool = False, pathwise: bool = False,
                            mirror: float = 0.0, clip: float = 0.0,
-                           vine: int = 0) -> GradientSample:
+                           vine: int = 0, ent_coef: float = 0.0) -> GradientSample:
     """Estimate ``∇J_μ`` from ``pairs`` trajectory pairs (paper Alg. 4 lines 5-15; Alg. 6).
 
     ``Q`` is the critic, treated as a constant: its (n, A) table on a tabular env, a
@@ -131,8 +131,13 @@ def sample_robust_gradient(policy: Policy, Q: Tensor | QFunction, env: BatchedEn
     at the policy's parameters, and a trust region for further steps on the same sample.
     ``vine = H > 0`` (with ``clip``) scores the drawn actions by ``H``-step rollouts from the
     ends instead of the critic (``vine_q``; the critic bootstraps their last state).
+    ``ent_coef = β > 0`` (with ``clip``) adds PPO's entropy bonus ``β H(π_θ(.|S_T))`` to
+    each end's clipped surrogate (Schulman et al. 2017, eq. 9), in the units of its
+    normalised advantages.
     """
     sigma = check_sigma(sigma)
+    if ent_coef > 0 and clip <= 0:
+        raise ValueError("ent_coef > 0 is the clipped step's entropy bonus: set clip > 0")
     if can_terminate is None:
         can_terminate = env.can_terminate
     if frozen is None:
@@ -174,7 +179,7 @@ def sample_robust_gradient(policy: Policy, Q: Tensor | QFunction, env: BatchedEn
                           generator)
     surrogate_of = _surrogate(policy, q_of, frozen, end, obs_end, generator, natural=natural,
                               pathwise=pathwise, likelihood_ratio=likelihood_ratio,
-                              mirror=mirror, clip=clip, score=score)
+                              mirror=mirror, clip=clip, score=score, ent_coef=ent_coef)
 
     def terms() -> tuple[list[Tensor], list[Tensor], list[Tensor]]:
         surrogate = surrogate_of()
@@ -195,14 +200,15 @@ def _surrogate(policy: Policy, q_of: Callable[..., Tensor], frozen: FrozenPolicy
                end: Tensor, obs_end: Tensor, generator: torch.Generator, *, natural: bool,
                pathwise: bool, likelihood_ratio: bool,
                mirror: float, clip: float = 0.0,
-               score: Callable[[Tensor, Tensor], Tensor] | None = None
-               ) -> Callable[[], Tensor]:
+               score: Callable[[Tensor, Tensor], Tensor] | None = None,
+               ent_coef: float = 0.0) -> Callable[[], Tensor]:
     """The per-trajectory surrogate at the ends ``S_T`` for the policy's current parameters
     (ALGO LOGIC): ``Σ_a π(a|S_T) Q(S_T, a)`` (discrete, Alg. 4), its likelihood-ratio form
     (continuous, docs/method.md §5), its clipped-ratio, pathwise, natural-gradient or
     mirror-descent form. The critic at the ends is read once, for every step on this sample."""
     if clip > 0:
-        return _clipped_surrogate(policy, q_of, end, obs_end, generator, clip, score=score)
+        return _clipped_surrogate(policy, q_of, end, obs_end, generator, clip, score=score,
+                                  ent_coef=ent_coef)
     if pathwise:
         return lambda: _pathwise_surrogate(policy, q_of, end, obs_end, generator)
     if likelihood_ratio and not (natural or mirror > 0):
@@ -297,8 +303,8 @@ def _likelihood_ratio_surrogate(policy: Policy, q_of: Callable[..., Tensor], sta
 def _clipped_surrogate(policy: Policy, q_of: Callable[..., Tensor], states: Tensor,
                        obs: Tensor, generator: torch.Generator, clip: float,
                        samples: int = LR_SAMPLES,
-                       score: Callable[[Tensor, Tensor], Tensor] | None = None
-                       ) -> Callable[[], Tensor]:
+                       score: Callable[[Tensor, Tensor], Tensor] | None = None,
+                       ent_coef: float = 0.0) -> Callable[[], Tensor]:
     """PPO's clipped form of the likelihood-ratio surrogate (Schulman et al. 2017, eq. 7):
     ``K`` actions ``A_k ~ π_t(.|S)`` are drawn once, with advantages
     ``Â_k = (Q(S, A_k) - b_k(S)) / std(Q - b)`` (``b_k`` the leave-one-out baseline, the std
@@ -309,7 +315,8 @@ def _clipped_surrogate(policy: Policy, q_of: Callable[..., Tensor], states: Tens
     estimator's (``r_k = 1``; the clip is inactive); further steps on the same draws stop
     moving a draw's probability once its ratio leaves ``[1-ε, 1+ε]`` (the trust region
     that lets one sample carry many steps). ``score(states, executed (K, B, ...)) -> (K, B)``,
-    if given, replaces the critic's ``Q(S, A_k)`` (``vine_q``)."""
+    if given, replaces the critic's ``Q(S, A_k)`` (``vine_q``). ``ent_coef = β`` adds
+    ``β H(π_θ(.|S))`` (PPO's entropy bonus; ``policy_entropy``)."""
     with torch.no_grad():
         if policy.continuous:
             assert isinstance(policy, GaussianPolicy)
@@ -336,8 +343,22 @@ def _clipped_surrogate(policy: Policy, q_of: Callable[..., Tensor], states: Tens
 
     def surrogate() -> Tensor:
         ratio = torch.exp(log_prob() - old)
-        return torch.minimum(ratio * adv, ratio.clamp(1.0 - clip, 1.0 + clip) * adv).mean(0)
+        clipped = torch.minimum(ratio * adv, ratio.clamp(1.0 - clip, 1.0 + clip) * adv).mean(0)
+        if ent_coef > 0:
+            clipped = clipped + ent_coef * policy_entropy(policy, obs)
+        return clipped
     return surrogate
+
+
+def policy_entropy(policy: Policy, obs: Tensor) -> Tensor:
+    """``H(π_θ(.|s))`` (B,) with gradient: ``-Σ_a π log π`` (discrete), or the Gaussian's
+    ``Σ_d (log σ_d + ½ log 2πe)`` before the clip to the Box (continuous)."""
+    if policy.continuous:
+        assert isinstance(policy, GaussianPolicy)
+        log_std = policy.log_std.expand(obs.shape[0], -1)
+        return (log_std + 0.5 * math.log(2 * math.pi * math.e)).sum(-1)
+    p = policy.probs(obs)
+    return -(p * torch.log(p.clamp(min=1e-300))).sum(-1)
 
 
 def vine_q(env: BatchedEnv, frozen: FrozenPolicy, q_of: Callable[..., Tensor],

@@ -168,6 +168,9 @@ class ActorCriticLearner:
                                             ("pathwise", False)):
             raise ValueError(f"actor_step={cfg.actor_step} needs "
                              f"{'discrete' if continuous else 'continuous'} actions")
+        if float(cfg.ent_coef) > 0 and cfg.actor_step != "clipped":
+            raise ValueError("ent_coef > 0 is the clipped step's entropy bonus; "
+                             f"actor_step is {cfg.actor_step}")
         if int(cfg.vine_horizon) > 0 and cfg.actor_step != "clipped":
             raise ValueError("vine_horizon > 0 scores the draws of actor_step=clipped; "
                              f"actor_step is {cfg.actor_step}")
@@ -244,7 +247,8 @@ class ActorCriticLearner:
                                         if self.cfg.actor_step == "mirror" else 0.0,
                                         clip=float(self.cfg.clip_range)
                                         if self.cfg.actor_step == "clipped" else 0.0,
-                                        vine=int(self.cfg.vine_horizon))
+                                        vine=int(self.cfg.vine_horizon),
+                                        ent_coef=float(self.cfg.ent_coef))
         ascent_step(self.policy, self.optimizer, sample.grads)
         for _ in range(int(self.cfg.actor_steps) - 1):  # further steps on the same ends
             assert sample.again is not None
