@@ -252,3 +252,19 @@ def test_value_scale_takes_the_robust_horizon_where_the_worst_outcome_is_termina
         ratio = (1 - gamma) / (1 - gamma * (1 - R)) if env_id == "CartPole-v1" else 1.0
         assert math.isclose(shift, shift0 * ratio, rel_tol=1e-9), env_id
         assert math.isclose(scale, scale0 * ratio, rel_tol=1e-9), env_id
+
+
+def test_gym_box_takes_the_continuous_familys_values() -> None:
+    """``env=gym_box`` is ``env=gym`` with pendulum.yaml's actor-critic values (the
+    continuous family's), and ``env=gym`` keeps the discrete family's (cartpole.yaml's)."""
+    box = compose_cfg("env=gym_box", "env.name=Pendulum-v1").env
+    gym_env = compose_cfg("env=gym", "env.name=CartPole-v1").env
+    pendulum, cartpole = compose_cfg("env=pendulum").env, compose_cfg("env=cartpole").env
+    for family, env in ((pendulum, box), (cartpole, gym_env)):
+        for key in ("gamma", "policy_hidden", "critic_hidden", "actor_lr", "critic_lr",
+                    "pairs", "critic_steps", "td_restart", "value_scale", "lr_schedule",
+                    "policy_head_scale", "net_dtype", "actor_step", "actor_steps",
+                    "td_explore", "td_replay", "vine_horizon", "critic_lr_schedule",
+                    "ac_iterations"):
+            assert env[key] == family[key], (key, env[key], family[key])
+    assert box.kind == gym_env.kind == "gym"
