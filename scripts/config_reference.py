@@ -40,7 +40,7 @@ and range checks. Override any key on the command line:
 ```bash
 python train.py env=garnet algo=rpg R=0.2 algo.lr=0.05 seed=3
 python train.py env=cartpole R=0.05                         # classic control, batched
-python train.py env=gym_box env.name=Pendulum-v1 algo=ac     # any gymnasium id with Box actions (slow path)
+python train.py env=gym_box env.name=Pendulum-v1 algo=ac     # a Box-action gymnasium id
 python train.py -m algo=robust_ac,ac R=0.1,0.2 seed=0,1,2    # a sweep (multirun)
 python train.py resume=outputs/<run dir>
 python train.py env=taxi algo=rpg --cfg job                  # print what would run

@@ -264,7 +264,7 @@ def test_gym_box_takes_the_continuous_familys_values() -> None:
         for key in ("gamma", "policy_hidden", "critic_hidden", "actor_lr", "critic_lr",
                     "pairs", "critic_steps", "td_restart", "value_scale", "lr_schedule",
                     "policy_head_scale", "net_dtype", "actor_step", "actor_steps",
-                    "td_explore", "td_replay", "vine_horizon", "critic_lr_schedule",
+                    "td_explore", "td_replay", "vine_horizon", "ent_coef", "critic_lr_schedule",
                     "ac_iterations"):
             assert env[key] == family[key], (key, env[key], family[key])
     assert box.kind == gym_env.kind == "gym"

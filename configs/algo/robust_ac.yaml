@@ -25,7 +25,7 @@ value_scale: ${env.value_scale}  # fixed: Q = MLP (the paper) | auto: Q = m/(1-�
 actor_step: ${env.actor_step}  # the env family's; gradient: Alg. 4's B + κD (likelihood-ratio form for continuous actions) | natural: its softmax natural-gradient form (discrete) | mirror: fit π to rpg's scale-free mirror-descent step at the same states (discrete) | pathwise: reparameterised through Q(s, a) (continuous) | clipped: the likelihood-ratio form with PPO's clipped ratio (any actions)
 vine_horizon: ${env.vine_horizon}  # the env family's; H > 0 (actor_step=clipped): score each drawn action by an H-step rollout from the end state (shared noise; the critic's V at step H) instead of the critic's Q; 0: the critic (Alg. 4)
 clip_range: 0.2       # actor_step=clipped: PPO's ε, the ratio's trust region for the actor_steps on one sample
-ent_coef: 0.0         # actor_step=clipped: PPO's entropy bonus β H(π(.|S)) per end, in the normalised advantages' units (0: none, Alg. 4)
+ent_coef: ${env.ent_coef}  # the env family's; actor_step=clipped: PPO's entropy bonus β H(π(.|S)) per end, in the normalised advantages' units (0: none, Alg. 4)
 mirror_eta: 1.0       # actor_step=mirror: the step η of the target π ∝ π_t exp(η Â) (rpg's eta)
 td_replay: ${env.td_replay}  # the env family's; N > 0: each TD update fits a batch drawn from the last N transitions (experience replay; Q^π still the fixed point); 0: Alg. 3
 td_target_tau: 1.0    # < 1: the TD targets use a copy of the critic that follows it by Polyak averaging at this rate (DQN/SAC's target network); 1: Alg. 3

@@ -18,6 +18,7 @@ actor_steps: 10       # discrete family after Acrobot seed 1 never reached the g
 td_explore: 0.0       # TD chains follow π (Alg. 3)
 td_replay: 0          # TD updates fit the chains' newest transitions (Alg. 3)
 vine_horizon: 50      # the clipped step's draws scored by 50-step rollouts with shared noise (TRPO's vine), not the critic's Q
+ent_coef: 0.01        # PPO's entropy bonus for the clipped step (CleanRL's discrete-action PPO default; it kept Acrobot R=0.1 from collapsing to a deterministic policy: docs/results.md)
 critic_lr_schedule: constant  # the critic's constant step
 ac_iterations: 500    # the actor-critic budget (the measured classic-control runs)
 max_episode_steps: null   # null: gymnasium's time limit (truncation, which bootstraps)

@@ -18,6 +18,7 @@ actor_steps: 10       # optimiser steps per iteration on one sample (PPO's 10 ep
 td_explore: 0.0       # TD chains follow π (Alg. 3)
 td_replay: 100000     # TD updates fit batches from the last 1e5 transitions (experience replay)
 vine_horizon: 50      # the clipped step's draws scored by 50-step rollouts with shared noise (TRPO's vine), not the critic's Q
+ent_coef: 0.0         # no entropy bonus (CleanRL's continuous-action PPO default)
 critic_lr_schedule: constant  # the critic's constant step
 ac_iterations: 500    # the actor-critic budget (the measured classic-control runs)
 max_episode_steps: null   # null: gymnasium's time limit (truncation, which bootstraps)

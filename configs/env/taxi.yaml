@@ -18,6 +18,7 @@ actor_steps: 3        # optimiser steps per iteration towards the mirror target 
 td_explore: 0.2       # TD chains take a uniform action w.p. 0.2, so Q is fitted at every action the mirror step reads
 td_replay: 0          # TD updates fit the chains' newest transitions (Alg. 3)
 vine_horizon: 0       # the actor step reads the critic's Q (Alg. 4)
+ent_coef: 0.0         # no entropy bonus (the mirror step does not take one)
 critic_lr_schedule: linear  # the critic's step decays to 0 over the budget (Adam's TD noise floor)
 ac_iterations: 500    # the actor-critic budget (1000 lifted the tabular study's worst runs but was not re-measured on the whole study: docs/results.md)
 observation: index    # index: the state (one-hot in the networks) | features: the env's own

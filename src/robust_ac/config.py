@@ -82,6 +82,7 @@ class EnvConfig:
     td_explore: float = MISSING  # chance a TD chain's action is uniform (0: Alg. 3)
     td_replay: int = MISSING  # replay buffer of the last N TD transitions (0: none)
     vine_horizon: int = MISSING  # H > 0: the clipped step's draws scored by H-step rollouts
+    ent_coef: float = MISSING  # the clipped step's entropy bonus β for this family (0: none)
     critic_lr_schedule: str = MISSING  # the critic step over the budget (constant | linear)
     ac_iterations: int = MISSING  # the actor-critic methods' default budget for this family
 
@@ -97,6 +98,8 @@ class EnvConfig:
               self.td_replay, "an integer >= 0")
         check(isinstance(self.vine_horizon, int) and self.vine_horizon >= 0,
               "env.vine_horizon", self.vine_horizon, "an integer >= 0")
+        check(_number(self.ent_coef) and self.ent_coef >= 0.0, "env.ent_coef",
+              self.ent_coef, "a number >= 0")
         check_choice("env.critic_lr_schedule", self.critic_lr_schedule, ("constant", "linear"))
         check_choice("env.net_dtype", self.net_dtype, NET_DTYPES)
         check_choice("env.value_scale", self.value_scale, ("fixed", "auto"))
