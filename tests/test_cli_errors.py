@@ -117,7 +117,7 @@ def test_every_algo_file_is_valid(algo: str) -> None:
     validate(compose_cfg(f"algo={algo}"))
 
 
-@pytest.mark.parametrize("env", [e for e in _group_files("env") if e != "gym"])
+@pytest.mark.parametrize("env", [e for e in _group_files("env") if e not in ("gym", "gym_box")])
 @pytest.mark.parametrize("model", _group_files("model"))
 def test_every_env_and_model_file_is_valid(env: str, model: str) -> None:
     validate(compose_cfg("algo=rpg", f"env={env}", f"model={model}"))

@@ -37,7 +37,8 @@ def test_every_config_composes_against_its_schema(group: str) -> None:
     schema = {"env": EnvConfig, "algo": AlgoConfig, "model": ModelConfig}[group]
     assert options(group), f"no configs in configs/{group}"
     for name in options(group):
-        extra = ["env.name=CartPole-v1"] if (group, name) == ("env", "gym") else []
+        extra = {("env", "gym"): ["env.name=CartPole-v1"],
+                 ("env", "gym_box"): ["env.name=Pendulum-v1"]}.get((group, name), [])
         cfg = validate(compose_cfg(f"{group}={name}", *extra))
         node = OmegaConf.to_object(cfg[group])
         assert isinstance(node, schema), (group, name, type(node))
