@@ -332,32 +332,38 @@ def _clipped_surrogate(policy: Policy, q_of: Callable[..., Tensor], states: Tens
         adv = q - (q.sum(0, keepdim=True) - q) / (k - 1)
         adv = adv / adv.std().clamp_min(1e-12)
 
-    def log_prob() -> Tensor:
+    def log_prob(probs: Tensor | None) -> Tensor:
         if policy.continuous:
             assert isinstance(policy, GaussianPolicy)
             return policy.log_prob(obs, actions)
-        return torch.log(policy.probs(obs).gather(1, actions.T).T.clamp(min=1e-300))
+        assert probs is not None
+        return torch.log(probs.gather(1, actions.T).T.clamp(min=1e-300))
+
+    def current_probs() -> Tensor | None:  # one forward pass per step (discrete)
+        return None if policy.continuous else policy.probs(obs)
 
     with torch.no_grad():
-        old = log_prob()
+        old = log_prob(current_probs())
 
     def surrogate() -> Tensor:
-        ratio = torch.exp(log_prob() - old)
+        probs = current_probs()
+        ratio = torch.exp(log_prob(probs) - old)
         clipped = torch.minimum(ratio * adv, ratio.clamp(1.0 - clip, 1.0 + clip) * adv).mean(0)
         if ent_coef > 0:
-            clipped = clipped + ent_coef * policy_entropy(policy, obs)
+            clipped = clipped + ent_coef * policy_entropy(policy, obs, probs)
         return clipped
     return surrogate
 
 
-def policy_entropy(policy: Policy, obs: Tensor) -> Tensor:
-    """``H(π_θ(.|s))`` (B,) with gradient: ``-Σ_a π log π`` (discrete), or the Gaussian's
-    ``Σ_d (log σ_d + ½ log 2πe)`` before the clip to the Box (continuous)."""
+def policy_entropy(policy: Policy, obs: Tensor, probs: Tensor | None = None) -> Tensor:
+    """``H(π_θ(.|s))`` (B,) with gradient: ``-Σ_a π log π`` (discrete; ``probs``, if given,
+    are ``π_θ(.|obs)`` already computed), or the Gaussian's ``Σ_d (log σ_d + ½ log 2πe)``
+    before the clip to the Box (continuous)."""
     if policy.continuous:
         assert isinstance(policy, GaussianPolicy)
         log_std = policy.log_std.expand(obs.shape[0], -1)
         return (log_std + 0.5 * math.log(2 * math.pi * math.e)).sum(-1)
-    p = policy.probs(obs)
+    p = policy.probs(obs) if probs is None else probs
     return -(p * torch.log(p.clamp(min=1e-300))).sum(-1)
 
 
