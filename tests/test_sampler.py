@@ -17,7 +17,7 @@ from conftest import chi_square, random_mdp, random_policy
 
 from robust_ac.actions import FrozenPolicy, cdf_table, normalized_advantage, sample_actions
 from robust_ac.envs import BatchedSimulator, make_tabular
-from robust_ac.envs.classic import BatchedPendulum
+from robust_ac.envs.classic import BatchedCartPole, BatchedPendulum
 from robust_ac.gradients import (
     robust_gradient_table,
     robust_policy_gradient,
@@ -31,6 +31,7 @@ from robust_ac.sampler import (
     rollout,
     sample_robust_gradient,
     vine_q,
+    vine_rollouts,
 )
 from robust_ac.uncertainty import min_weights
 
@@ -321,11 +322,14 @@ def test_again_recomputes_the_gradient_at_the_current_parameters() -> None:
     assert any(not torch.allclose(a, b) for a, b in zip(moved, sample.grads, strict=True))
 
 
-@pytest.mark.parametrize("horizon", [1, 4])
-def test_vine_rollouts_are_unbiased_for_the_exact_robust_q(horizon: int) -> None:
+@pytest.mark.parametrize(("horizon", "first"), [(1, [0, 1, 2]), (4, [0, 1, 2]),
+                                               (4, [2, 0, 2, 1, 0])])
+def test_vine_rollouts_are_unbiased_for_the_exact_robust_q(horizon: int,
+                                                           first: list[int]) -> None:
     """``vine_q`` with the exact robust Q as its bootstrap and the exact V*: its mean at
     every (s, a) is the exact robust ``Q^π`` (the robust operator unrolled H times has the
-    same fixed point), on a terminating random MDP, R = 0.2."""
+    same fixed point), on a terminating random MDP, R = 0.2; also for copies whose first
+    actions repeat (they share one rollout on these stochastic dynamics)."""
     mdp = random_mdp(n=6, A=3, terminate=True, seed=2)
     pi = random_policy(6, 3, seed=3)
     exact = evaluate_policy(mdp, pi, 0.2)
@@ -333,13 +337,61 @@ def test_vine_rollouts_are_unbiased_for_the_exact_robust_q(horizon: int) -> None
     frozen = FrozenPolicy(None, env, table=pi)
     copies = 20_000
     states = torch.arange(6).repeat(copies)
-    actions = torch.arange(3).unsqueeze(1).expand(3, states.shape[0])
+    actions = torch.tensor(first).unsqueeze(1).expand(len(first), states.shape[0])
     q = vine_q(env, frozen, exact.Q.__getitem__, states, actions, mdp.gamma, 0.2,
-               float(exact.m), horizon, env.generator).view(3, copies, 6)
-    mean, se = q.mean(1).T, q.std(1).T / math.sqrt(copies)  # (6, 3)
-    z = (mean - exact.Q).abs() / se
-    assert float(z.max()) < 4.5, (mean, exact.Q)
+               float(exact.m), horizon, env.generator).view(len(first), copies, 6)
+    mean, se = q.mean(1).T, q.std(1).T / math.sqrt(copies)  # (6, K)
+    target = exact.Q[:, first]
+    z = (mean - target).abs() / se
+    assert float(z.max()) < 4.5, (mean, target)
     assert float(se.max()) < 0.02  # a real test: the error bar resolves Q
+
+
+def per_copy_vine(env: BatchedCartPole, frozen: FrozenPolicy, critic: object,
+                  states: torch.Tensor, actions: torch.Tensor, gamma: float, R: float,
+                  v_star: float, horizon: int, generator: torch.Generator) -> torch.Tensor:
+    """The vine computed literally: every copy stepped H times (dead ones too, masked), one
+    uniform per state per step shared by its copies (the reference for ``vine_q``)."""
+    k, b = actions.shape
+    s = states.repeat(k, 1)
+    a = actions.reshape(-1)
+    ret = torch.zeros(k * b, dtype=torch.float64)
+    alive = torch.ones(k * b, dtype=torch.bool)
+    for t in range(horizon):
+        step = env.step(s, a)
+        ret += torch.where(alive, (gamma * (1 - R)) ** t * (step.rewards + gamma * R * v_star),
+                           0.0)
+        alive &= ~step.terminated
+        s = step.final_states
+        if t < horizon - 1:
+            cum = cdf_table(frozen.probs(s))
+            u = torch.rand(b, 1, generator=generator, dtype=cum.dtype).repeat(k, 1)
+            a = torch.searchsorted(cum, u, right=True).squeeze(1).clamp_(max=1)
+    v_end = (frozen.probs(s) * critic(s)).sum(-1)  # type: ignore[operator]
+    ret += torch.where(alive, (gamma * (1 - R)) ** horizon * v_end, 0.0)
+    return ret.view(k, b)
+
+
+def test_vine_runs_one_rollout_per_distinct_first_action_with_the_same_result() -> None:
+    """On CartPole's deterministic dynamics ``vine_q`` (one rollout per distinct (state,
+    first action), terminated ones no longer stepped) equals the literal per-copy vine, and
+    simulates fewer transitions than the K x B x H of the literal one."""
+    env = BatchedCartPole(generator=torch.Generator().manual_seed(0))
+    torch.manual_seed(0)
+    policy = make_policy("mlp", 4, 2, (16,), "tanh", index_input=False)
+    frozen = FrozenPolicy(policy, env)
+    states = env.reset(256)
+    actions = torch.randint(2, (4, 256), generator=torch.Generator().manual_seed(1))
+    critic = lambda s: torch.stack([s[:, 0], -s[:, 2]], -1).to(torch.float64)  # noqa: E731
+    args = (0.99, 0.1, 3.0, 40)
+    q, transitions = vine_rollouts(env, frozen, critic, states, actions, *args,
+                                   torch.Generator().manual_seed(2))
+    reference = per_copy_vine(env, frozen, critic, states, actions, *args,
+                              torch.Generator().manual_seed(2))
+    torch.testing.assert_close(q, reference, rtol=1e-12, atol=1e-12)
+    distinct = sum(len(set(actions[:, i].tolist())) for i in range(256))
+    assert transitions <= distinct * 40 < 4 * 256 * 40
+    assert transitions < distinct * 40  # some copies fell within the 40 steps
 
 
 def test_vine_copies_share_their_noise() -> None:

@@ -84,7 +84,7 @@ class GradientSample:
     mass_worst: float  # |w|: 1 without termination, < 1 (soft) or 0 (hard) when ⊥ is worse
     alive_rho: float  # estimate of |d_ρ| (|d_μ| for an optimisation measure μ)
     alive_worst: float  # estimate of |d_{w/|w|}| (nan without D trajectories)
-    transitions: int
+    transitions: int  # simulated env transitions (the rollouts and any vine rollouts)
     # ``g`` again at the same trajectory ends for the policy's current parameters (a further
     # actor step on the same sample; continuous actions draw fresh actions there)
     again: Callable[[], list[Tensor]] | None = None
@@ -168,6 +168,7 @@ def sample_robust_gradient(policy: Policy, Q: Tensor | QFunction, env: BatchedEn
         else 0.0
     params = [p for p in policy.parameters() if p.requires_grad]
     score = None
+    vine_transitions = [0]
     if vine > 0:
         if clip <= 0:
             raise ValueError("vine rollouts score the clipped step's draws: set clip > 0")
@@ -175,11 +176,14 @@ def sample_robust_gradient(policy: Policy, Q: Tensor | QFunction, env: BatchedEn
             v_star = float(soft_min(V, sigma, can_terminate)) if R > 0 else 0.0
 
         def score(states: Tensor, actions: Tensor) -> Tensor:
-            return vine_q(env, frozen, q_of, states, actions, gamma, R, v_star, vine,
-                          generator)
+            q, steps = vine_rollouts(env, frozen, q_of, states, actions, gamma, R, v_star,
+                                     vine, generator)
+            vine_transitions[0] += steps
+            return q
     surrogate_of = _surrogate(policy, q_of, frozen, end, obs_end, generator, natural=natural,
                               pathwise=pathwise, likelihood_ratio=likelihood_ratio,
                               mirror=mirror, clip=clip, score=score, ent_coef=ent_coef)
+    transitions += vine_transitions[0]  # the vine scores the draws once, above
 
     def terms() -> tuple[list[Tensor], list[Tensor], list[Tensor]]:
         surrogate = surrogate_of()
@@ -377,44 +381,73 @@ def vine_q(env: BatchedEnv, frozen: FrozenPolicy, q_of: Callable[..., Tensor],
     critic's ``V = E_π Q`` at the last state and ``V*`` held fixed (the same fixed point as
     the critic's TD). The K copies of one state share their policy noise at every step
     (common random numbers), so on deterministic dynamics their difference is the effect of
-    the first action alone. A time limit does not stop a copy (as ``rollout``)."""
+    the first action alone. A time limit does not stop a copy (as ``rollout``).
+    ``vine_rollouts`` computes it and counts the simulated transitions."""
+    return vine_rollouts(env, frozen, q_of, states, actions, gamma, R, v_star, horizon,
+                         generator)[0]
+
+
+@torch.no_grad()
+def vine_rollouts(env: BatchedEnv, frozen: FrozenPolicy, q_of: Callable[..., Tensor],
+                  states: Tensor, actions: Tensor, gamma: float, R: float, v_star: float,
+                  horizon: int, generator: torch.Generator) -> tuple[Tensor, int]:
+    """``(vine_q(...), transitions)``. With discrete actions one rollout runs per distinct
+    first action of a state (copies that draw the same ``A_ki`` share it: with the shared
+    policy noise they are the same rollout on deterministic dynamics, and on stochastic ones
+    each copy's score keeps its mean ``Q(S_i, A_ki)`` and the leave-one-out baseline of the
+    others stays independent of ``A_ki``); a rollout stops being simulated once it
+    terminates (it scores 0 from there)."""
     k, b = actions.shape[0], states.shape[0]
-    s = states.unsqueeze(0).expand(k, *states.shape).reshape(k * b, *states.shape[1:])
-    a = actions.reshape(k * b, *actions.shape[2:])
-    g = gamma * (1.0 - R)
-    ret = torch.zeros(k * b, dtype=torch.float64, device=states.device)
-    alive = torch.ones(k * b, dtype=torch.bool, device=states.device)
-    disc = 1.0
     policy = frozen.policy
+    if frozen.continuous:  # row k*b + i: copy k of state i
+        owner = torch.arange(b, device=states.device).repeat(k)
+        a = actions.reshape(k * b, *actions.shape[2:])
+    else:  # one row per distinct (i, A_ki), ordered by i
+        n_actions = int(env.action_space.n)  # type: ignore[attr-defined]
+        drawn = torch.zeros(b, n_actions, dtype=torch.bool, device=states.device)
+        drawn[torch.arange(b, device=states.device).expand(k, b), actions] = True
+        owner, first = drawn.nonzero(as_tuple=True)
+        a = first
+    rows = owner.shape[0]
+    g = gamma * (1.0 - R)
+    ret = torch.zeros(rows, dtype=torch.float64, device=states.device)
+    live = torch.arange(rows, device=states.device)  # the rows not terminated
+    s = states[owner]
+    disc, transitions = 1.0, 0
     for t in range(horizon):
         step = env.step(s, a)
-        ret += torch.where(alive, disc * (step.rewards.to(torch.float64) + gamma * R * v_star),
-                           0.0)
-        alive = alive & ~step.terminated
+        transitions += live.numel()
+        ret[live] += disc * (step.rewards.to(torch.float64) + gamma * R * v_star)
         disc *= g
-        s = step.final_states
+        keep = ~step.terminated
+        live, s = live[keep], step.final_states[keep]
         if t == horizon - 1:
             break
+        own = owner[live]
         if frozen.continuous:  # one ε per state, shared by its K copies
             assert isinstance(policy, GaussianPolicy)
             mean = policy.mean(env.observe(s))
             eps = torch.randn((b, mean.shape[-1]), generator=generator, dtype=mean.dtype,
                               device=mean.device)
-            a = policy.clip(mean + policy.log_std.exp() * eps.repeat(k, 1))
-        else:  # one uniform per state, shared by its K copies
+            a = policy.clip(mean + policy.log_std.exp() * eps[own])
+        else:  # one uniform per state, shared by its copies
             cum = cdf_table(frozen.probs(s))
             u = torch.rand(b, 1, generator=generator, device=cum.device, dtype=cum.dtype)
-            a = torch.searchsorted(cum, u.repeat(k, 1), right=True).squeeze(1)
+            a = torch.searchsorted(cum, u[own], right=True).squeeze(1)
             a = a.clamp_(max=cum.shape[1] - 1)
+    if live.numel() > 0:  # the critic bootstraps the rollouts alive at H
+        if frozen.continuous:
+            assert isinstance(policy, GaussianPolicy)
+            draws = policy.clip(policy.sample_raw(env.observe(s), generator, LR_SAMPLES))
+            v_end = _q_at_draws(q_of, s, draws).mean(0)
+        else:
+            v_end = (frozen.probs(s) * q_of(s)).sum(-1)
+        ret[live] += disc * v_end.to(torch.float64)
     if frozen.continuous:
-        assert isinstance(policy, GaussianPolicy)
-        obs = env.observe(s)
-        draws = policy.clip(policy.sample_raw(obs, generator, LR_SAMPLES))  # (M, KB, d)
-        v_end = _q_at_draws(q_of, s, draws).mean(0)
-    else:
-        v_end = (frozen.probs(s) * q_of(s)).sum(-1)
-    ret += torch.where(alive, disc * v_end.to(torch.float64), 0.0)
-    return ret.view(k, b)
+        return ret.view(k, b), transitions
+    table = torch.zeros(b, n_actions, dtype=torch.float64, device=states.device)
+    table[owner, first] = ret
+    return table.gather(1, actions.T).T, transitions
 
 
 def _q_at_draws(q_of: Callable[..., Tensor], states: Tensor, actions: Tensor) -> Tensor:
