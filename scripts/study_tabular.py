@@ -118,10 +118,13 @@ class Budget:
     R: tuple[float, ...] = R_VALUES
     iterations: dict[str, int | None] = field(default_factory=dict)
     ac_seeds: tuple[int, ...] = (0, 1, 2)  # training seeds on a fixed (non-random) MDP
+    ac_overrides: tuple[str, ...] = ()  # Hydra overrides of the robust_ac/ac runs (probes)
 
-    def iters(self, algo: str) -> list[str]:
+    def overrides(self, algo: str) -> list[str]:
+        """The budget's overrides of one ``algo``'s runs."""
         n = self.iterations.get(algo)
-        return [] if n is None else [f"iterations={n}"]
+        extra = list(self.ac_overrides) if algo in ("robust_ac", "ac") else []
+        return ([] if n is None else [f"iterations={n}"]) + extra
 
 
 FULL = Budget()
@@ -166,7 +169,7 @@ def target_jobs(envs: Sequence[TargetEnv], budget: Budget) -> list[Job]:
                 for algo in ("rpg", "robust_ac"):
                     jobs.append(Job(f"targets/{_slug(env.label)}/R{R}/{algo}_s{seed}",
                                     (*env.overrides, *inst, f"algo={algo}", f"R={R}",
-                                     f"seed={seed}", *budget.iters(algo))))
+                                     f"seed={seed}", *budget.overrides(algo))))
     return jobs
 
 
@@ -262,7 +265,7 @@ def suite_jobs(suite: Sequence[Family], budget: Budget, out: Path) -> list[Job]:
                     for seed in seeds:
                         jobs.append(Job(f"suite/{_slug(family.label)}/i{inst}/R{R}/{algo}_s{seed}",
                                         (*env, f"algo={algo}", f"R={R}", f"seed={seed}",
-                                         *budget.iters(algo))))
+                                         *budget.overrides(algo))))
     return jobs
 
 
@@ -476,7 +479,10 @@ def update_docs(text: str, doc: Path = ROOT / "docs" / "results.md") -> Path:
     return doc
 
 
-def main(argv: list[str] | None = None) -> int:
+def parse_args(argv: list[str] | None) -> tuple[argparse.Namespace, Path, Budget,
+                                                tuple[TargetEnv, ...]]:
+    """The command line, checked: ``(args, out dir, budget, target envs)``; exit 2 on bad
+    input."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--part", choices=("all", "targets", "robustness"), default="all")
@@ -490,20 +496,29 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--ac-iterations", type=int, default=None,
                     help="robust_ac/ac budget instead of their default (runs go to "
                     "runs/study_tabular_it<N> unless --out; not with --docs)")
+    ap.add_argument("--ac-override", action="append", default=[], metavar="KEY=VALUE",
+                    help="a Hydra override of the robust_ac/ac runs, e.g. "
+                    "algo.lr_schedule=linear (repeatable; runs go to "
+                    "runs/study_tabular_<overrides> unless --out; not with --docs)")
     ap.add_argument("--docs", action="store_true",
                     help="rewrite the study's generated block of docs/results.md")
     args = ap.parse_args(argv)
-    if args.docs and (args.envs or args.ac_iterations):
-        ap.error("--docs writes the default study only (no --envs or --ac-iterations)")
+    if args.docs and (args.envs or args.ac_iterations or args.ac_override):
+        ap.error("--docs writes the default study only (no --envs, --ac-iterations or "
+                 "--ac-override)")
+    bad = [o for o in args.ac_override if "=" not in o]
+    if bad:
+        ap.error(f"--ac-override takes KEY=VALUE, got {bad[0]!r}")
     name = "study_tabular_quick" if args.quick else "study_tabular"
     if args.ac_iterations is not None:
         name += f"_it{args.ac_iterations}"
-    out = args.out or ROOT / "runs" / name
-    out.mkdir(parents=True, exist_ok=True)
+    if args.ac_override:
+        name += "_" + _slug("_".join(args.ac_override))
     budget = QUICK if args.quick else FULL
     if args.ac_iterations is not None:
         budget = replace(budget, iterations={**budget.iterations, "robust_ac":
                                              args.ac_iterations, "ac": args.ac_iterations})
+    budget = replace(budget, ac_overrides=tuple(args.ac_override))
     envs = QUICK_TARGETS if args.quick else TARGET_ENVS
     if args.envs:
         keep = [k.strip() for k in args.envs.split(",") if k.strip()]
@@ -511,6 +526,12 @@ def main(argv: list[str] | None = None) -> int:
         if not envs:
             ap.error(f"--envs {args.envs!r} matches none of: "
                      + ", ".join(e.label for e in TARGET_ENVS))
+    return args, args.out or ROOT / "runs" / name, budget, envs
+
+
+def main(argv: list[str] | None = None) -> int:
+    args, out, budget, envs = parse_args(argv)
+    out.mkdir(parents=True, exist_ok=True)
     suite = QUICK_SUITE if args.quick else SUITE
     t0 = time.perf_counter()
     jobs: list[Job] = []
@@ -523,6 +544,10 @@ def main(argv: list[str] | None = None) -> int:
         stamp.write_text(provenance() + "\n")
     res = run_all(jobs, out, args.jobs)
     parts: dict[str, str] = {"provenance": stamp.read_text().strip(), "jobs": str(args.jobs)}
+    if budget.overrides("robust_ac"):
+        parts["provenance"] += ("\n\n**Not the defaults:** robust_ac/ac ran with "
+                                + ", ".join(f"`{o}`" for o in budget.overrides("robust_ac"))
+                                + ".")
     data: dict[str, Any] = {}
     if args.part in ("all", "targets"):
         parts["targets"], data["targets"] = targets_table(envs, budget, res)
@@ -537,7 +562,6 @@ def main(argv: list[str] | None = None) -> int:
     if args.docs:
         print(f"wrote {update_docs(text)}")
     return 0
-
 
 if __name__ == "__main__":
     raise SystemExit(main())

@@ -98,11 +98,14 @@ def test_signed_garnet_keeps_the_garnet_kernel() -> None:
 
 
 def test_env_filter_and_budget_options_are_checked(tmp_path: Path) -> None:
-    """``--envs`` that matches nothing and ``--docs`` with a partial study exit 2; a
-    filtered, re-budgeted study builds only those jobs, with ``iterations=N``."""
+    """``--envs`` that matches nothing, ``--docs`` with a partial or overridden study and an
+    override without ``=`` exit 2; a filtered, re-budgeted study builds only those jobs, with
+    ``iterations=N``; ``--ac-override`` reaches the robust_ac runs only."""
     study = _script()
     for argv in (["--envs", "Nope", "--part", "targets"],
-                 ["--envs", "Taxi", "--docs"], ["--ac-iterations", "7", "--docs"]):
+                 ["--envs", "Taxi", "--docs"], ["--ac-iterations", "7", "--docs"],
+                 ["--ac-override", "algo.lr_schedule=linear", "--docs"],
+                 ["--ac-override", "algo.lr_schedule"]):
         with pytest.raises(SystemExit) as err:
             study.main([*argv, "--out", str(tmp_path)])
         assert err.value.code == 2
@@ -113,3 +116,7 @@ def test_env_filter_and_budget_options_are_checked(tmp_path: Path) -> None:
     ac = [j for j in jobs if "robust_ac" in j.key]
     assert ac and all("iterations=7" in j.overrides for j in ac)
     assert not any("iterations=7" in j.overrides for j in jobs if "rpg" in j.key)
+    probe = study.replace(budget, ac_overrides=("algo.lr_schedule=linear",))
+    jobs = study.target_jobs(envs, probe)
+    assert all("algo.lr_schedule=linear" in j.overrides for j in jobs if "robust_ac" in j.key)
+    assert not any("algo.lr_schedule=linear" in j.overrides for j in jobs if "rpg" in j.key)
