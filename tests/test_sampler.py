@@ -8,7 +8,10 @@ weights' mass) is rejected by the same statistics.
 
 from __future__ import annotations
 
+import importlib.util
 import math
+from pathlib import Path
+from types import ModuleType
 
 import numpy as np
 import pytest
@@ -347,35 +350,21 @@ def test_vine_rollouts_are_unbiased_for_the_exact_robust_q(horizon: int,
     assert float(se.max()) < 0.02  # a real test: the error bar resolves Q
 
 
-def per_copy_vine(env: BatchedCartPole, frozen: FrozenPolicy, critic: object,
-                  states: torch.Tensor, actions: torch.Tensor, gamma: float, R: float,
-                  v_star: float, horizon: int, generator: torch.Generator) -> torch.Tensor:
-    """The vine computed literally: every copy stepped H times (dead ones too, masked), one
-    uniform per state per step shared by its copies (the reference for ``vine_q``)."""
-    k, b = actions.shape
-    s = states.repeat(k, 1)
-    a = actions.reshape(-1)
-    ret = torch.zeros(k * b, dtype=torch.float64)
-    alive = torch.ones(k * b, dtype=torch.bool)
-    for t in range(horizon):
-        step = env.step(s, a)
-        ret += torch.where(alive, (gamma * (1 - R)) ** t * (step.rewards + gamma * R * v_star),
-                           0.0)
-        alive &= ~step.terminated
-        s = step.final_states
-        if t < horizon - 1:
-            cum = cdf_table(frozen.probs(s))
-            u = torch.rand(b, 1, generator=generator, dtype=cum.dtype).repeat(k, 1)
-            a = torch.searchsorted(cum, u, right=True).squeeze(1).clamp_(max=1)
-    v_end = (frozen.probs(s) * critic(s)).sum(-1)  # type: ignore[operator]
-    ret += torch.where(alive, (gamma * (1 - R)) ** horizon * v_end, 0.0)
-    return ret.view(k, b)
+def _bench_vine() -> ModuleType:
+    """``scripts/bench_vine.py``, whose ``per_copy_vine`` is the literal vine."""
+    path = Path(__file__).resolve().parents[1] / "scripts" / "bench_vine.py"
+    spec = importlib.util.spec_from_file_location("bench_vine", path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 def test_vine_runs_one_rollout_per_distinct_first_action_with_the_same_result() -> None:
     """On CartPole's deterministic dynamics ``vine_q`` (one rollout per distinct (state,
-    first action), terminated ones no longer stepped) equals the literal per-copy vine, and
-    simulates fewer transitions than the K x B x H of the literal one."""
+    first action), terminated ones no longer stepped) equals the literal per-copy vine
+    (``scripts/bench_vine.py``, every copy stepped H times), and simulates fewer transitions
+    than its K x B x H."""
     env = BatchedCartPole(generator=torch.Generator().manual_seed(0))
     torch.manual_seed(0)
     policy = make_policy("mlp", 4, 2, (16,), "tanh", index_input=False)
@@ -386,8 +375,8 @@ def test_vine_runs_one_rollout_per_distinct_first_action_with_the_same_result() 
     args = (0.99, 0.1, 3.0, 40)
     q, transitions = vine_rollouts(env, frozen, critic, states, actions, *args,
                                    torch.Generator().manual_seed(2))
-    reference = per_copy_vine(env, frozen, critic, states, actions, *args,
-                              torch.Generator().manual_seed(2))
+    reference = _bench_vine().per_copy_vine(env, frozen, critic, states, actions, *args,
+                                            torch.Generator().manual_seed(2))
     torch.testing.assert_close(q, reference, rtol=1e-12, atol=1e-12)
     distinct = sum(len(set(actions[:, i].tolist())) for i in range(256))
     assert transitions <= distinct * 40 < 4 * 256 * 40
