@@ -421,7 +421,7 @@ def vine_rollouts(env: BatchedEnv, frozen: FrozenPolicy, q_of: Callable[..., Ten
         disc *= g
         keep = ~step.terminated
         live, s = live[keep], step.final_states[keep]
-        if t == horizon - 1:
+        if t == horizon - 1 or live.numel() == 0:
             break
         own = owner[live]
         if frozen.continuous:  # one ε per state, shared by its K copies
