@@ -36,7 +36,8 @@ def _mdp(run: Path) -> TabularMDP:
 
 @pytest.mark.parametrize("algo", ["rpg", "robust_ac"])
 def test_every_summary_key_against_numpy(tmp_path: Path, algo: str, one_thread: None) -> None:
-    """J at R and at 0 by Bellman iteration, J* by value iteration, J_uniform, the scores."""
+    """J at R and at 0 by Bellman iteration, J* by value iteration, J_uniform, the scores,
+    and the arg-max policy's J and gap."""
     R = 0.2
     overrides = [f"algo={algo}", f"R={R}", "env.n_states=7", "env.n_actions=3",
                  "env.reward=random", "env.seed=3", "iterations=6", "log_every=3",
@@ -52,13 +53,19 @@ def test_every_summary_key_against_numpy(tmp_path: Path, algo: str, one_thread: 
     J_star = float(rho @ bellman_optimal(mdp, R))
     uniform = np.full_like(pi, 1.0 / pi.shape[1])
     J_uniform = float(rho @ bellman_eval(mdp, uniform, R))
+    greedy = np.eye(pi.shape[1])[pi.argmax(1)]  # the arg-max policy, as predict plays it
+    J_greedy = float(rho @ bellman_eval(mdp, greedy, R))
     expected = {"worst_case_J": J, "nominal_J": J_nominal, "J_star": J_star,
                 "J_uniform": J_uniform,
                 "normalized_score": (J - J_uniform) / (J_star - J_uniform),
-                "relative_gap": (J_star - J) / abs(J_star)}
+                "relative_gap": (J_star - J) / abs(J_star),
+                "greedy_worst_case_J": J_greedy,
+                "greedy_relative_gap": (J_star - J_greedy) / abs(J_star)}
     for key, value in expected.items():
         assert summary[key] == pytest.approx(value, rel=1e-9, abs=1e-11), key
     assert J_nominal != pytest.approx(J, abs=1e-6)  # R matters here: the keys are distinct
+    if algo == "robust_ac":  # its MLP policy is not deterministic yet (rpg's pmd step is)
+        assert J_greedy != pytest.approx(J, abs=1e-6)
     assert summary["iterations"] == 6 and summary["wall_s"] > 0
     assert (summary["algo"], summary["env"], summary["R"], summary["seed"]) == (
         algo, "garnet", R, 4)

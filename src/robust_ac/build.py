@@ -168,7 +168,9 @@ class ExactRunEvaluator:
                 "nominal_J": metrics["robust/nominal_J"], "J_star": self.evaluator.J_star,
                 "J_uniform": self.evaluator.J_uniform,
                 "normalized_score": metrics["robust/normalized_score"],
-                "relative_gap": metrics["robust/relative_gap"]}
+                "relative_gap": metrics["robust/relative_gap"],
+                "greedy_worst_case_J": metrics["robust/greedy_worst_case_J"],
+                "greedy_relative_gap": metrics["robust/greedy_relative_gap"]}
 
 
 class MonteCarloRunEvaluator:

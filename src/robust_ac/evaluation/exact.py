@@ -19,6 +19,13 @@ from robust_ac.mdp import (
 )
 
 
+def greedy_policy(policy: Tensor) -> Tensor:
+    """The deterministic policy (n, A) that plays each state's most likely action (the
+    first of ties), as ``torch.argmax``."""
+    eye = torch.eye(policy.shape[1], dtype=torch.float64, device=policy.device)
+    return eye[policy.argmax(-1)]
+
+
 @dataclass
 class Evaluator:
     """Scores policies of ``mdp`` exactly at radius ``R`` (hard min: the real robust objective).
@@ -53,13 +60,17 @@ class Evaluator:
         return gap if abs(self.J_star) < 1e-12 else gap / abs(self.J_star)
 
     def __call__(self, policy: Tensor) -> dict[str, float]:
-        """Metrics of ``policy`` (n, A), keyed by TensorBoard tag."""
+        """Metrics of ``policy`` (n, A), keyed by TensorBoard tag; ``greedy_*`` score its
+        arg-max policy (``greedy_policy``: what ``predict(obs, deterministic=True)`` plays)."""
         with torch.no_grad():
             J = float(robust_objective(self.mdp, policy, self.R))
             nominal = float(robust_objective(self.mdp, policy, 0.0))
+            J_greedy = float(robust_objective(self.mdp, greedy_policy(policy), self.R))
         return {"robust/worst_case_J": J, "robust/nominal_J": nominal,
                 "robust/J_star": self.J_star, "robust/normalized_score": self.score(J),
-                "robust/relative_gap": self.relative_gap(J)}
+                "robust/relative_gap": self.relative_gap(J),
+                "robust/greedy_worst_case_J": J_greedy,
+                "robust/greedy_relative_gap": self.relative_gap(J_greedy)}
 
     def tables(self, tables: dict[str, Tensor]) -> dict[str, float]:
         """Metrics of an algorithm's ``tables()``: the policy's scores and, where present,
