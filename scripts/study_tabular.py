@@ -80,11 +80,29 @@ def run_job(job: Job, out: Path) -> dict[str, Any]:
 
     run_dir = out / "runs" / job.key
     if (run_dir / SUMMARY).exists():
-        return json.loads((run_dir / SUMMARY).read_text())
+        return _with_greedy(json.loads((run_dir / SUMMARY).read_text()), run_dir)
     shutil.rmtree(run_dir, ignore_errors=True)  # an interrupted run starts again
     with initialize_config_dir(config_dir=CONFIG_DIR, version_base="1.3"):
         cfg = compose("config", overrides=[*job.overrides, "progress=false", "threads=1"])
     return train(cfg, run_dir)
+
+
+def _with_greedy(summary: dict[str, Any], run_dir: Path) -> dict[str, Any]:
+    """``summary`` with the arg-max policy's ``greedy_relative_gap``, computed from the
+    run's ``policy.npy`` and ``mdp.npz`` where a run made before that key lacks it."""
+    if "greedy_relative_gap" in summary or not (run_dir / "policy.npy").exists():
+        return summary
+    import torch
+
+    from robust_ac.evaluation.exact import greedy_policy
+    from robust_ac.mdp import robust_objective
+    from robust_ac.plotting import load_mdp
+
+    policy = torch.as_tensor(np.load(run_dir / "policy.npy"), dtype=torch.float64)
+    J = float(robust_objective(load_mdp(run_dir), greedy_policy(policy), summary["R"]))
+    J_star = summary["J_star"]
+    gap = J_star - J if abs(J_star) < 1e-12 else (J_star - J) / abs(J_star)
+    return {**summary, "greedy_worst_case_J": J, "greedy_relative_gap": gap}
 
 
 def run_all(jobs: Sequence[Job], out: Path, n_jobs: int) -> dict[str, dict[str, Any]]:
@@ -321,8 +339,10 @@ def targets_table(envs: Sequence[TargetEnv], budget: Budget,
             rpg, ac = runs("rpg"), runs("robust_ac")
             g_rpg = [r["relative_gap"] for r in rpg]
             g_ac = [r["relative_gap"] for r in ac]
-            m_rpg, m_ac = _median(g_rpg), _median(g_ac)
+            g_greedy = [r["greedy_relative_gap"] for r in ac]
+            m_rpg, m_ac, m_greedy = _median(g_rpg), _median(g_ac), _median(g_greedy)
             data.append({"env": env.label, "R": R, "rpg_gaps": g_rpg, "robust_ac_gaps": g_ac,
+                         "robust_ac_greedy_gaps": g_greedy,
                          "J_star": _median([r["J_star"] for r in rpg]),
                          "robust_ac_score": [r["normalized_score"] for r in ac],
                          "wall_s": {"rpg": [r["wall_s"] for r in rpg],
@@ -333,11 +353,14 @@ def targets_table(envs: Sequence[TargetEnv], budget: Budget,
                          f"{_pct(m_ac)} [{_pct(min(g_ac))}, {_pct(max(g_ac))}]",
                          "yes" if m_ac <= AC_TARGET
                          else f"**no**: misses by {_pct(m_ac - AC_TARGET)}",
+                         f"{_pct(m_greedy)} [{_pct(min(g_greedy))}, {_pct(max(g_greedy))}]"
+                         + ("" if m_greedy <= AC_TARGET else " (**> 2%**)"),
                          f"{_median([r['normalized_score'] for r in ac]):.3f}",
                          f"{_median([r['wall_s'] for r in rpg]):.1f} / "
                          f"{_median([r['wall_s'] for r in ac]):.1f}"])
     head = ["env", "R", "J* (median)", "rpg relative gap: median (max)", "rpg ≤ 1e-3",
             "robust_ac relative gap: median [min, max]", "robust_ac ≤ 2%",
+            "robust_ac's arg-max policy: median [min, max]",
             "robust_ac normalized score (median)", "s/run rpg / robust_ac"]
     return _table(head, rows), data
 
