@@ -6,7 +6,7 @@ perturbed physics.
     python scripts/study_robustness.py --jobs 2            # the study (docs/results.md)
     python scripts/study_robustness.py --jobs 2 --docs     # ... and rewrite its docs section
     python scripts/study_robustness.py --jobs 2 --seeds 3 \
-        --radii cartpole=0.05/0.1/0.2,pendulum=0.1/0.2          # as measured in docs/
+        --radii cartpole=0.05/0.1/0.2,pendulum=0.05/0.1/0.2     # as measured in docs/
     python scripts/study_robustness.py --seeds 3 --envs cartpole
     python scripts/study_robustness.py --quick             # a smoke run for CI, < 2 min
 
