@@ -94,15 +94,14 @@ def _with_greedy(summary: dict[str, Any], run_dir: Path) -> dict[str, Any]:
         return summary
     import torch
 
-    from robust_ac.evaluation.exact import greedy_policy
+    from robust_ac.evaluation.exact import greedy_policy, relative_gap
     from robust_ac.mdp import robust_objective
     from robust_ac.plotting import load_mdp
 
     policy = torch.as_tensor(np.load(run_dir / "policy.npy"), dtype=torch.float64)
     J = float(robust_objective(load_mdp(run_dir), greedy_policy(policy), summary["R"]))
-    J_star = summary["J_star"]
-    gap = J_star - J if abs(J_star) < 1e-12 else (J_star - J) / abs(J_star)
-    return {**summary, "greedy_worst_case_J": J, "greedy_relative_gap": gap}
+    return {**summary, "greedy_worst_case_J": J,
+            "greedy_relative_gap": relative_gap(summary["J_star"], J)}
 
 
 def run_all(jobs: Sequence[Job], out: Path, n_jobs: int) -> dict[str, dict[str, Any]]:

@@ -19,6 +19,12 @@ from robust_ac.mdp import (
 )
 
 
+def relative_gap(J_star: float, J: float) -> float:
+    """``(J* - J) / |J*|`` (the absolute gap when ``J* = 0``)."""
+    gap = J_star - J
+    return gap if abs(J_star) < 1e-12 else gap / abs(J_star)
+
+
 def greedy_policy(policy: Tensor) -> Tensor:
     """The deterministic policy (n, A) that plays each state's most likely action (the
     first of ties), as ``torch.argmax``."""
@@ -55,9 +61,8 @@ class Evaluator:
         return 1.0 if abs(gap) < 1e-12 else (J - self.J_uniform) / gap
 
     def relative_gap(self, J: float) -> float:
-        """``(J* - J) / |J*|`` (the absolute gap when ``J* = 0``)."""
-        gap = self.J_star - J
-        return gap if abs(self.J_star) < 1e-12 else gap / abs(self.J_star)
+        """``(J* - J) / |J*|`` of a worst-case J (``relative_gap``)."""
+        return relative_gap(self.J_star, J)
 
     def __call__(self, policy: Tensor) -> dict[str, float]:
         """Metrics of ``policy`` (n, A), keyed by TensorBoard tag; ``greedy_*`` score its
