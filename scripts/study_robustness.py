@@ -279,19 +279,19 @@ def train_ppo(job: Job, run_dir: Path, quick: bool) -> dict[str, Any]:
     return summary
 
 
-def env_steps(run_dir: Path) -> int | None:
-    """The last ``charts/env_steps`` of a run's ``metrics.csv`` (None if it logged none)."""
+def env_steps(run_dir: Path, iterations: int) -> int | None:
+    """A run's total env steps: the mean ``charts/env_steps`` (one iteration's simulated
+    transitions) over the iterations ``metrics.csv`` logged, times ``iterations`` (None if
+    it logged none)."""
     import csv
 
     path = run_dir / "metrics.csv"
     if not path.exists():
         return None
-    last = None
     with path.open() as f:
-        for row in csv.DictReader(f):
-            if row.get("charts/env_steps"):
-                last = int(float(row["charts/env_steps"]))
-    return last
+        logged = [float(row["charts/env_steps"]) for row in csv.DictReader(f)
+                  if row.get("charts/env_steps")]
+    return round(statistics.fmean(logged) * iterations) if logged else None
 
 
 def train_job(job: Job, out: Path, quick: bool) -> tuple[dict[str, Any], bool]:
@@ -384,7 +384,7 @@ def process(job: Job, out: Path, radii: Sequence[float], budget: Budget) -> dict
     summary, cached = train_job(job, out, budget.quick)
     run_dir = out / "runs" / job.key
     ev = evaluate(job, run_dir, radii, budget)
-    steps = summary.get("env_steps") or env_steps(run_dir)
+    steps = summary.get("env_steps") or env_steps(run_dir, int(summary.get("iterations", 0)))
     return {"key": job.key, "env": ENVS[job.env][0], "env_group": job.env,
             "method": job.method, "label": job.label, "R": job.R, "gamma": job.gamma,
             "seed": job.seed, "cached": cached, "wall_s": summary.get("wall_s"),
@@ -452,7 +452,8 @@ def summary_rows(by_label: dict[str, list[dict[str, Any]]],
 
 def summary_table(rows: Sequence[dict[str, Any]], radii: Sequence[float]) -> str:
     head = ["method", "seeds", "gymnasium return, median [min, max]",
-            *(f"worst-case J at R = {R:g}" for R in radii), "training wall (s)", "env steps"]
+            *(f"worst-case J at R = {R:g}" for R in radii), "training wall (s)",
+            "env steps (total)"]
     body = [[r["label"], str(r["seeds"]),
              f"{r['gym_median']:.1f} [{r['gym_min']:.1f}, {r['gym_max']:.1f}]",
              *(_f(r["worst_case_median"][f"{R:g}"], ".2f") for R in radii),

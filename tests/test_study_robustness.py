@@ -131,3 +131,12 @@ def test_reproduce_classic_is_the_study() -> None:
                            "--help"], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert "robustness study" in proc.stdout and "--seeds" in proc.stdout
+
+
+def test_env_steps_is_the_runs_total(tmp_path: Path) -> None:
+    """The summary's env steps: the mean logged per-iteration ``charts/env_steps`` times the
+    run's iterations (metrics.csv logs every log_every-th iteration), not the last row."""
+    (tmp_path / "metrics.csv").write_text(
+        "iteration,charts/env_steps,robust/worst_case_J\n0,100,\n10,300,\n20,,5.0\n")
+    assert _module().env_steps(tmp_path, 30) == 6000
+    assert _module().env_steps(tmp_path / "missing", 30) is None
