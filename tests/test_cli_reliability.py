@@ -529,7 +529,7 @@ def test_the_end_of_run_block_shows_the_headline_numbers(cli: dict[str, Any]) ->
     summary = json.loads((run_dir / "summary.json").read_text())
     block = proc.out[proc.out.index("run finished"):]
     for key in ("algo", "env", "R", "seed", "iterations", "wall time", "worst_case_J",
-                "normalized_score", "relative_gap"):
+                "normalized_score", "relative_gap", "greedy_relative_gap"):
         assert re.search(rf"^  {key}\s", block, re.M), (key, block)
     assert f"{summary['worst_case_J']:.6g}" in block
 

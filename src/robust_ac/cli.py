@@ -264,7 +264,7 @@ def _checkpoint_note(out_dir: Path) -> str:
 # ----------------------------------------------------------------------------------------
 
 HEADLINE = ("worst_case_J", "worst_case_J_ci", "normalized_score", "relative_gap",
-            "nominal_return_mean")
+            "greedy_relative_gap", "nominal_return_mean")
 
 
 def _number(value: Any) -> str:
