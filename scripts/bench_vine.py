@@ -86,7 +86,7 @@ def bench(env_id: str, policy: Policy, label: str, states: int, draws: int, hori
                                                  torch.Generator().manual_seed(r)), repeats)
     t_new, q_new = _best(lambda r: vine_rollouts(env, frozen, critic, ends, actions, *args,
                                                  torch.Generator().manual_seed(r))[0], repeats)
-    distinct = sum(len(set(actions[:, i].tolist())) for i in range(states))
+    distinct = int(sum((actions == a).any(0).sum() for a in range(n_actions)))  # pairs drawn
     print(f"{env_id:12s} {label:9s} per-copy {t_old * 1e3:7.0f} ms   vine_q {t_new * 1e3:6.0f} ms"
           f"   speed-up {t_old / t_new:5.1f}x   rollouts {distinct}/{draws * states}"
           f"   max |difference| {float((q_old - q_new).abs().max()):.1e}")

@@ -378,7 +378,7 @@ def test_vine_runs_one_rollout_per_distinct_first_action_with_the_same_result() 
     reference = _bench_vine().per_copy_vine(env, frozen, critic, states, actions, *args,
                                             torch.Generator().manual_seed(2))
     torch.testing.assert_close(q, reference, rtol=1e-12, atol=1e-12)
-    distinct = sum(len(set(actions[:, i].tolist())) for i in range(256))
+    distinct = int(sum((actions == a).any(0).sum() for a in range(2)))  # pairs drawn
     assert transitions <= distinct * 40 < 4 * 256 * 40
     assert transitions < distinct * 40  # some copies fell within the 40 steps
 
