@@ -311,6 +311,45 @@ def test_mirror_step_in_expectation_is_the_weighted_move_to_the_target() -> None
     assert (g.mean(0) - exact).norm() < 0.02 * exact.norm()
 
 
+def test_mirror_logits_fit_in_expectation_is_the_weighted_advantage_step() -> None:
+    """``mirror_fit="logits"`` on a tabular softmax policy: E[g] with respect to the logits is
+    ``ν(s) c(η Â(s,·))`` (``c``: centring over the actions), the least-squares residual of
+    the logits towards the mirror target's, at every action: it does not vanish where
+    π(a|s) does, unlike the cross-entropy's ``π' - π``."""
+    mdp, policy, R = _softmax_on_a_garnet()
+    with torch.no_grad():  # one state nearly deterministic on its worst action
+        pi0 = policy.matrix().detach()
+        worst = int(robust_q(mdp, pi0, R)[0].argmin())
+        policy.logits[0] = torch.full_like(policy.logits[0], -8.0)
+        policy.logits[0, worst] = 8.0
+    pi = policy.matrix().detach().to(torch.float64)
+    samples = draws(policy, mdp, R, math.inf, pairs=20_000, repeats=30, mirror=1.0,
+                    mirror_fit="logits")
+    g = torch.stack([s.grads[0] for s in samples]).to(torch.float64)
+    Q = robust_q(mdp, pi, R)
+    nu = (robust_gradient_table(mdp, pi, R, math.inf) / Q)[:, :1]
+    A = normalized_advantage(Q, pi)
+    exact = nu * (A - A.mean(-1, keepdim=True))
+    assert z_scores(g, exact).abs().max() < 4.5
+    assert (g.mean(0) - exact).norm() < 0.02 * exact.norm()
+    # the stuck state moves towards its best action by O(ν); the cross-entropy barely does
+    ce = nu * (mirror_target(pi, Q, 1.0) - pi)
+    best = int(Q[0].argmax())
+    assert float(exact[0, best]) > 1e4 * abs(float(ce[0, best])) > 0
+
+
+def test_mirror_logits_fit_floors_the_target_at_log_1e9() -> None:
+    """The target's log-probabilities are floored at ``log 1e-9``: a policy already at the
+    floor on a greedy state has zero residual (the logits stop growing)."""
+    from robust_ac.sampler import MIRROR_MIN_LOG_PROB, _logit_residual
+
+    floor = math.exp(MIRROR_MIN_LOG_PROB)
+    at_floor = torch.tensor([[1.0 - 2 * floor, floor, floor]], dtype=torch.float64)
+    further = torch.tensor([[1.0 - 2e-12, 1e-12, 1e-12]], dtype=torch.float64)
+    assert float(_logit_residual(at_floor, further).abs().max()) < 1e-6
+    assert float(_logit_residual(further, further).abs().max()) > 4.0  # pulled back up
+
+
 def test_again_recomputes_the_gradient_at_the_current_parameters() -> None:
     mdp = make_tabular("garnet", n_states=6, n_actions=3, seed=3, reward="random")
     torch.manual_seed(0)

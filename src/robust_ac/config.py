@@ -300,6 +300,7 @@ class ActorCriticConfig(AlgoConfig):
     critic_lr_schedule: str = MISSING  # constant | linear: the critic's step decays likewise
     actor_step: str = MISSING  # gradient: Alg. 4's B + κD | natural | mirror (discrete) | pathwise
     mirror_eta: float = MISSING  # actor_step=mirror: the mirror-descent step η of its target
+    mirror_fit: str = MISSING  # actor_step=mirror: cross_entropy | logits (least squares)
     clip_range: float = MISSING  # actor_step=clipped: PPO's ε (the ratio's trust region)
     vine_horizon: int = MISSING  # H > 0: the clipped step's draws scored by H-step rollouts
     ent_coef: float = MISSING  # actor_step=clipped: PPO's entropy bonus β (0: none)
@@ -323,6 +324,7 @@ class ActorCriticConfig(AlgoConfig):
         check_choice("algo.actor_step", self.actor_step,
                      ("gradient", "natural", "mirror", "pathwise", "clipped"))
         check_positive("algo.mirror_eta", self.mirror_eta)
+        check_choice("algo.mirror_fit", self.mirror_fit, ("cross_entropy", "logits"))
         check(_number(self.clip_range) and 0.0 < self.clip_range < 1.0, "algo.clip_range",
               self.clip_range, "a number in (0, 1)")
         check(isinstance(self.vine_horizon, int) and self.vine_horizon >= 0,

@@ -248,7 +248,8 @@ class ActorCriticLearner:
                                         clip=float(self.cfg.clip_range)
                                         if self.cfg.actor_step == "clipped" else 0.0,
                                         vine=int(self.cfg.vine_horizon),
-                                        ent_coef=float(self.cfg.ent_coef))
+                                        ent_coef=float(self.cfg.ent_coef),
+                                        mirror_fit=str(self.cfg.mirror_fit))
         ascent_step(self.policy, self.optimizer, sample.grads)
         for _ in range(int(self.cfg.actor_steps) - 1):  # further steps on the same ends
             assert sample.again is not None
