@@ -5,6 +5,7 @@ from __future__ import annotations
 import copy
 import math
 
+import numpy as np
 import pytest
 import torch
 from hydra import compose, initialize_config_dir
@@ -82,6 +83,18 @@ def test_update_metrics(garnet: TabularMDP) -> None:
     pi = algo.policy_matrix()
     assert pi.shape == (8, 3) and pi.dtype == torch.float64
     assert torch.allclose(pi.sum(-1), torch.ones(8, dtype=torch.float64))
+
+
+def test_entropy_metric_is_the_policys_mean_entropy_at_the_chains_states(
+        garnet: TabularMDP) -> None:
+    """``losses/entropy``: the mean of ``-Σ_a π log π`` over the TD chains' states after the
+    update (numpy from the policy table), at most log A."""
+    algo = build("robust_ac", garnet, 0, *SMALL)
+    metrics = algo.update(0)
+    pi = algo.policy_matrix().numpy()[algo.td.states.numpy()]
+    expected = float(-(pi * np.log(pi)).sum(-1).mean())
+    assert abs(metrics["losses/entropy"] - expected) < 1e-12
+    assert 0.0 < metrics["losses/entropy"] <= math.log(3) + 1e-12
 
 
 def test_vanilla_ac_has_no_d_term(garnet: TabularMDP) -> None:

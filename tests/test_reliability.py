@@ -432,9 +432,10 @@ def test_a_run_saved_before_a_key_was_added_still_loads(tmp_path: Path) -> None:
     cfg = compose_cfg("algo=robust_ac", "env.n_states=5", "env.n_actions=2")
     saved = OmegaConf.to_container(cfg, resolve=True)
     assert isinstance(saved, dict)
-    del saved["algo"]["mirror_fit"]
+    del saved["algo"]["mirror_fit"], saved["algo"]["mirror_floor"]
     (tmp_path / "config.yaml").write_text(OmegaConf.to_yaml(OmegaConf.create(saved)))
-    assert load_run_config(tmp_path).algo.mirror_fit == "cross_entropy"
+    loaded = load_run_config(tmp_path).algo
+    assert (loaded.mirror_fit, loaded.mirror_floor) == ("cross_entropy", 1e-9)
     rpg = OmegaConf.to_container(compose_cfg("algo=rpg"), resolve=True)
     (tmp_path / "config.yaml").write_text(OmegaConf.to_yaml(OmegaConf.create(rpg)))
     assert "mirror_fit" not in load_run_config(tmp_path).algo

@@ -295,6 +295,23 @@ def test_mirror_target_is_rpgs_scale_free_step() -> None:
     assert torch.allclose(mirror_target(greedy, q, 1.0), greedy, atol=1e-12, rtol=0)
 
 
+def test_mirror_mix_starts_the_step_from_the_fixed_share_policy() -> None:
+    """``mirror_target(..., mix=ε)``: ``π' ∝ ((1-ε) π_t + ε/A) exp(η Â)`` with ``Â`` of π_t
+    itself; a state deterministic on its worst action keeps target mass ``>= ε e^η / (A Z)``
+    on the best one (the cross-entropy fit's pull there is that, not ~0)."""
+    torch.manual_seed(1)
+    probs = torch.softmax(torch.randn(5, 4, dtype=torch.float64), -1)
+    q = torch.randn(5, 4, dtype=torch.float64)
+    eps = 1e-3
+    expected = torch.softmax(torch.log((1 - eps) * probs + eps / 4)
+                             + normalized_advantage(q, probs), -1)
+    assert torch.allclose(mirror_target(probs, q, 1.0, eps), expected, atol=1e-14, rtol=0)
+    stuck = torch.nn.functional.one_hot(q.argmin(-1), 4).to(torch.float64)
+    best = q.argmax(-1, keepdim=True)
+    assert float(mirror_target(stuck, q, 1.0).gather(-1, best).max()) < 1e-100
+    assert float(mirror_target(stuck, q, 1.0, eps).gather(-1, best).min()) > eps / 4
+
+
 def test_mirror_step_in_expectation_is_the_weighted_move_to_the_target() -> None:
     """``mirror=η`` on a tabular softmax policy: E[g] with respect to the logits is
     ``ν(s) (π'(·|s) - π_t(·|s))``, the cross-entropy's gradient towards the mirror target
@@ -338,16 +355,16 @@ def test_mirror_logits_fit_in_expectation_is_the_weighted_advantage_step() -> No
     assert float(exact[0, best]) > 1e4 * abs(float(ce[0, best])) > 0
 
 
-def test_mirror_logits_fit_floors_the_target_at_log_1e9() -> None:
+def test_mirror_logits_fit_floors_the_target_at_log_mirror_floor() -> None:
     """The target's log-probabilities are floored at ``log 1e-9``: a policy already at the
     floor on a greedy state has zero residual (the logits stop growing)."""
-    from robust_ac.sampler import MIRROR_MIN_LOG_PROB, _logit_residual
+    from robust_ac.sampler import _logit_residual
 
-    floor = math.exp(MIRROR_MIN_LOG_PROB)
+    floor = 1e-9
     at_floor = torch.tensor([[1.0 - 2 * floor, floor, floor]], dtype=torch.float64)
     further = torch.tensor([[1.0 - 2e-12, 1e-12, 1e-12]], dtype=torch.float64)
-    assert float(_logit_residual(at_floor, further).abs().max()) < 1e-6
-    assert float(_logit_residual(further, further).abs().max()) > 4.0  # pulled back up
+    assert float(_logit_residual(at_floor, further, floor).abs().max()) < 1e-6
+    assert float(_logit_residual(further, further, floor).abs().max()) > 4.0  # pulled back up
 
 
 def test_again_recomputes_the_gradient_at_the_current_parameters() -> None:

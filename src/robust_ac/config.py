@@ -301,6 +301,8 @@ class ActorCriticConfig(AlgoConfig):
     actor_step: str = MISSING  # gradient: Alg. 4's B + κD | natural | mirror (discrete) | pathwise
     mirror_eta: float = MISSING  # actor_step=mirror: the mirror-descent step η of its target
     mirror_fit: str = MISSING  # actor_step=mirror: cross_entropy | logits (least squares)
+    mirror_floor: float = MISSING  # mirror_fit=logits: the target's smallest probability
+    mirror_mix: float = MISSING  # actor_step=mirror: the target starts from (1-ε)π_t + ε/A
     clip_range: float = MISSING  # actor_step=clipped: PPO's ε (the ratio's trust region)
     vine_horizon: int = MISSING  # H > 0: the clipped step's draws scored by H-step rollouts
     ent_coef: float = MISSING  # actor_step=clipped: PPO's entropy bonus β (0: none)
@@ -325,6 +327,10 @@ class ActorCriticConfig(AlgoConfig):
                      ("gradient", "natural", "mirror", "pathwise", "clipped"))
         check_positive("algo.mirror_eta", self.mirror_eta)
         check_choice("algo.mirror_fit", self.mirror_fit, ("cross_entropy", "logits"))
+        check(_number(self.mirror_floor) and 0.0 < self.mirror_floor < 1.0, "algo.mirror_floor",
+              self.mirror_floor, "a probability in (0, 1)")
+        check(_number(self.mirror_mix) and 0.0 <= self.mirror_mix < 1.0, "algo.mirror_mix",
+              self.mirror_mix, "a probability in [0, 1)")
         check(_number(self.clip_range) and 0.0 < self.clip_range < 1.0, "algo.clip_range",
               self.clip_range, "a number in (0, 1)")
         check(isinstance(self.vine_horizon, int) and self.vine_horizon >= 0,

@@ -110,7 +110,9 @@ def sample_robust_gradient(policy: Policy, Q: Tensor | QFunction, env: BatchedEn
                            natural: bool = False, pathwise: bool = False,
                            mirror: float = 0.0, clip: float = 0.0,
                            vine: int = 0, ent_coef: float = 0.0,
-                           mirror_fit: str = "cross_entropy") -> GradientSample:
+                           mirror_fit: str = "cross_entropy",
+                           mirror_floor: float = 1e-9,
+                           mirror_mix: float = 0.0) -> GradientSample:
     """Estimate ``∇J_μ`` from ``pairs`` trajectory pairs (paper Alg. 4 lines 5-15; Alg. 6).
 
     ``Q`` is the critic, treated as a constant: its (n, A) table on a tabular env, a
@@ -184,7 +186,8 @@ def sample_robust_gradient(policy: Policy, Q: Tensor | QFunction, env: BatchedEn
     surrogate_of = _surrogate(policy, q_of, frozen, end, obs_end, generator, natural=natural,
                               pathwise=pathwise, likelihood_ratio=likelihood_ratio,
                               mirror=mirror, clip=clip, score=score, ent_coef=ent_coef,
-                              mirror_fit=mirror_fit)
+                              mirror_fit=mirror_fit, mirror_floor=mirror_floor,
+                              mirror_mix=mirror_mix)
     transitions += vine_transitions[0]  # the vine scores the draws once, above
 
     def terms() -> tuple[list[Tensor], list[Tensor], list[Tensor]]:
@@ -208,7 +211,9 @@ def _surrogate(policy: Policy, q_of: Callable[..., Tensor], frozen: FrozenPolicy
                mirror: float, clip: float = 0.0,
                score: Callable[[Tensor, Tensor], Tensor] | None = None,
                ent_coef: float = 0.0,
-               mirror_fit: str = "cross_entropy") -> Callable[[], Tensor]:
+               mirror_fit: str = "cross_entropy",
+               mirror_floor: float = 1e-9,
+               mirror_mix: float = 0.0) -> Callable[[], Tensor]:
     """The per-trajectory surrogate at the ends ``S_T`` for the policy's current parameters
     (ALGO LOGIC): ``Σ_a π(a|S_T) Q(S_T, a)`` (discrete, Alg. 4), its likelihood-ratio form
     (continuous, docs/method.md §5), its clipped-ratio, pathwise, natural-gradient or
@@ -223,9 +228,10 @@ def _surrogate(policy: Policy, q_of: Callable[..., Tensor], frozen: FrozenPolicy
     with torch.no_grad():
         q_end = q_of(end).detach()
     if mirror > 0:
-        target = mirror_target(frozen.probs(end), q_end, mirror)
+        target = mirror_target(frozen.probs(end), q_end, mirror, mirror_mix)
         if mirror_fit == "logits":
-            return lambda: -_logit_residual(policy.probs(obs_end), target).square().sum(-1) / 2
+            return lambda: -_logit_residual(policy.probs(obs_end), target,
+                                            mirror_floor).square().sum(-1) / 2
         return lambda: (target * torch.log(policy.probs(obs_end).clamp(min=1e-300))).sum(-1)
     if natural:
         return lambda: _natural_surrogate(policy, q_end, obs_end)
@@ -240,7 +246,7 @@ def _draw(weights: Tensor, size: int, generator: torch.Generator) -> Tensor:
     return torch.searchsorted(cum, u, right=True).clamp_(max=weights.shape[0] - 1)
 
 
-def mirror_target(probs: Tensor, q: Tensor, eta: float) -> Tensor:
+def mirror_target(probs: Tensor, q: Tensor, eta: float, mix: float = 0.0) -> Tensor:
     """The policy mirror-descent step at states ``S`` (B, A): ``π'(·|S) ∝ π(·|S) exp(η Â)``
     with the scale-free normalized advantage ``Â`` of rpg's default step
     (``robust_ac.actions.normalized_advantage``). The ``mirror`` actor step fits π_θ to it
@@ -249,22 +255,22 @@ def mirror_target(probs: Tensor, q: Tensor, eta: float) -> Tensor:
     if probs.dim() != 2:
         raise ValueError("the mirror actor step needs a discrete (softmax) policy")
     A = normalized_advantage(q.to(torch.float64), probs.to(torch.float64))
-    logits = torch.log(probs.to(torch.float64).clamp(min=1e-300)) + eta * A
+    base = probs.to(torch.float64)
+    if mix > 0:  # fixed share: the step starts from π_t mixed with the uniform policy
+        base = (1.0 - mix) * base + mix / base.shape[-1]
+    logits = torch.log(base.clamp(min=1e-300)) + eta * A
     return torch.softmax(logits, -1).to(q.dtype)
 
 
-MIRROR_MIN_LOG_PROB = -math.log(1e9)  # the logits fit's floor: π(a|s) >= ~1e-9 at the target
-
-
-def _logit_residual(probs: Tensor, target: Tensor) -> Tensor:
-    """``c(log π_θ) - c(max(log π', log 1e-9))`` (B, A), ``c`` centring over the actions: the
+def _logit_residual(probs: Tensor, target: Tensor, floor: float) -> Tensor:
+    """``c(log π_θ) - c(max(log π', log floor))`` (B, A), ``c`` centring over the actions: the
     residual of the least-squares fit of the policy's logits to the mirror target's. Its
     gradient with respect to the logits is the residual itself at every action (the
     cross-entropy's, ``π' - π_θ``, vanishes where both are small), so a state that is
     deterministic on a worse action still moves by ``η`` per step in logit space (Q-NPG,
     Agarwal et al. 2021, fitted over all actions); the floor bounds the logits."""
     log_pi = torch.log(probs.clamp(min=1e-300))
-    goal = torch.log(target.clamp(min=1e-300)).clamp(min=MIRROR_MIN_LOG_PROB)
+    goal = torch.log(target.clamp(min=1e-300)).clamp(min=math.log(floor))
     return (log_pi - log_pi.mean(-1, keepdim=True)) - (goal - goal.mean(-1, keepdim=True))
 
 

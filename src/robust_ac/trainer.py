@@ -44,7 +44,9 @@ from robust_ac.policy_io import POLICY_FILE, save_policy
 SUMMARY = "summary.json"
 # keys added to a config section after runs were saved with it: (section, key, the marker key
 # that identifies the section's kind, the value that reproduces a run saved before the key)
-ADDED_KEYS = (("algo", "mirror_fit", "mirror_eta", "cross_entropy"),)
+ADDED_KEYS = (("algo", "mirror_fit", "mirror_eta", "cross_entropy"),
+              ("algo", "mirror_floor", "mirror_eta", 1e-9),
+              ("algo", "mirror_mix", "mirror_eta", 0.0))
 
 
 class TrainingInterrupted(RuntimeError):

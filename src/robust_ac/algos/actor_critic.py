@@ -31,7 +31,7 @@ from robust_ac.envs.protocol import BatchedEnv, Enumerable, obs_dim
 from robust_ac.optim import make_optimizer
 from robust_ac.policies import Policy, make_policy
 from robust_ac.robust_td import RobustTD
-from robust_ac.sampler import GradientSample, sample_robust_gradient
+from robust_ac.sampler import GradientSample, policy_entropy, sample_robust_gradient
 from robust_ac.worst_states import WorstStateMemory
 
 
@@ -249,7 +249,9 @@ class ActorCriticLearner:
                                         if self.cfg.actor_step == "clipped" else 0.0,
                                         vine=int(self.cfg.vine_horizon),
                                         ent_coef=float(self.cfg.ent_coef),
-                                        mirror_fit=str(self.cfg.mirror_fit))
+                                        mirror_fit=str(self.cfg.mirror_fit),
+                                        mirror_floor=float(self.cfg.mirror_floor),
+                                        mirror_mix=float(self.cfg.mirror_mix))
         ascent_step(self.policy, self.optimizer, sample.grads)
         for _ in range(int(self.cfg.actor_steps) - 1):  # further steps on the same ends
             assert sample.again is not None
@@ -305,6 +307,7 @@ class RobustActorCritic(Algorithm):
                    "robust/B_norm": GradientSample.norm(sample.B),
                    "robust/D_norm": GradientSample.norm(sample.D),
                    "robust/kappa": sample.kappa,
+                   "losses/entropy": self._entropy(),
                    "charts/SPS": transitions / max(elapsed, 1e-9),
                    "charts/env_steps": transitions}
         metrics.update({k: v for k, v in td.items() if k.startswith("charts/")})
@@ -316,6 +319,12 @@ class RobustActorCritic(Algorithm):
             obs = self.env.observe(worst[0][None])[0].reshape(-1)
             metrics.update({f"robust/worst_obs_{i}": float(x) for i, x in enumerate(obs)})
         return metrics
+
+    def _entropy(self) -> float:
+        """The mean entropy of π_θ at the TD chains' states (the states the learner visits;
+        CleanRL's ``losses/entropy``): a policy collapsing onto one action shows here."""
+        with torch.no_grad():
+            return float(policy_entropy(self.policy, self.env.observe(self.td.states)).mean())
 
     def tables(self) -> dict[str, Tensor]:
         if not is_tabular(self.env):
