@@ -501,6 +501,17 @@ def update_docs(text: str, doc: Path = ROOT / "docs" / "results.md") -> Path:
     return doc
 
 
+def select_envs(spec: str, envs: Sequence[TargetEnv]) -> tuple[TargetEnv, ...]:
+    """The target envs ``--envs spec`` keeps: items separated by ``;`` (by ``,`` when there
+    is no ``;`` and ``spec`` is not itself a label, since labels hold commas); an item equal
+    to a label keeps exactly that label, any other item the labels that contain it."""
+    labels = {e.label for e in envs}
+    sep = ";" if ";" in spec or spec.strip() in labels else ","
+    items = [k.strip() for k in spec.split(sep) if k.strip()]
+    return tuple(e for e in envs
+                 if any(e.label == k if k in labels else k in e.label for k in items))
+
+
 def parse_args(argv: list[str] | None) -> tuple[argparse.Namespace, Path, Budget,
                                                 tuple[TargetEnv, ...]]:
     """The command line, checked: ``(args, out dir, budget, target envs)``; exit 2 on bad
@@ -513,8 +524,10 @@ def parse_args(argv: list[str] | None) -> tuple[argparse.Namespace, Path, Budget
     ap.add_argument("--out", type=Path, default=None,
                     help="default runs/study_tabular (runs/study_tabular_quick with --quick)")
     ap.add_argument("--envs", default=None,
-                    help="comma list of target env labels to keep (substrings, e.g. "
-                    "'CliffWalking,Taxi'); default: all")
+                    help="target env labels to keep, separated by ';' (or ',' when the "
+                    "list has no ';'): an item equal to a label keeps that label only, "
+                    "any other item every label containing it, e.g. 'CliffWalking,Taxi' or "
+                    "'G(30,20), random r;Taxi'; default: all")
     ap.add_argument("--ac-iterations", type=int, default=None,
                     help="robust_ac/ac budget instead of their default (runs go to "
                     "runs/study_tabular_it<N> unless --out; not with --docs)")
@@ -543,8 +556,7 @@ def parse_args(argv: list[str] | None) -> tuple[argparse.Namespace, Path, Budget
     budget = replace(budget, ac_overrides=tuple(args.ac_override))
     envs = QUICK_TARGETS if args.quick else TARGET_ENVS
     if args.envs:
-        keep = [k.strip() for k in args.envs.split(",") if k.strip()]
-        envs = tuple(e for e in envs if any(k in e.label for k in keep))
+        envs = select_envs(args.envs, envs)
         if not envs:
             ap.error(f"--envs {args.envs!r} matches none of: "
                      + ", ".join(e.label for e in TARGET_ENVS))

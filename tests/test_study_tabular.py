@@ -97,6 +97,23 @@ def test_signed_garnet_keeps_the_garnet_kernel() -> None:
     assert np.isclose(float(s.rho.sum()), 1.0)
 
 
+def test_envs_selects_labels_that_hold_commas() -> None:
+    """``--envs``: a label holding commas selects that row alone, whole or in a ';' list; a
+    ',' list of substrings still works; an exact label does not also select the rows that
+    contain it (the terminating G(30,20) row contains the plain one's label)."""
+    study = _script()
+
+    def labels(spec: str) -> list[str]:
+        return [e.label for e in study.select_envs(spec, study.TARGET_ENVS)]
+
+    plain = "G(30,20), random r"
+    assert labels(plain) == [plain]
+    assert labels(f"{plain};Taxi") == ["Taxi", plain]
+    assert labels("CliffWalking,Taxi") == ["CliffWalking", "Taxi"]
+    assert len(labels("G(30")) == 2  # a substring: both G(30,20) rows
+    assert labels("Nope") == []
+
+
 def test_env_filter_and_budget_options_are_checked(tmp_path: Path) -> None:
     """``--envs`` that matches nothing, ``--docs`` with a partial or overridden study and an
     override without ``=`` exit 2; a filtered, re-budgeted study builds only those jobs, with
