@@ -349,6 +349,8 @@ def test_mirror_logits_fit_in_expectation_is_the_weighted_advantage_step() -> No
     exact = nu * (A - A.mean(-1, keepdim=True))
     assert z_scores(g, exact).abs().max() < 4.5
     assert (g.mean(0) - exact).norm() < 0.02 * exact.norm()
+    with pytest.raises(ValueError, match="mirror_fit"):
+        draws(policy, mdp, R, math.inf, pairs=10, repeats=1, mirror=1.0, mirror_fit="logit")
     # the stuck state moves towards its best action by O(ν); the cross-entropy barely does
     ce = nu * (mirror_target(pi, Q, 1.0) - pi)
     best = int(Q[0].argmax())

@@ -136,7 +136,10 @@ def sample_robust_gradient(policy: Policy, Q: Tensor | QFunction, env: BatchedEn
     ends instead of the critic (``vine_q``; the critic bootstraps their last state).
     ``ent_coef = β > 0`` (with ``clip``) adds PPO's entropy bonus ``β H(π_θ(.|S_T))`` to
     each end's clipped surrogate (Schulman et al. 2017, eq. 9), in the units of its
-    normalised advantages.
+    normalised advantages. ``mirror = η > 0`` fits the mirror-descent target
+    (``mirror_target``, from the fixed share ``mirror_mix``) by cross-entropy or, with
+    ``mirror_fit="logits"``, by least squares on its log-probabilities floored at
+    ``mirror_floor`` (``_logit_residual``).
     """
     sigma = check_sigma(sigma)
     if ent_coef > 0 and clip <= 0:
@@ -225,6 +228,8 @@ def _surrogate(policy: Policy, q_of: Callable[..., Tensor], frozen: FrozenPolicy
         return lambda: _pathwise_surrogate(policy, q_of, end, obs_end, generator)
     if likelihood_ratio and not (natural or mirror > 0):
         return lambda: _likelihood_ratio_surrogate(policy, q_of, end, obs_end, generator)
+    if mirror_fit not in ("cross_entropy", "logits"):
+        raise ValueError(f"mirror_fit is cross_entropy or logits, not {mirror_fit!r}")
     with torch.no_grad():
         q_end = q_of(end).detach()
     if mirror > 0:
