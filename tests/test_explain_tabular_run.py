@@ -2,28 +2,20 @@
 
 from __future__ import annotations
 
-import importlib.util
-import sys
 from pathlib import Path
 from types import ModuleType
 
 import numpy as np
 import pytest
+from conftest import load_script
 from hydra import compose, initialize_config_dir
 
 from robust_ac.cli import CONFIG_DIR
 from robust_ac.trainer import train
 
-SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "explain_tabular_run.py"
-
 
 def _script() -> ModuleType:
-    spec = importlib.util.spec_from_file_location("explain_tabular_run", SCRIPT)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["explain_tabular_run"] = module  # dataclasses need the module registered
-    spec.loader.exec_module(module)
-    return module
+    return load_script("explain_tabular_run")
 
 
 def _run(tmp_path: Path, *overrides: str) -> Path:

@@ -14,6 +14,7 @@ from types import ModuleType
 
 import numpy as np
 import pytest
+from conftest import load_script
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "scripts" / "study_robustness.py"
@@ -21,14 +22,7 @@ HAS_SB3 = importlib.util.find_spec("stable_baselines3") is not None
 
 
 def _module() -> ModuleType:
-    if "study_robustness" in sys.modules:
-        return sys.modules["study_robustness"]
-    spec = importlib.util.spec_from_file_location("study_robustness", SCRIPT)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["study_robustness"] = module  # dataclasses need the module registered
-    spec.loader.exec_module(module)
-    return module
+    return load_script("study_robustness")
 
 
 def _call(out: Path, *extra: str) -> tuple[subprocess.CompletedProcess[str], float]:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import subprocess
 import sys
@@ -12,6 +11,7 @@ from types import ModuleType
 import numpy as np
 import pytest
 import torch
+from conftest import load_script
 
 from robust_ac.diagnose import diagnose
 from robust_ac.mdp import robust_value_iteration
@@ -21,12 +21,7 @@ SCRIPT = ROOT / "scripts" / "study_tabular.py"
 
 
 def _script() -> ModuleType:
-    spec = importlib.util.spec_from_file_location("study_tabular", SCRIPT)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["study_tabular"] = module  # dataclasses need the module registered
-    spec.loader.exec_module(module)
-    return module
+    return load_script("study_tabular")
 
 
 def test_quick_study_end_to_end(tmp_path: Path) -> None:
