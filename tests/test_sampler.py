@@ -369,6 +369,39 @@ def test_mirror_logits_fit_floors_the_target_at_log_mirror_floor() -> None:
     assert float(_logit_residual(further, further, floor).abs().max()) > 4.0  # pulled back up
 
 
+def test_stable_ranking_needs_the_greedy_gain_above_twice_the_critics_last_change() -> None:
+    """``stable_ranking``: gain ``max_a Q - Σ π Q`` against ``2 max_a |Q - Q_prev|``."""
+    from robust_ac.sampler import stable_ranking
+
+    q = torch.tensor([[1.0, 0.0], [1.0, 0.0], [1.0, 0.0]], dtype=torch.float64)
+    probs = torch.tensor([[0.0, 1.0], [0.0, 1.0], [1.0, 0.0]], dtype=torch.float64)
+    # state 0: gain 1, change 0.4 (signal); state 1: gain 1, change 0.6 (noise);
+    # state 2: greedy already (gain 0)
+    previous = q + torch.tensor([[0.4, 0.0], [0.0, -0.6], [0.0, 0.0]], dtype=torch.float64)
+    assert stable_ranking(q, probs, previous).tolist() == [True, False, False]
+
+
+def test_mirror_gated_fit_is_the_logits_fit_where_the_ranking_is_stable_else_cross_entropy(
+        ) -> None:
+    """``mirror_fit="gated"``: with the previous critic equal to the current one the ranking
+    is stable wherever π is not greedy and the step is the logits fit's (the same draws);
+    with a previous critic far from it, the cross-entropy fit's; without one, too."""
+    mdp, policy, R = _softmax_on_a_garnet()
+    with torch.no_grad():
+        Q = robust_q(mdp, policy.matrix().detach(), R)
+
+    def grads(**kw: object) -> torch.Tensor:
+        (sample,) = draws(policy, mdp, R, math.inf, pairs=2000, repeats=1, mirror=1.0, **kw)
+        return flat(sample.grads)
+
+    logits, cross_entropy = grads(mirror_fit="logits"), grads(mirror_fit="cross_entropy")
+    assert (logits - cross_entropy).norm() > 0.1 * cross_entropy.norm()
+    assert torch.allclose(grads(mirror_fit="gated", q_previous=Q), logits, atol=1e-12, rtol=0)
+    far = Q + 100.0 * torch.arange(3, dtype=torch.float64)
+    assert torch.equal(grads(mirror_fit="gated", q_previous=far), cross_entropy)
+    assert torch.equal(grads(mirror_fit="gated"), cross_entropy)
+
+
 def test_again_recomputes_the_gradient_at_the_current_parameters() -> None:
     mdp = make_tabular("garnet", n_states=6, n_actions=3, seed=3, reward="random")
     torch.manual_seed(0)

@@ -27,7 +27,7 @@ vine_horizon: ${env.vine_horizon}  # the env family's; H > 0 (actor_step=clipped
 clip_range: 0.2       # actor_step=clipped: PPO's ε, the ratio's trust region for the actor_steps on one sample
 ent_coef: ${env.ent_coef}  # the env family's; actor_step=clipped: PPO's entropy bonus β H(π(.|S)) per end, in the normalised advantages' units (0: none, Alg. 4)
 mirror_eta: 1.0       # actor_step=mirror: the step η of the target π ∝ π_t exp(η Â) (rpg's eta)
-mirror_fit: cross_entropy  # actor_step=mirror: how π_θ is fitted to the target: cross_entropy (Σ π' log π_θ) | logits (least squares on the centred log-probabilities)
+mirror_fit: cross_entropy  # actor_step=mirror: how π_θ is fitted to the target: cross_entropy (Σ π' log π_θ) | logits (least squares on the centred log-probabilities) | gated (logits where the critic's ranking exceeds twice its last change, cross_entropy elsewhere)
 mirror_mix: 0.0       # actor_step=mirror: ε > 0: the target's step starts from (1-ε) π_t + ε/A (fixed share), so no action's target mass falls below ~ε/(A e^η)
 mirror_floor: 1.0e-9  # mirror_fit=logits: the target's log-probabilities are floored at log mirror_floor (bounds the logits)
 td_replay: ${env.td_replay}  # the env family's; N > 0: each TD update fits a batch drawn from the last N transitions (experience replay; Q^π still the fixed point); 0: Alg. 3

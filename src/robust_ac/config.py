@@ -300,7 +300,7 @@ class ActorCriticConfig(AlgoConfig):
     critic_lr_schedule: str = MISSING  # constant | linear: the critic's step decays likewise
     actor_step: str = MISSING  # gradient: Alg. 4's B + κD | natural | mirror (discrete) | pathwise
     mirror_eta: float = MISSING  # actor_step=mirror: the mirror-descent step η of its target
-    mirror_fit: str = MISSING  # actor_step=mirror: cross_entropy | logits (least squares)
+    mirror_fit: str = MISSING  # actor_step=mirror: cross_entropy | logits | gated
     mirror_floor: float = MISSING  # mirror_fit=logits: the target's smallest probability
     mirror_mix: float = MISSING  # actor_step=mirror: the target starts from (1-ε)π_t + ε/A
     clip_range: float = MISSING  # actor_step=clipped: PPO's ε (the ratio's trust region)
@@ -326,7 +326,9 @@ class ActorCriticConfig(AlgoConfig):
         check_choice("algo.actor_step", self.actor_step,
                      ("gradient", "natural", "mirror", "pathwise", "clipped"))
         check_positive("algo.mirror_eta", self.mirror_eta)
-        check_choice("algo.mirror_fit", self.mirror_fit, ("cross_entropy", "logits"))
+        from robust_ac.sampler import MIRROR_FITS  # torch: imported when a config is checked
+
+        check_choice("algo.mirror_fit", self.mirror_fit, MIRROR_FITS)
         check(_number(self.mirror_floor) and 0.0 < self.mirror_floor < 1.0, "algo.mirror_floor",
               self.mirror_floor, "a probability in (0, 1)")
         check(_number(self.mirror_mix) and 0.0 <= self.mirror_mix < 1.0, "algo.mirror_mix",

@@ -30,6 +30,8 @@ from robust_ac.envs.protocol import BatchedEnv, Enumerable
 from robust_ac.policies import GaussianPolicy, Policy
 from robust_ac.uncertainty import check_sigma, d_term_coefficient, min_weights, soft_min
 
+MIRROR_FITS = ("cross_entropy", "logits", "gated")  # how π_θ is fitted to the mirror target
+
 
 def geometric_horizons(size: int, p: float, generator: torch.Generator,
                        device: torch.device | str = "cpu",
@@ -112,7 +114,8 @@ def sample_robust_gradient(policy: Policy, Q: Tensor | QFunction, env: BatchedEn
                            vine: int = 0, ent_coef: float = 0.0,
                            mirror_fit: str = "cross_entropy",
                            mirror_floor: float = 1e-9,
-                           mirror_mix: float = 0.0) -> GradientSample:
+                           mirror_mix: float = 0.0,
+                           q_previous: Tensor | QFunction | None = None) -> GradientSample:
     """Estimate ``∇J_μ`` from ``pairs`` trajectory pairs (paper Alg. 4 lines 5-15; Alg. 6).
 
     ``Q`` is the critic, treated as a constant: its (n, A) table on a tabular env, a
@@ -139,7 +142,9 @@ def sample_robust_gradient(policy: Policy, Q: Tensor | QFunction, env: BatchedEn
     normalised advantages. ``mirror = η > 0`` fits the mirror-descent target
     (``mirror_target``, from the fixed share ``mirror_mix``) by cross-entropy or, with
     ``mirror_fit="logits"``, by least squares on its log-probabilities floored at
-    ``mirror_floor`` (``_logit_residual``).
+    ``mirror_floor`` (``_logit_residual``), or with ``mirror_fit="gated"`` by least squares
+    at the ends where the critic's ranking outlasts its change since ``q_previous`` (the
+    critic before this iteration's TD updates; ``stable_ranking``), cross-entropy elsewhere.
     """
     sigma = check_sigma(sigma)
     if ent_coef > 0 and clip <= 0:
@@ -190,7 +195,7 @@ def sample_robust_gradient(policy: Policy, Q: Tensor | QFunction, env: BatchedEn
                               pathwise=pathwise, likelihood_ratio=likelihood_ratio,
                               mirror=mirror, clip=clip, score=score, ent_coef=ent_coef,
                               mirror_fit=mirror_fit, mirror_floor=mirror_floor,
-                              mirror_mix=mirror_mix)
+                              mirror_mix=mirror_mix, q_previous=q_previous)
     transitions += vine_transitions[0]  # the vine scores the draws once, above
 
     def terms() -> tuple[list[Tensor], list[Tensor], list[Tensor]]:
@@ -216,7 +221,8 @@ def _surrogate(policy: Policy, q_of: Callable[..., Tensor], frozen: FrozenPolicy
                ent_coef: float = 0.0,
                mirror_fit: str = "cross_entropy",
                mirror_floor: float = 1e-9,
-               mirror_mix: float = 0.0) -> Callable[[], Tensor]:
+               mirror_mix: float = 0.0,
+               q_previous: Tensor | QFunction | None = None) -> Callable[[], Tensor]:
     """The per-trajectory surrogate at the ends ``S_T`` for the policy's current parameters
     (ALGO LOGIC): ``Σ_a π(a|S_T) Q(S_T, a)`` (discrete, Alg. 4), its likelihood-ratio form
     (continuous, docs/method.md §5), its clipped-ratio, pathwise, natural-gradient or
@@ -228,16 +234,31 @@ def _surrogate(policy: Policy, q_of: Callable[..., Tensor], frozen: FrozenPolicy
         return lambda: _pathwise_surrogate(policy, q_of, end, obs_end, generator)
     if likelihood_ratio and not (natural or mirror > 0):
         return lambda: _likelihood_ratio_surrogate(policy, q_of, end, obs_end, generator)
-    if mirror_fit not in ("cross_entropy", "logits"):
-        raise ValueError(f"mirror_fit is cross_entropy or logits, not {mirror_fit!r}")
+    if mirror_fit not in MIRROR_FITS:
+        raise ValueError(f"mirror_fit is one of {', '.join(MIRROR_FITS)}, not {mirror_fit!r}")
     with torch.no_grad():
         q_end = q_of(end).detach()
     if mirror > 0:
-        target = mirror_target(frozen.probs(end), q_end, mirror, mirror_mix)
+        probs_t = frozen.probs(end)
+        target = mirror_target(probs_t, q_end, mirror, mirror_mix)
         if mirror_fit == "logits":
             return lambda: -_logit_residual(policy.probs(obs_end), target,
                                             mirror_floor).square().sum(-1) / 2
-        return lambda: (target * torch.log(policy.probs(obs_end).clamp(min=1e-300))).sum(-1)
+        least_squares = torch.zeros(end.shape[0], dtype=torch.bool, device=q_end.device)
+        if mirror_fit == "gated" and q_previous is not None:
+            q_prev = q_previous.detach().__getitem__ if isinstance(q_previous, Tensor) \
+                else q_previous
+            with torch.no_grad():
+                least_squares = stable_ranking(q_end, probs_t, q_prev(end).detach())
+
+        def fit() -> Tensor:
+            probs = policy.probs(obs_end)
+            cross_entropy = (target * torch.log(probs.clamp(min=1e-300))).sum(-1)
+            if not bool(least_squares.any()):
+                return cross_entropy
+            logits = -_logit_residual(probs, target, mirror_floor).square().sum(-1) / 2
+            return torch.where(least_squares, logits, cross_entropy)
+        return fit
     if natural:
         return lambda: _natural_surrogate(policy, q_end, obs_end)
     return lambda: (policy.probs(obs_end) * q_end).sum(-1)
@@ -265,6 +286,17 @@ def mirror_target(probs: Tensor, q: Tensor, eta: float, mix: float = 0.0) -> Ten
         base = (1.0 - mix) * base + mix / base.shape[-1]
     logits = torch.log(base.clamp(min=1e-300)) + eta * A
     return torch.softmax(logits, -1).to(q.dtype)
+
+
+def stable_ranking(q: Tensor, probs: Tensor, q_previous: Tensor) -> Tensor:
+    """The states (B,) where the critic's greedy gain ``max_a Q(s,a) - Σ_a π(a|s) Q(s,a)``
+    exceeds ``2 max_a |Q(s,a) - Q_prev(s,a)|``: a change of the critic as large as its last
+    one (``Q_prev``: before this iteration's TD updates) could not make π's actions as good
+    as the greedy one. ``mirror_fit="gated"`` fits the logits there, where the ranking is
+    signal rather than the critic's own noise."""
+    gain = q.max(-1).values - (probs.to(q.dtype) * q).sum(-1)
+    change = (q - q_previous.to(q.dtype)).abs().max(-1).values
+    return gain > 2.0 * change
 
 
 def _logit_residual(probs: Tensor, target: Tensor, floor: float) -> Tensor:

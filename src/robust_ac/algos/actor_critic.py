@@ -11,6 +11,7 @@ written once; RARL runs one per player.
 
 from __future__ import annotations
 
+import copy
 import time
 from typing import Any
 
@@ -208,6 +209,7 @@ class ActorCriticLearner:
     def iteration(self) -> tuple[dict[str, float], GradientSample]:
         """Critic, then actor; returns the TD statistics and the gradient sample."""
         frozen = FrozenPolicy(self.policy, self.env)
+        previous = self._critic_snapshot(frozen)
         # CRITIC: T_c robust TD updates for π_t (Alg. 4 line 2)
         td = self.td.run(frozen, self.cfg.critic_steps)
         # ACTOR: g = B + κ D from M pairs, ascent, projection (Alg. 4 lines 3-17)
@@ -251,12 +253,27 @@ class ActorCriticLearner:
                                         ent_coef=float(self.cfg.ent_coef),
                                         mirror_fit=str(self.cfg.mirror_fit),
                                         mirror_floor=float(self.cfg.mirror_floor),
-                                        mirror_mix=float(self.cfg.mirror_mix))
+                                        mirror_mix=float(self.cfg.mirror_mix),
+                                        q_previous=previous)
         ascent_step(self.policy, self.optimizer, sample.grads)
         for _ in range(int(self.cfg.actor_steps) - 1):  # further steps on the same ends
             assert sample.again is not None
             ascent_step(self.policy, self.optimizer, sample.again())
         return td, sample
+
+    def _critic_snapshot(self, frozen: FrozenPolicy) -> Any:
+        """The critic before this iteration's TD updates, as the sampler reads it (a Q table,
+        or a function of the states), for ``mirror_fit=gated``; ``None`` otherwise."""
+        if self.cfg.actor_step != "mirror" or self.cfg.mirror_fit != "gated":
+            return None
+        with torch.no_grad():
+            if frozen.table is not None and self.memory is None:
+                return critic_table(self.critic, self.env).detach().clone()
+        previous, observe = copy.deepcopy(self.critic), self.env.observe
+
+        def q_previous(states: Tensor) -> Tensor:
+            return previous.q(observe(states))
+        return q_previous
 
     def worst_state(self) -> tuple[Tensor, float] | None:
         """The worst member of W and its value (memory mode only)."""
