@@ -301,7 +301,7 @@ class ActorCriticConfig(AlgoConfig):
     actor_step: str = MISSING  # gradient: Alg. 4's B + κD | natural | mirror (discrete) | pathwise
     mirror_eta: float = MISSING  # actor_step=mirror: the mirror-descent step η of its target
     mirror_fit: str = MISSING  # actor_step=mirror: cross_entropy | logits | gated
-    mirror_floor: float = MISSING  # mirror_fit=logits: the target's smallest probability
+    mirror_floor: float = MISSING  # mirror_fit=logits|gated: the target's smallest probability
     mirror_mix: float = MISSING  # actor_step=mirror: the target starts from (1-ε)π_t + ε/A
     clip_range: float = MISSING  # actor_step=clipped: PPO's ε (the ratio's trust region)
     vine_horizon: int = MISSING  # H > 0: the clipped step's draws scored by H-step rollouts
