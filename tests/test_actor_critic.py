@@ -281,3 +281,38 @@ def test_gym_box_takes_the_continuous_familys_values() -> None:
                     "ac_iterations"):
             assert env[key] == family[key], (key, env[key], family[key])
     assert box.kind == gym_env.kind == "gym"
+
+
+def test_gated_fit_reads_the_critic_as_it_was_before_the_iterations_td_updates(
+        garnet: TabularMDP) -> None:
+    """``mirror_fit=gated`` (the tabular default) compares the critic with its copy from
+    before this iteration's TD updates: a Q table on a tabular env, a frozen copy of the
+    network elsewhere (CartPole); other fits take no copy."""
+    from robust_ac.actions import FrozenPolicy, critic_table
+    from robust_ac.envs.classic import CLASSIC
+
+    algo = build("robust_ac", garnet, 0, *SMALL)
+    learner = algo.learner
+    assert algo.cfg.mirror_fit == "gated"
+    frozen = FrozenPolicy(learner.policy, learner.env)
+    before = critic_table(learner.critic, learner.env).detach().clone()
+    snapshot = learner._critic_snapshot(frozen)
+    learner.td.run(frozen, 5)
+    assert torch.equal(snapshot, before)
+    assert not torch.equal(critic_table(learner.critic, learner.env), before)
+    assert build("robust_ac", garnet, 0, *SMALL, "algo.mirror_fit=cross_entropy"
+                 ).learner._critic_snapshot(frozen) is None
+
+    cfg = validate(compose_cfg("env=cartpole", "algo.actor_step=mirror", "algo.vine_horizon=0",
+                               "algo.ent_coef=0", *SMALL))
+    env = CLASSIC["CartPole-v1"](0.99, generator=torch.Generator().manual_seed(0))
+    cart = RobustActorCritic(env, cfg.algo, cfg.model, 0).learner
+    frozen = FrozenPolicy(cart.policy, env)
+    states = env.reset(64)
+    with torch.no_grad():
+        before = cart.critic.q(env.observe(states)).clone()
+    q_previous = cart._critic_snapshot(frozen)
+    cart.td.run(frozen, 5)
+    with torch.no_grad():
+        assert torch.equal(q_previous(states), before)
+        assert not torch.equal(cart.critic.q(env.observe(states)), before)
