@@ -153,7 +153,7 @@ def sample_robust_gradient(policy: Policy, Q: Tensor | QFunction, env: BatchedEn
         can_terminate = env.can_terminate
     if frozen is None:
         frozen = FrozenPolicy(policy, env)
-    q_of = Q.detach().__getitem__ if isinstance(Q, Tensor) else Q
+    q_of = _reader(Q)
     c = 1.0 - gamma + gamma * R
     with torch.no_grad():
         W, V = worst if worst is not None else _all_states(env, Q, frozen)
@@ -195,7 +195,8 @@ def sample_robust_gradient(policy: Policy, Q: Tensor | QFunction, env: BatchedEn
                               pathwise=pathwise, likelihood_ratio=likelihood_ratio,
                               mirror=mirror, clip=clip, score=score, ent_coef=ent_coef,
                               mirror_fit=mirror_fit, mirror_floor=mirror_floor,
-                              mirror_mix=mirror_mix, q_previous=q_previous)
+                              mirror_mix=mirror_mix,
+                              q_previous=None if q_previous is None else _reader(q_previous))
     transitions += vine_transitions[0]  # the vine scores the draws once, above
 
     def terms() -> tuple[list[Tensor], list[Tensor], list[Tensor]]:
@@ -222,7 +223,7 @@ def _surrogate(policy: Policy, q_of: Callable[..., Tensor], frozen: FrozenPolicy
                mirror_fit: str = "cross_entropy",
                mirror_floor: float = 1e-9,
                mirror_mix: float = 0.0,
-               q_previous: Tensor | QFunction | None = None) -> Callable[[], Tensor]:
+               q_previous: Callable[..., Tensor] | None = None) -> Callable[[], Tensor]:
     """The per-trajectory surrogate at the ends ``S_T`` for the policy's current parameters
     (ALGO LOGIC): ``Σ_a π(a|S_T) Q(S_T, a)`` (discrete, Alg. 4), its likelihood-ratio form
     (continuous, docs/method.md §5), its clipped-ratio, pathwise, natural-gradient or
@@ -246,10 +247,8 @@ def _surrogate(policy: Policy, q_of: Callable[..., Tensor], frozen: FrozenPolicy
                                             mirror_floor).square().sum(-1) / 2
         least_squares = torch.zeros(end.shape[0], dtype=torch.bool, device=q_end.device)
         if mirror_fit == "gated" and q_previous is not None:
-            q_prev = q_previous.detach().__getitem__ if isinstance(q_previous, Tensor) \
-                else q_previous
             with torch.no_grad():
-                least_squares = stable_ranking(q_end, probs_t, q_prev(end).detach())
+                least_squares = stable_ranking(q_end, probs_t, q_previous(end).detach())
 
         def fit() -> Tensor:
             probs = policy.probs(obs_end)
@@ -262,6 +261,12 @@ def _surrogate(policy: Policy, q_of: Callable[..., Tensor], frozen: FrozenPolicy
     if natural:
         return lambda: _natural_surrogate(policy, q_end, obs_end)
     return lambda: (policy.probs(obs_end) * q_end).sum(-1)
+
+
+def _reader(Q: Tensor | QFunction) -> Callable[..., Tensor]:
+    """``states -> Q(s, ·)`` for a critic given as a Q table (indexed, no gradient) or as a
+    function."""
+    return Q.detach().__getitem__ if isinstance(Q, Tensor) else Q
 
 
 def _draw(weights: Tensor, size: int, generator: torch.Generator) -> Tensor:
