@@ -8,7 +8,10 @@ policy π and critic Q are compared with the exact robust ``Q^π`` at the traini
 above ``1e-3 max |V^π|``), in how many of them the critic's arg-max is the true one (then the
 actor is what stopped), and in how many the policy is deterministic (``max_a π > 0.99``) on
 another action. docs/results.md ("Probe: the mirror target fitted in logit space") reads
-G(30,20) runs this way.
+G(30,20) runs this way. Last, at the start states (``rho > 0``) where the actions' exact values
+differ, the median of the critic's error ``max_a |Q - Q^π|`` over that spread
+``max_a Q^π - min_a Q^π``: above 1 the critic cannot rank the actions where J is measured
+(FrozenLake 8x8, where J* is about 1e-5, reads this way).
 """
 
 from __future__ import annotations
@@ -37,6 +40,7 @@ class Explanation:
     critic_right: list[int]  # of those, the critic's arg-max is the true one
     stuck: list[int]  # of those, π plays another action with probability > 0.99
     critic_sup_error: float  # max |Q - Q^π| over all (s, a)
+    start_error_over_spread: float  # median over start states of max_a|Q - Q^π| / spread of Q^π
 
 
 def explain(run_dir: Path, tol: float = 1e-3) -> Explanation:
@@ -49,7 +53,7 @@ def explain(run_dir: Path, tol: float = 1e-3) -> Explanation:
     algo.load_state_dict(load_checkpoint(Path(run_dir) / CHECKPOINT)["algorithm"])
     with torch.no_grad():
         pi = policy_table(algo.policy, run.env).to(torch.float64)
-        Q = critic_table(algo.critic, run.env).to(torch.float64)
+        Q = critic_table(algo.critic, run.env).to(torch.float64).detach()
     exact = robust_q(run.mdp, pi, float(cfg.algo.train_R), float(cfg.algo.train_sigma))
     V = (pi * exact).sum(-1)
     gain = exact.max(-1).values - V
@@ -57,7 +61,12 @@ def explain(run_dir: Path, tol: float = 1e-3) -> Explanation:
     best, critic_best, played = exact.argmax(-1), Q.argmax(-1), pi.argmax(-1)
     right = [s for s in improvable if int(critic_best[s]) == int(best[s])]
     stuck = [s for s in improvable if float(pi[s].max()) > 0.99 and int(played[s]) != int(best[s])]
-    return Explanation(pi.shape[0], improvable, right, stuck, float((Q - exact).abs().max()))
+    error = (Q - exact).abs().max(-1).values
+    spread = exact.max(-1).values - exact.min(-1).values
+    start = (run.mdp.rho > 0) & (spread > 0)
+    ratio = (torch.quantile(error[start] / spread[start], 0.5) if start.any()
+             else torch.tensor(float("nan")))
+    return Explanation(pi.shape[0], improvable, right, stuck, float(error.max()), float(ratio))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -73,7 +82,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{run_dir}: {len(e.improvable)} of {e.n_states} states improvable; the critic's "
               f"arg-max is the true one in {len(e.critic_right)}; the policy is stuck "
               f"(> 0.99) on another action in {len(e.stuck)}; max |Q - Q^pi| "
-              f"{e.critic_sup_error:.3g}")
+              f"{e.critic_sup_error:.3g}; at the start states the critic's error is "
+              f"{e.start_error_over_spread:.3g} times the actions' spread")
     return 0
 
 

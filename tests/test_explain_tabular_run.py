@@ -7,6 +7,7 @@ from types import ModuleType
 
 import numpy as np
 import pytest
+import torch
 from conftest import load_script
 from hydra import compose, initialize_config_dir
 
@@ -37,10 +38,24 @@ def _numpy_robust_q(P: np.ndarray, r: np.ndarray, gamma: float, R: float,
     return Q
 
 
+def _critic_q(run: Path) -> np.ndarray:
+    """The run's final critic as a (n, A) table (the library's reader, tested elsewhere)."""
+    from robust_ac.actions import critic_table
+    from robust_ac.build import build
+    from robust_ac.checkpoint import CHECKPOINT, load_checkpoint
+    from robust_ac.trainer import load_run_config
+
+    built = build(load_run_config(run))
+    built.algorithm.load_state_dict(load_checkpoint(run / CHECKPOINT)["algorithm"])
+    with torch.no_grad():
+        return critic_table(built.algorithm.critic, built.env).double().numpy()
+
+
 def test_explanation_against_numpy(tmp_path: Path) -> None:
     """The improvable states are those where π is not greedy for its own exact robust Q
     (numpy, from the run's ``policy.npy`` and ``mdp.npz``); the critic's and the stuck
-    states are subsets of them; the sup error is non-negative."""
+    states are subsets of them; the sup error is non-negative; the start states' ratio is the
+    median of the critic's error over the exact actions' spread."""
     study = _script()
     run = _run(tmp_path, "algo=robust_ac", "iterations=3")
     e = study.explain(run)
@@ -53,6 +68,10 @@ def test_explanation_against_numpy(tmp_path: Path) -> None:
     assert e.improvable  # three iterations leave something to improve
     assert set(e.critic_right) <= set(e.improvable) and set(e.stuck) <= set(e.improvable)
     assert e.n_states == 6 and e.critic_sup_error >= 0.0
+    Q_run = _critic_q(run)
+    start = (mdp["rho"] > 0) & (Q.max(-1) > Q.min(-1))
+    ratio = np.abs(Q_run - Q).max(-1)[start] / (Q.max(-1) - Q.min(-1))[start]
+    assert e.start_error_over_spread == pytest.approx(float(np.median(ratio)), rel=1e-6)
     assert study.main([str(run)]) == 0
 
 
