@@ -20,6 +20,6 @@ td_replay: 0          # TD updates fit the chains' newest transitions (Alg. 3)
 vine_horizon: 0       # the actor step reads the critic's Q (Alg. 4)
 ent_coef: 0.0         # no entropy bonus (the mirror step does not take one)
 critic_lr_schedule: linear  # the critic's step decays to 0 over the budget (Adam's TD noise floor)
-ac_iterations: 500    # the actor-critic budget (1000 lifted the tabular study's worst runs but was not re-measured on the whole study: docs/results.md)
+ac_iterations: 1000   # the actor-critic budget, the tabular family's (1000 vs 500 over the whole tabular study: docs/results.md)
 observation: index    # index: the state (one-hot in the networks) | features: the env's own
 kwargs: {}            # keyword arguments of gymnasium.make

@@ -20,7 +20,7 @@ td_replay: 0          # TD updates fit the chains' newest transitions (Alg. 3)
 vine_horizon: 0       # the actor step reads the critic's Q (Alg. 4)
 ent_coef: 0.0         # no entropy bonus (the mirror step does not take one)
 critic_lr_schedule: linear  # the critic's step decays to 0 over the budget (Adam's TD noise floor)
-ac_iterations: 500    # the actor-critic budget (1000 lifted the tabular study's worst runs but was not re-measured on the whole study: docs/results.md)
+ac_iterations: 1000   # the actor-critic budget, the tabular family's (1000 vs 500 over the whole tabular study: docs/results.md)
 n_states: 12
 n_actions: 6
 branching: null   # null: dense kernels, as the paper; k: k random successors per (s, a)
