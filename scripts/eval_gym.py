@@ -6,6 +6,9 @@ Each run dir's ``policy.pt`` is loaded with ``robust_ac.load_policy`` and played
 printed (and written as JSON with ``--json``).
 
     python scripts/eval_gym.py outputs/*/*_robust_ac_CartPole-v1_* --episodes 100
+
+A run dir without a saved policy (an unfinished run, a model-based algorithm) is one line
+on stderr and exit status 2.
 """
 
 from __future__ import annotations
@@ -13,6 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
+import sys
 from pathlib import Path
 
 import gymnasium as gym
@@ -40,17 +44,21 @@ def episode_returns(run_dir: Path, episodes: int, seed: int,
     return returns
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("runs", nargs="+", type=Path)
     parser.add_argument("--episodes", type=int, default=100)
     parser.add_argument("--seed", type=int, default=10_000, help="seed of the first episode")
     parser.add_argument("--stochastic", action="store_true", help="sample actions instead")
     parser.add_argument("--json", type=Path, default=None)
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     rows = []
     for run in args.runs:
-        ret = episode_returns(run, args.episodes, args.seed, not args.stochastic)
+        try:
+            ret = episode_returns(run, args.episodes, args.seed, not args.stochastic)
+        except FileNotFoundError as err:
+            print(f"eval_gym: {err}", file=sys.stderr)
+            return 2
         summary = json.loads((run / "summary.json").read_text()) if (
             run / "summary.json").exists() else {}
         rows.append({"run": str(run), "mean": float(np.mean(ret)), "std": float(np.std(ret)),
@@ -61,7 +69,8 @@ def main() -> None:
     print(f"median over {len(rows)} runs of the mean return: {median:.1f}")
     if args.json:
         args.json.write_text(json.dumps({"runs": rows, "median": median}, indent=1))
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

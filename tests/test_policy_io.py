@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 import pytest
 import torch
+from conftest import load_script
 from hydra import compose, initialize_config_dir
 
 from robust_ac import load_policy
@@ -103,3 +105,20 @@ def test_the_networks_dtype_is_the_configs_and_survives_saving(
     loaded = load_policy(run)
     assert next(loaded.policy.parameters()).dtype == dtype
     assert payload["spec"]["dtype"] == str(dtype).removeprefix("torch.")
+
+
+def test_eval_gym_scores_a_saved_policy_and_refuses_a_dir_without_one(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """scripts/eval_gym.py plays a saved policy on gymnasium's own env (its returns are
+    FrozenLake's 0/1 rewards); a run dir without ``policy.pt`` is one line and exit 2."""
+    eval_gym = load_script("eval_gym")
+    run = _train(tmp_path / "run", "env=frozenlake")
+    out = tmp_path / "scores.json"
+    assert eval_gym.main([str(run), "--episodes", "3", "--json", str(out)]) == 0
+    rows = json.loads(out.read_text())["runs"]
+    assert rows[0]["episodes"] == 3 and 0.0 <= rows[0]["mean"] <= 1.0
+    capsys.readouterr()
+    (tmp_path / "empty").mkdir()
+    assert eval_gym.main([str(tmp_path / "empty")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "holds no saved policy" in err
