@@ -163,9 +163,11 @@ def test_learns_on_small_garnet() -> None:
 @pytest.mark.slow
 @pytest.mark.parametrize("R", [0.15, 0.2])
 def test_robust_ac_solves_garnet_30_20(R: float) -> None:
-    """Paper Fig. 5 setting: G(30,20), MLP actor (15) and critic (20), default budget."""
+    """Paper Fig. 5 setting: G(30,20), MLP actor (15) and critic (20), the defaults at 500
+    iterations (half the tabular family's budget since 1000 became the default: CI time)."""
     mdp = make_tabular("garnet", n_states=30, n_actions=20, seed=0)
-    algo = build("robust_ac", mdp, 0, f"R={R}")
+    algo = build("robust_ac", mdp, 0, f"R={R}", "algo.iterations=500")
+    assert algo.cfg.iterations == 500
     for t in range(algo.cfg.iterations):
         algo.update(t)
     assert Evaluator(mdp, R)(algo.policy_matrix())["robust/normalized_score"] > 0.95
