@@ -19,6 +19,7 @@ device: cpu         # cpu | cuda[:N]: where the actor-critic methods keep their 
 resume: null        # a run directory to continue: python train.py resume=outputs/...
 progress: true      # a tqdm progress bar
 save_policies: false # true: policies.npz, the policy at every log step (scripts/reproduce.py)
+stop_at: null       # <metric>:<value>, e.g. eval/greedy_return_mean:475: stop at the first evaluation with metric >= value
 
 eval:
   method: auto      # auto: exact where a tabular model exists, else mc | exact | mc

@@ -280,6 +280,12 @@ def summary_block(title: str, out_dir: Path, summary: dict[str, Any]) -> str:
     rows = [("run dir", str(out_dir))]
     rows += [(k, _number(summary[k])) for k in ("algo", "env", "R", "seed", "iterations")
              if k in summary]
+    stopped = summary.get("stopped_at_target")
+    if isinstance(stopped, dict):
+        rows.append(("stopped at target",
+                     f"{stopped['metric']} = {_number(stopped['value'])} >= "
+                     f"{_number(stopped['target'])} at iteration {stopped['iteration']} "
+                     f"(of {stopped['budget']})"))
     if "wall_s" in summary:
         rows.append(("wall time", f"{float(summary['wall_s']):.3g} s"))
     rows += [(k, _number(summary[k])) for k in HEADLINE if k in summary]

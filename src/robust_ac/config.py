@@ -373,6 +373,41 @@ class RARLConfig(ActorCriticConfig):
                 check_positive(f"algo.{key}", getattr(self, key))
 
 
+# -------------------------------------------------------------------------------- stop_at
+# the metrics ``stop_at`` can name (higher is better), by evaluator: exact (tabular models)
+# and Monte Carlo (any env)
+STOP_METRICS: dict[bool, tuple[str, ...]] = {
+    True: ("robust/worst_case_J", "robust/normalized_score", "robust/nominal_J",
+           "robust/greedy_worst_case_J"),
+    False: ("robust/worst_case_J", "robust/worst_case_J_low", "robust/worst_case_J_high",
+            "eval/greedy_return_mean", "eval/nominal_return_mean")}
+
+
+def parse_stop_at(text: object, exact: bool | None) -> tuple[str, float]:
+    """``stop_at="<metric>:<value>"`` as ``(metric, value)``: the metric by its logged name
+    (``eval/greedy_return_mean``) or without its prefix (``greedy_return_mean``), one that
+    the run's evaluator logs (``exact``: True exact, False Monte Carlo, None either)."""
+    names = STOP_METRICS[exact] if exact is not None else tuple(
+        dict.fromkeys(STOP_METRICS[True] + STOP_METRICS[False]))
+    by = {True: " (logged with exact evaluation)", False: " (logged with Monte Carlo "
+          "evaluation)", None: ""}[exact]
+    allowed = f"<metric>:<value>, <metric> one of {', '.join(names)}{by}"
+    metric, sep, number = str(text).rpartition(":")
+    try:
+        value = float(number)
+    except ValueError:
+        value = math.nan
+    if not sep or not metric or not math.isfinite(value):
+        fail("stop_at", text, f"{allowed}, <value> a number (e.g. stop_at={names[0]}:0.5)")
+    full = [n for n in names if metric in (n, n.split("/", 1)[1])]
+    if len(full) != 1:
+        other = STOP_METRICS[not exact] if exact is not None else ()
+        if any(metric in (n, n.split("/", 1)[1]) for n in other):
+            allowed += "; this run's evaluator does not log that one"
+        fail("stop_at", text, allowed)
+    return full[0], value
+
+
 # -------------------------------------------------------------------------------- top level
 @dataclass
 class EvalConfig:
@@ -421,6 +456,7 @@ class Config:
     resume: str | None = MISSING  # a run directory to continue
     progress: bool = MISSING
     save_policies: bool = MISSING  # policies.npz: the policy at every log step (Alg. 5 plots)
+    stop_at: str | None = MISSING  # "<metric>:<value>": stop once an evaluation reaches it
 
     def check(self) -> None:
         check_seed("seed", self.seed)
@@ -438,3 +474,9 @@ class Config:
         check_positive("threads", self.threads)
         check(self.device == "cpu" or str(self.device).startswith("cuda"), "device",
               self.device, "cpu or cuda[:N]")
+        if self.stop_at is not None:
+            method, kind = self.eval.method, self.env.kind
+            exact = {"exact": True, "mc": False}.get(
+                method, True if kind in ("garnet", "npz", "toy_text") else
+                False if kind == "classic" else None)  # env=gym: known once it is built
+            parse_stop_at(self.stop_at, exact)

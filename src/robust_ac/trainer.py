@@ -36,7 +36,7 @@ from robust_ac.checkpoint import (
     save_checkpoint,
     set_rng_state,
 )
-from robust_ac.config import ConfigError
+from robust_ac.config import ConfigError, parse_stop_at
 from robust_ac.logging import RunLogger
 from robust_ac.paper_eval import PolicyLog
 from robust_ac.policy_io import POLICY_FILE, save_policy
@@ -129,6 +129,8 @@ def load_run_config(run_dir: Path) -> DictConfig:
                           f"holding config.yaml and {CHECKPOINT}")
     try:
         saved = OmegaConf.load(path)
+        if isinstance(saved, DictConfig) and "stop_at" not in saved:  # saved before the key
+            saved.stop_at = None
         assert isinstance(saved, DictConfig)
         for section, key, marker, value in ADDED_KEYS:
             node = saved.get(section)
@@ -172,6 +174,8 @@ def _prepare(cfg: Any, out_dir: Path) -> tuple[DictConfig, Run]:
     torch.set_num_threads(int(cfg.threads))
     seed_everything(int(cfg.seed))
     run = build(cfg)
+    if cfg.stop_at is not None:  # the metric must be one this run's evaluator logs
+        parse_stop_at(cfg.stop_at, bool(run.evaluator.exact))
     if cfg.save_policies and "policy" not in run.algorithm.tables():
         raise ConfigError("invalid config: save_policies=true; allowed: false on an env "
                           "without a state table (policies.npz stores policy tables)")
@@ -209,6 +213,10 @@ class _Run:
         self.policy_log = (PolicyLog(out_dir, self.start if resuming else None)
                            if cfg.save_policies else None)
         self.last_eval: dict[str, float] = {}
+        self.target = None if cfg.stop_at is None else parse_stop_at(cfg.stop_at,
+                                                                     run.evaluator.exact)
+        self.stopped: dict[str, Any] | None = None  # where stop_at was reached
+        self.done = self.iterations  # the iterations trained when the loop ends
 
     def checkpoint(self, t: int, wall: float) -> None:
         save_checkpoint(self.ckpt_path, {
@@ -230,8 +238,21 @@ class _Run:
         if self.policy_log is not None:
             self.policy_log.add(step, self.algo.policy_matrix())
 
+    def reached(self, done: int) -> bool:
+        """Whether the last evaluation reached ``stop_at`` (then ``stopped`` says where)."""
+        if self.target is None:
+            return False
+        metric, target = self.target
+        value = self.last_eval[metric]
+        if not value >= target:
+            return False
+        self.stopped = {"metric": metric, "target": target, "value": value,
+                        "iteration": done, "budget": self.iterations}
+        return True
+
     def loop(self) -> float:
-        """Iterations ``start..iterations``; returns the training wall time (all sessions)."""
+        """Iterations ``start..iterations`` (fewer when ``stop_at`` is reached at an
+        evaluation); returns the training wall time (all sessions)."""
         cfg, iterations = self.cfg, self.iterations
         if self.start == 0:
             self.evaluate_and_log(0, {}, 0)
@@ -256,6 +277,9 @@ class _Run:
                         if evaluate:
                             bar.set_postfix(
                                 worst_case_J=f"{self.last_eval['robust/worst_case_J']:.4f}")
+                            if done < iterations and self.reached(done):
+                                self.done = done
+                                break
                     if (cfg.checkpoint_every and done % cfg.checkpoint_every == 0) or (
                             stop and done < iterations):
                         self.checkpoint(done, self.wall_before + time.perf_counter() - t0)
@@ -271,12 +295,14 @@ class _Run:
     def finish(self, wall: float) -> dict[str, Any]:
         """The final checkpoint, policy files and summary.json."""
         cfg = self.cfg
-        self.checkpoint(self.iterations, wall)
+        self.checkpoint(self.done, wall)
         final = self.last_eval or self.evaluator(self.algo)
         summary: dict[str, Any] = {
-            **self.evaluator.summary(final), "iterations": self.iterations, "wall_s": wall,
+            **self.evaluator.summary(final), "iterations": self.done, "wall_s": wall,
             "algo": cfg.algo.name, "env": cfg.env.name, "R": float(cfg.R),
             "train_R": float(cfg.algo.train_R), "seed": int(cfg.seed)}
+        if self.stopped is not None:
+            summary["stopped_at_target"] = self.stopped
         _finish(self.out_dir, self.run, cfg, summary)
         return summary
 
