@@ -1,5 +1,6 @@
 # Garnet G(n_states, n_actions) (paper §7). env.seed picks the MDP; the run's seed is separate.
 kind: garnet        # the schema: garnet | toy_text | classic | gym | npz
+family: tabular     # the algorithms' defaults per env family: tabular | discrete | box
 name: garnet        # garnet
 gamma: 0.9        # the paper does not state its discount; 0.9 is this project's choice
 policy_hidden: [15]   # the paper's actor: one hidden layer of 15

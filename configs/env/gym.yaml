@@ -2,6 +2,7 @@
 # A toy-text env with a model (unwrapped.P) is tabular; any other must have a settable
 # unwrapped.state (classic-control style) and runs as a batch of single envs (slow path).
 kind: gym           # the schema: garnet | toy_text | classic | gym | npz
+family: discrete    # the algorithms' defaults per env family: tabular | discrete | box
 name: ???           # the gymnasium id
 gamma: 0.99
 policy_hidden: [64, 64]

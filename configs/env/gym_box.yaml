@@ -4,6 +4,7 @@
 defaults:
   - gym
   - _self_
+family: box         # Box actions
 critic_lr: 0.0003     # the continuous-action family's values (pendulum.yaml: chosen on Pendulum at R=0.1, docs/results.md)
 critic_steps: 300     # TD updates per iteration (Q(s, a) needs them: its action differences are small)
 td_replay: 100000     # TD updates fit batches from the last 1e5 transitions (experience replay)

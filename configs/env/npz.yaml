@@ -4,6 +4,7 @@
 # defaults to env.gamma, which defaults to the file's gamma (0.9 where the file has none):
 # gamma=0.95 on the command line overrides the file.
 kind: npz           # the schema: garnet | toy_text | classic | gym | npz
+family: tabular     # the algorithms' defaults per env family: tabular | discrete | box
 name: npz           # the gymnasium id
 path: mdp.npz    # the file (relative to the working directory): by default a run dir's own model
 gamma: ${npz_gamma:0.9}  # the file's gamma; 0.9 where it has none

@@ -1,5 +1,6 @@
 # gymnasium's Pendulum-v1, batched in torch with gymnasium's exact dynamics (robust_ac.envs.classic).
 kind: classic       # the schema: garnet | toy_text | classic | gym | npz
+family: box         # the algorithms' defaults per env family: tabular | discrete | box
 name: Pendulum-v1   # the gymnasium id
 gamma: 0.99           # the usual discount of classic control
 policy_hidden: [64, 64]   # the SB3 and CleanRL defaults for classic control

@@ -16,7 +16,8 @@ from typing import Any
 
 from omegaconf import MISSING, OmegaConf
 
-NET_DTYPES = ("float32", "float64")  # model.dtype / env.net_dtype: torch dtypes by name
+NET_DTYPES = ("float32", "float64")
+ENV_FAMILIES = ("tabular", "discrete", "box")  # env.family: the algorithms' defaults per family  # model.dtype / env.net_dtype: torch dtypes by name
 
 
 class ConfigError(ValueError):
@@ -64,6 +65,7 @@ class EnvConfig:
     """Fields every env has. ``kind`` picks the schema: garnet | toy_text | classic | gym."""
 
     kind: str = MISSING
+    family: str = MISSING  # discrete | box | tabular: which learner defaults apply (algo files)
     name: str = MISSING
     gamma: float = MISSING  # the env's discount (the top-level ``gamma`` defaults to it)
     policy_hidden: list[int] = MISSING  # network sizes for this env (model/mlp.yaml reads them)
@@ -88,6 +90,7 @@ class EnvConfig:
 
     def check(self) -> None:
         check_unit("env.gamma", self.gamma)
+        check_choice("env.family", self.family, ENV_FAMILIES)
         check_positive("env.ac_iterations", self.ac_iterations)
         check_choice("env.actor_step", self.actor_step,
                      ("gradient", "natural", "mirror", "pathwise", "clipped"))
@@ -301,15 +304,12 @@ class ActorCriticConfig(AlgoConfig):
     actor_step: str = MISSING  # gradient: Alg. 4's B + κD | natural | mirror (discrete) | pathwise
     mirror_eta: float = MISSING  # actor_step=mirror: the mirror-descent step η of its target
     mirror_fit: str = MISSING  # actor_step=mirror: cross_entropy | logits | gated
-    mirror_floor: float = MISSING  # mirror_fit=logits|gated: the target's smallest probability
     mirror_mix: float = MISSING  # actor_step=mirror: the target starts from (1-ε)π_t + ε/A
     clip_range: float = MISSING  # actor_step=clipped: PPO's ε (the ratio's trust region)
     vine_horizon: int = MISSING  # H > 0: the clipped step's draws scored by H-step rollouts
     ent_coef: float = MISSING  # actor_step=clipped: PPO's entropy bonus β (0: none)
     td_explore: float = MISSING  # chance a TD chain's action is uniform instead of π's (0: Alg. 3)
     td_replay: int = MISSING  # replay buffer of the last N TD transitions (0: Alg. 3, no replay)
-    td_target_tau: float = MISSING  # Polyak rate of the TD targets' critic copy (1: Alg. 3, none)
-    td_n_step: int = MISSING  # n-step robust TD targets along the chains (1: Alg. 3)
 
     def check(self) -> None:
         super().check()
@@ -326,11 +326,10 @@ class ActorCriticConfig(AlgoConfig):
         check_choice("algo.actor_step", self.actor_step,
                      ("gradient", "natural", "mirror", "pathwise", "clipped"))
         check_positive("algo.mirror_eta", self.mirror_eta)
-        from robust_ac.sampler import MIRROR_FITS  # torch: imported when a config is checked
+        # torch: imported when a config is checked
+        from robust_ac.sampler import MIRROR_FITS, check_clipped_options
 
         check_choice("algo.mirror_fit", self.mirror_fit, MIRROR_FITS)
-        check(_number(self.mirror_floor) and 0.0 < self.mirror_floor < 1.0, "algo.mirror_floor",
-              self.mirror_floor, "a probability in (0, 1)")
         check(_number(self.mirror_mix) and 0.0 <= self.mirror_mix < 1.0, "algo.mirror_mix",
               self.mirror_mix, "a probability in [0, 1)")
         check(_number(self.clip_range) and 0.0 < self.clip_range < 1.0, "algo.clip_range",
@@ -339,6 +338,12 @@ class ActorCriticConfig(AlgoConfig):
               "algo.vine_horizon", self.vine_horizon, "an integer >= 0")
         check(_number(self.ent_coef) and self.ent_coef >= 0.0, "algo.ent_coef",
               self.ent_coef, "a number >= 0")
+        try:  # the rule lives with the sampler, which runs without a config too
+            check_clipped_options(self.clip_range if self.actor_step == "clipped" else 0.0,
+                                  self.vine_horizon, self.ent_coef)
+        except ValueError as err:
+            raise ConfigError(f"invalid config: algo.actor_step={self.actor_step!r}; {err}") \
+                from None
         check_positive("algo.actor_steps", self.actor_steps)
         check_choice("algo.value_scale", self.value_scale, ("fixed", "auto"))
         check_choice("algo.lr_schedule", self.lr_schedule, ("constant", "linear"))
@@ -347,11 +352,6 @@ class ActorCriticConfig(AlgoConfig):
               self.td_explore, "a probability in [0, 1]")
         check(isinstance(self.td_replay, int) and self.td_replay >= 0, "algo.td_replay",
               self.td_replay, "an integer >= 0")
-        check(_number(self.td_target_tau) and 0.0 < self.td_target_tau <= 1.0,
-              "algo.td_target_tau", self.td_target_tau, "a number in (0, 1]")
-        check_positive("algo.td_n_step", self.td_n_step)
-        check(self.td_n_step == 1 or (self.td_replay == 0 and self.td_explore == 0),
-              "algo.td_n_step", self.td_n_step, "1 when td_replay or td_explore is set")
 
 
 @dataclass
@@ -406,6 +406,53 @@ def parse_stop_at(text: object, exact: bool | None) -> tuple[str, float]:
             allowed += "; this run's evaluator does not log that one"
         fail("stop_at", text, allowed)
     return full[0], value
+
+
+@dataclass
+class PPOConfig(AlgoConfig):
+    """Robust PPO (``algo=robust_ppo``) and PPO (``algo=ppo``): ``robust_ac.algos.ppo``.
+    ``families`` holds the values per env family (``env.family``) that the other keys read."""
+
+    families: dict[str, Any] = field(default_factory=dict)
+    n_envs: int = MISSING  # copies stepped together (B)
+    n_steps: int = MISSING  # steps per copy per rollout (T)
+    batch_size: int = MISSING  # minibatch size
+    n_epochs: int = MISSING  # passes over each rollout
+    learning_rate: float = MISSING
+    lr_schedule: str = MISSING  # constant | linear (to 0 over the budget)
+    clip_range: float = MISSING
+    clip_schedule: str = MISSING  # constant | linear
+    gae_lambda: float = MISSING
+    ent_coef: float = MISSING
+    vf_coef: float = MISSING
+    max_grad_norm: float = MISSING
+    normalize_advantage: bool = MISSING
+    normalize_obs: bool = MISSING
+    normalize_reward: bool = MISSING
+    log_std_init: float = MISSING  # Box actions: the Gaussian's initial log-std
+    d_term: bool = MISSING  # the D term (copies restarted at nature's worst state)
+    d_share: float = MISSING  # share of the copies that estimate the D term
+    state_weighting: str = MISSING  # visited (PPO's) | discounted (Theorem 3.2's d_ρ)
+    worst_over: str = MISSING  # auto | all | memory: where m and the worst state are taken
+    memory_size: int = MISSING
+
+    def check(self) -> None:
+        super().check()
+        for key in ("n_envs", "n_steps", "batch_size", "n_epochs", "learning_rate",
+                    "clip_range", "vf_coef", "max_grad_norm"):
+            check_positive(f"algo.{key}", getattr(self, key))
+        check(self.memory_size >= 2, "algo.memory_size", self.memory_size, "an integer >= 2")
+        check(_number(self.gae_lambda) and 0.0 <= self.gae_lambda <= 1.0, "algo.gae_lambda",
+              self.gae_lambda, "a number in [0, 1]")
+        check(_number(self.ent_coef) and self.ent_coef >= 0.0, "algo.ent_coef",
+              self.ent_coef, "a number >= 0")
+        check(_number(self.d_share) and 0.0 < self.d_share < 1.0, "algo.d_share",
+              self.d_share, "a number in (0, 1)")
+        check(_number(self.log_std_init), "algo.log_std_init", self.log_std_init, "a number")
+        for key in ("lr_schedule", "clip_schedule"):
+            check_choice(f"algo.{key}", getattr(self, key), ("constant", "linear"))
+        check_choice("algo.state_weighting", self.state_weighting, ("visited", "discounted"))
+        check_choice("algo.worst_over", self.worst_over, ("auto", "all", "memory"))
 
 
 # -------------------------------------------------------------------------------- top level

@@ -30,6 +30,43 @@ def project_simplex(x: Tensor) -> Tensor:
     return torch.clamp(x - theta, min=0.0)
 
 
+class ObservationNormalizer(nn.Module):
+    """``clip((o - mean) / sqrt(var + 1e-8), ±clip)`` with running moments of the
+    observations seen (SB3's ``VecNormalize`` observation rule; ``update`` is Chan et al.'s
+    parallel mean/variance update)."""
+
+    mean: Tensor
+    var: Tensor
+    count: Tensor
+
+    def __init__(self, width: int, clip: float = 10.0, dtype: torch.dtype = torch.float64
+                 ) -> None:
+        super().__init__()
+        self.clip = float(clip)
+        self.register_buffer("mean", torch.zeros(width, dtype=dtype))
+        self.register_buffer("var", torch.ones(width, dtype=dtype))
+        self.register_buffer("count", torch.tensor(1e-4, dtype=torch.float64))
+
+    def forward(self, obs: Tensor) -> Tensor:
+        x = (obs.to(self.mean.dtype) - self.mean) / torch.sqrt(self.var + 1e-8)
+        return x.clamp(-self.clip, self.clip)
+
+    @torch.no_grad()
+    def update(self, obs: Tensor) -> None:
+        """Fold a batch of observations (N, width) into the running moments."""
+        x = obs.reshape(-1, self.mean.shape[0]).to(self.mean.dtype)
+        n = float(x.shape[0])
+        if n == 0:
+            return
+        mean, var = x.mean(0), x.var(0, unbiased=False)
+        total = float(self.count) + n
+        delta = mean - self.mean
+        m2 = self.var * float(self.count) + var * n + delta**2 * float(self.count) * n / total
+        self.mean += delta * n / total
+        self.var.copy_(m2 / total)
+        self.count.fill_(total)
+
+
 class Policy(nn.Module):
     """Base class: a stochastic policy ``π_θ(a|o)`` over ``n_inputs`` observation features
     (the number of states for index observations) and ``n_actions`` discrete actions."""
@@ -46,6 +83,20 @@ class Policy(nn.Module):
     def probs(self, obs: Tensor) -> Tensor:
         """``π(.|o)`` for each observation in ``obs`` (B,) or (B, n_inputs), shape (B, A)."""
         raise NotImplementedError
+
+    def normalize_observations(self, clip: float = 10.0) -> None:
+        """From now on, observations pass through a running normaliser (``obs_norm``,
+        saved with the policy) before the network (feature observations only)."""
+        if self.index_input:
+            raise ValueError("index observations are one-hot encoded: nothing to normalise")
+        self.obs_norm = ObservationNormalizer(self.n_states, clip, self.dtype)
+        self.spec["obs_norm_clip"] = float(clip)
+
+    def inputs(self, obs: Tensor) -> Tensor:
+        """What the network sees of ``obs``: normalised where ``normalize_observations``
+        was called, else ``obs`` itself."""
+        norm = self._modules.get("obs_norm")
+        return obs if norm is None else norm(obs)
 
     def forward(self, obs: Tensor) -> Tensor:
         return self.probs(obs)
@@ -104,7 +155,7 @@ class MLPPolicy(Policy):
         self.net = ObsMLP(n_inputs, n_actions, tuple(hidden), activation, dtype, index_input)
 
     def probs(self, obs: Tensor) -> Tensor:
-        return torch.softmax(self.net(obs), dim=-1)
+        return torch.softmax(self.net(self.inputs(obs)), dim=-1)
 
     def matrix(self) -> Tensor:
         if not self.index_input:
@@ -148,7 +199,7 @@ class GaussianPolicy(Policy):
 
     def mean(self, obs: Tensor) -> Tensor:
         """The mean action (B, n_actions) (unclipped; inside the Box with ``mean="tanh"``)."""
-        out = self.net(obs)
+        out = self.net(self.inputs(obs))
         if not self.squash_mean:
             return out
         half = 0.5 * (self.high - self.low)

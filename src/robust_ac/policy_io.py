@@ -108,5 +108,7 @@ def load_policy(run_dir: str | Path) -> LoadedPolicy:
                          index_input=spec["index_input"],
                          box=None if box is None else (box[0], box[1]),
                          gaussian_mean=spec.get("mean", "linear"))  # older runs: linear
+    if "obs_norm_clip" in spec:  # trained on normalised observations (robust_ppo)
+        policy.normalize_observations(spec["obs_norm_clip"])
     policy.load_state_dict(payload["state_dict"])
     return LoadedPolicy(policy, payload["env_id"], payload["features"])

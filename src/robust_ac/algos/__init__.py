@@ -12,9 +12,10 @@ from dataclasses import dataclass
 
 from robust_ac.algos.actor_critic import ActorCriticLearner, RobustActorCritic
 from robust_ac.algos.base import Algorithm
+from robust_ac.algos.ppo import RobustPPO
 from robust_ac.algos.rarl import RARL
 from robust_ac.algos.rpg import RobustPolicyGradient
-from robust_ac.config import ActorCriticConfig, AlgoConfig, RARLConfig, RPGConfig
+from robust_ac.config import ActorCriticConfig, AlgoConfig, PPOConfig, RARLConfig, RPGConfig
 
 
 @dataclass(frozen=True)
@@ -34,6 +35,8 @@ ALGORITHMS: dict[str, AlgorithmSpec] = {
     "ac": AlgorithmSpec(ActorCriticConfig, RobustActorCritic, "env"),  # vanilla
     "srac": AlgorithmSpec(ActorCriticConfig, RobustActorCritic, "tabular"),  # Alg. 6
     "rarl": AlgorithmSpec(RARLConfig, RARL, "tabular"),  # paper §7.4 baseline
+    "robust_ppo": AlgorithmSpec(PPOConfig, RobustPPO, "env"),  # B + κD the PPO way
+    "ppo": AlgorithmSpec(PPOConfig, RobustPPO, "env"),  # vanilla
 }
 
 __all__ = [
@@ -43,5 +46,6 @@ __all__ = [
     "Algorithm",
     "AlgorithmSpec",
     "RobustActorCritic",
+    "RobustPPO",
     "RobustPolicyGradient",
 ]
