@@ -528,10 +528,13 @@ def test_the_end_of_run_block_shows_the_headline_numbers(cli: dict[str, Any]) ->
     run_dir = Path(re.search(r"run dir\s+(\S+)", proc.out)[1])  # type: ignore[index]
     summary = json.loads((run_dir / "summary.json").read_text())
     block = proc.out[proc.out.index("run finished"):]
-    for key in ("algo", "env", "R", "seed", "iterations", "wall time", "worst_case_J",
-                "normalized_score", "relative_gap", "greedy_relative_gap"):
+    for key in ("algo", "env", "R", "seed", "iterations", "elapsed", "training loop",
+                "worst_case_J", "normalized_score", "relative_gap", "greedy_relative_gap"):
         assert re.search(rf"^  {key}\s", block, re.M), (key, block)
     assert f"{summary['worst_case_J']:.6g}" in block
+    # the whole run (set-up and the first evaluation included) and the training loop alone
+    assert summary["elapsed_s"] > summary["wall_s"] > 0
+    assert re.search(r"^  elapsed\s+\d[\d.]* s$", block, re.M), block
 
 
 def test_the_end_of_run_block_of_a_monte_carlo_run(cli: dict[str, Any]) -> None:

@@ -4,6 +4,13 @@
 with Hydra. The run directory receives TensorBoard events (``tb/``), the resolved
 ``config.yaml``, ``metrics.csv``, a state-dict ``checkpoint.pt``, ``policy.npy``, ``mdp.npz``
 and, last of all, ``summary.json`` (a run without it did not finish).
+
+Two durations go into ``summary.json`` (summed over the sessions of a resumed run):
+``wall_s`` is the training loop alone (the iterations with their logging, the evaluations
+between them and the checkpoints), ``elapsed_s`` the whole of ``train``: checking the config,
+building the env, the algorithm and the evaluator (on a tabular env the robust optimum J*),
+the first evaluation, the loop and the final files. Python's start and Hydra's composition
+before ``train`` is called (a few seconds) are in neither.
 """
 
 from __future__ import annotations
@@ -185,8 +192,11 @@ def _prepare(cfg: Any, out_dir: Path) -> tuple[DictConfig, Run]:
 class _Run:
     """One training run in ``out_dir``: its files (config, logs, checkpoints) and its loop."""
 
-    def __init__(self, cfg: DictConfig, run: Run, out_dir: Path) -> None:
+    def __init__(self, cfg: DictConfig, run: Run, out_dir: Path,
+                 started: float | None = None) -> None:
         self.cfg, self.run, self.out_dir = cfg, run, out_dir
+        # time.perf_counter() when this session began (train's entry: set-up included)
+        self.started = time.perf_counter() if started is None else started
         self.algo, self.evaluator = run.algorithm, run.evaluator
         self.iterations = int(cfg.iterations if cfg.iterations is not None
                               else cfg.algo.iterations)
@@ -197,12 +207,13 @@ class _Run:
         self.ckpt_path = out_dir / CHECKPOINT
         resuming = cfg.resume is not None
         out_dir.mkdir(parents=True, exist_ok=True)
-        self.start, self.wall_before = 0, 0.0
+        self.start, self.wall_before, self.elapsed_before = 0, 0.0, 0.0
         if resuming:
             state = load_checkpoint(self.ckpt_path, RUN_KEYS)
             self.algo.load_state_dict(state["algorithm"])
             set_rng_state(state["rng"], run.generator)
             self.start, self.wall_before = int(state["iteration"]), float(state["wall_s"])
+            self.elapsed_before = float(state.get("elapsed_s", state["wall_s"]))
             _truncate_csv(out_dir / "metrics.csv", self.start)
         else:
             (out_dir / "config.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))
@@ -220,7 +231,8 @@ class _Run:
 
     def checkpoint(self, t: int, wall: float) -> None:
         save_checkpoint(self.ckpt_path, {
-            "iteration": t, "wall_s": wall, "rng": rng_state(self.run.generator),
+            "iteration": t, "wall_s": wall, "elapsed_s": self.elapsed(),
+            "rng": rng_state(self.run.generator),
             "algorithm": self.algo.state_dict(),
             "config": OmegaConf.to_container(self.cfg, resolve=True)})
         if self.policy_log is not None:
@@ -292,8 +304,13 @@ class _Run:
             self.logger.close()
         return self.wall_before + time.perf_counter() - t0
 
+    def elapsed(self) -> float:
+        """Seconds since this run began, set-up included (all sessions)."""
+        return self.elapsed_before + time.perf_counter() - self.started
+
     def finish(self, wall: float) -> dict[str, Any]:
-        """The final checkpoint, policy files and summary.json."""
+        """The final checkpoint, policy files and summary.json (``wall_s``: the training
+        loop; ``elapsed_s``: the whole run, set-up and the first evaluation included)."""
         cfg = self.cfg
         self.checkpoint(self.done, wall)
         final = self.last_eval or self.evaluator(self.algo)
@@ -303,6 +320,7 @@ class _Run:
             "train_R": float(cfg.algo.train_R), "seed": int(cfg.seed)}
         if self.stopped is not None:
             summary["stopped_at_target"] = self.stopped
+        summary["elapsed_s"] = self.elapsed()
         _finish(self.out_dir, self.run, cfg, summary)
         return summary
 
@@ -319,7 +337,8 @@ def train(cfg: Any, out_dir: str | Path) -> dict[str, Any]:
     out_dir = Path(out_dir)
     if cfg.resume is not None and (out_dir / SUMMARY).exists():  # finished: nothing to do
         return json.loads((out_dir / SUMMARY).read_text())
-    session = _Run(*_prepare(cfg, out_dir), out_dir)
+    started = time.perf_counter()
+    session = _Run(*_prepare(cfg, out_dir), out_dir, started)
     return session.finish(session.loop())
 
 
