@@ -105,7 +105,7 @@ def _trajectory(env: Any, start: torch.Tensor, env_id: str, steps: int = 12) -> 
     for t in range(steps):
         tr = env.step(states, _actions(env_id, t, states.shape[0]))
         states = tr.final_states
-        out.append(states[:, :-1])
+        out.append(states[:, : env.STATE_DIM])
     return torch.stack(out)
 
 
@@ -117,11 +117,11 @@ def test_every_parameter_changes_the_dynamics(env_id: str, param: str) -> None:
     cls: Any = CLASSIC[env_id]
     nominal = cls.DEFAULTS[param]
     per_copy = torch.tensor([nominal, 1.5 * nominal], dtype=torch.float64)
-    batched = cls(max_episode_steps=None, **{param: per_copy})
+    batched = cls(max_episode_steps=None)
     plain = cls(max_episode_steps=None)
     scaled = cls(max_episode_steps=None, **{param: 1.5 * nominal})
     start = torch.tensor([[*STARTS[env_id], 0.0]] * 2, dtype=torch.float64)
-    both = _trajectory(batched, start, env_id)
+    both = _trajectory(batched, batched.with_physics(start, **{param: per_copy}), env_id)
     assert torch.equal(both[:, 0], _trajectory(plain, start[:1], env_id)[:, 0])
     assert torch.equal(both[:, 1], _trajectory(scaled, start[:1], env_id)[:, 0])
     assert (both[:, 0] - both[:, 1]).abs().max() > 1e-6

@@ -113,16 +113,14 @@ def perturbed_returns(env: ClassicEnv, act: Act, param: str, values: Sequence[fl
     per-copy parameter follows). ``act`` maps states to actions and draws its randomness, if
     any, from ``generator``. ``env`` is not modified.
     """
-    if any(isinstance(v, Tensor) for v in env.params.values()):
-        raise ValueError(f"{env.name}: the env already has per-copy parameters")
     vals = torch.as_tensor(values, dtype=torch.float64).reshape(-1).to(env.device)
     if vals.numel() == 0 or episodes < 1 or max_steps < 1:
         raise ValueError("perturbed_returns needs at least one value, episodes >= 1 and "
                          f"max_steps >= 1 (got {vals.numel()}, {episodes}, {max_steps})")
     check_values(env, param, vals.tolist())
-    per_copy = vals.repeat_interleave(episodes)
-    batched = _like(env, generator, **{**env.params, param: per_copy})
-    states = batched.reset(episodes).repeat(vals.numel(), 1)
+    batched = _like(env, generator, **env.params)
+    start = batched.reset(episodes)
+    states = torch.cat([batched.with_physics(start, **{param: float(v)}) for v in vals])
     n = states.shape[0]
     ret = torch.zeros(n, dtype=torch.float64, device=states.device)
     live = torch.arange(n, device=states.device)
@@ -135,7 +133,6 @@ def perturbed_returns(env: ClassicEnv, act: Act, param: str, values: Sequence[fl
             live = live[keep]
             if live.numel() == 0:
                 break
-            batched.set_params(**{param: per_copy[live]})
     return ret.reshape(vals.numel(), episodes)
 
 

@@ -5,13 +5,19 @@ ops and reproduces gymnasium's dynamics, rewards, termination rules and initial 
 (``gymnasium.envs.classic_control``, v1.x): the same formulas in the same order of operations,
 so results agree with gymnasium's to rounding (its ``sin``/``cos`` are numpy's, ours torch's;
 the arithmetic is otherwise identical). A state is a float64 row holding gymnasium's
-``unwrapped.state`` and, last, the number of steps elapsed in the episode (DESIGN.md §5).
+``unwrapped.state`` and, last, the number of steps elapsed in the episode (docs/method.md §5).
 
-Physical parameters (perturbation studies) are set at construction or with ``set_params``;
-each is a float or a per-copy ``(B,)`` tensor. The rule for allowed values: every value must
-be finite; masses and lengths must be > 0 (the dynamics divide by them, or a non-positive one
-has no physical meaning); gravity and force magnitudes must be >= 0 (0 means none; a negative
-one would reverse the physics rather than perturb it).
+Physical parameters (perturbation studies). The env's own values are floats, set at
+construction or with ``set_params``; a plain row ``(physical state, clock)`` is stepped with
+them. A row may also carry its own physics: ``(physical state, parameters in PARAMS order,
+clock)``, made by ``with_physics`` (or by ``reset`` where the env was built with
+``carry_physics=True``). Such a row keeps its parameters wherever it goes (a batch that
+shrinks, is re-ordered or concatenated, a stored state put back later, the fresh start of a
+copy whose episode ended), so nothing is matched to copies by position. At the env's values a
+plain row and a carrying row step to the same physical state, bit for bit. The rule for
+allowed values: every value must be finite; masses and lengths must be > 0 (the dynamics
+divide by them, or a non-positive one has no physical meaning); gravity and force magnitudes
+must be >= 0 (0 means none; a negative one would reverse the physics rather than perturb it).
 """
 
 from __future__ import annotations
@@ -40,11 +46,13 @@ _ALLOWED = {_POSITIVE: "a finite number > 0", _NONNEGATIVE: "a finite number >= 
 
 def finish_step(final: Tensor, rewards: Tensor, terminated: Tensor,
                 max_episode_steps: int | None, reset: Callable[[int], Tensor],
-                truncated: Tensor | None = None) -> Transition:
+                truncated: Tensor | None = None,
+                restart: Callable[[Tensor], Tensor] | None = None) -> Transition:
     """The ``Transition`` of successors ``final`` (clock already advanced, last column):
     truncated where the clock reached ``max_episode_steps`` (or ``truncated`` says so) and
     the episode did not terminate; the ended rows of ``next_states`` replaced by
-    ``reset(number of ended rows)``, so random numbers are drawn for those rows only."""
+    ``reset(number of ended rows)`` (or by ``restart(the ended rows of final)``, which may
+    keep some of their columns), so random numbers are drawn for those rows only."""
     if max_episode_steps is not None:
         at_limit = final[:, -1] >= max_episode_steps
         truncated = at_limit if truncated is None else truncated | at_limit
@@ -57,7 +65,7 @@ def finish_step(final: Tensor, rewards: Tensor, terminated: Tensor,
     nxt = final
     if n_done:
         nxt = final.clone()
-        nxt[done] = reset(n_done)
+        nxt[done] = reset(n_done) if restart is None else restart(final[done])
     return Transition(nxt, rewards, terminated, truncated, final)
 
 
@@ -65,9 +73,10 @@ class _ClassicEnv:
     """What the four envs share: parameters, the clock, truncation and auto-reset.
 
     A subclass sets the class attributes below and implements ``_initial`` (the physical
-    part of fresh states from uniforms), ``_dynamics`` (one step of the physics, the rewards
-    and termination) and ``observe``; ``_derive`` recomputes quantities derived from the
-    parameters.
+    part of fresh states from uniforms), ``_dynamics`` (one step of the physics from a dict of
+    parameters, floats or per-row ``(B,)`` tensors, the rewards and termination) and
+    ``observe``; ``_derived`` adds the quantities derived from the parameters to such a dict.
+    It implements ``robust_ac.envs.protocol.Perturbable``.
     """
 
     name: ClassVar[str]  # the gymnasium id
@@ -80,7 +89,8 @@ class _ClassicEnv:
     obs_dim: ClassVar[int]
 
     def __init__(self, gamma: float, generator: torch.Generator | None, device: Any,
-                 max_episode_steps: int | None, params: dict[str, Param]) -> None:
+                 max_episode_steps: int | None, params: dict[str, float],
+                 carry_physics: bool = False) -> None:
         self.gamma = float(gamma)
         self.device = torch.device(device)
         self.generator = generator if generator is not None else torch.Generator(self.device)
@@ -91,23 +101,107 @@ class _ClassicEnv:
         spaces_of = self.gym_class()
         self.observation_space: gym.Space = spaces_of.observation_space
         self.action_space: gym.Space = spaces_of.action_space
-        self.params: dict[str, Param] = dict(self.DEFAULTS)
-        self._batch: int | None = None  # the length of per-copy parameters, if any
+        self.params: dict[str, float] = dict(self.DEFAULTS)
+        self._p: dict[str, float] = self._derived(dict(self.params))
+        # whether ``reset`` makes rows that carry the env's parameters (else plain rows)
+        self.carry_physics = bool(carry_physics)
         self.set_params(**params)
 
     # ------------------------------------------------------------------ parameters
-    def set_params(self, **kw: Param) -> None:
-        """Set physical parameters (floats or per-copy ``(B,)`` tensors) after checking them."""
+    def set_params(self, **kw: float) -> None:
+        """Set the env's own physical parameters (floats) after checking them. Rows made
+        before keep their physics where they carry it (``with_physics``); plain rows are
+        stepped with the values current at each step."""
         new = dict(self.params)
         for key, value in kw.items():
-            new[key] = self._checked(key, value)
-        lengths = {int(v.shape[0]) for v in new.values() if isinstance(v, Tensor)}
-        if len(lengths) > 1:
-            raise ValueError(f"{self.name}: per-copy parameters have different lengths "
-                             f"{sorted(lengths)}; they must all have the batch's length")
+            if isinstance(value, Tensor):
+                raise ValueError(f"{self.name}: parameter {key!r} is a tensor; the env's "
+                                 "parameters are floats (per-copy values travel with the "
+                                 "states: with_physics)")
+            checked = self._checked(key, value)
+            assert isinstance(checked, float)
+            new[key] = checked
         self.params = new
-        self._batch = lengths.pop() if lengths else None
+        self._p = self._derived(dict(new))
         self._derive()
+
+    # ------------------------------------------------------------------ Perturbable
+    @property
+    def param_names(self) -> tuple[str, ...]:
+        """The physical parameters, in the order a carrying row holds them."""
+        return self.PARAMS
+
+    @property
+    def nominal_params(self) -> dict[str, float]:
+        """Gymnasium's nominal values."""
+        return dict(self.DEFAULTS)
+
+    @property
+    def state_width(self) -> int:
+        """The width of a plain row (physical state and clock)."""
+        return self.STATE_DIM + 1
+
+    @property
+    def carrying_width(self) -> int:
+        """The width of a row that carries its physics."""
+        return self.STATE_DIM + len(self.PARAMS) + 1
+
+    def carries(self, states: Tensor) -> bool:
+        """Whether ``states`` are rows that carry their physics (``ValueError`` for a width
+        that is neither kind's)."""
+        width = states.shape[1] if states.dim() == 2 else -1
+        if width == self.STATE_DIM + 1:
+            return False
+        if width == self.STATE_DIM + len(self.PARAMS) + 1:
+            return True
+        raise ValueError(f"{self.name}: states of shape {tuple(states.shape)}; allowed: "
+                         f"(B, {self.STATE_DIM + 1}) (physical state, clock) or "
+                         f"(B, {self.STATE_DIM + len(self.PARAMS) + 1}) (physical state, "
+                         f"{', '.join(self.PARAMS)}, clock)")
+
+    def with_physics(self, states: Tensor, **params: Param) -> Tensor:
+        """``states`` (plain or carrying rows) as rows that carry their physics: the given
+        parameters (floats, or per-copy ``(B,)`` tensors), every other one as the row had it
+        (a plain row: the env's current value). Checked as ``set_params`` checks."""
+        unknown = sorted(set(params) - set(self.PARAMS))
+        if unknown:
+            self._checked(unknown[0], params[unknown[0]])  # raises: unknown parameter
+        n = states.shape[0]
+        carrying = self.carries(states)
+        cols = []
+        for i, key in enumerate(self.PARAMS):
+            if key in params:
+                value = self._checked(key, params[key])
+                if isinstance(value, Tensor) and value.shape[0] != n:
+                    raise ValueError(f"{self.name}: parameter {key!r} has {value.shape[0]} "
+                                     f"values for {n} states")
+                col = torch.as_tensor(value, dtype=torch.float64,
+                                      device=states.device).expand(n)
+            elif carrying:
+                col = states[:, self.STATE_DIM + i]
+            else:
+                col = states.new_full((n,), self.params[key], dtype=torch.float64)
+            cols.append(col.to(states.device, torch.float64))
+        return torch.cat([states[:, : self.STATE_DIM].to(torch.float64),
+                          torch.stack(cols, dim=1), states[:, -1:].to(torch.float64)], dim=1)
+
+    def physics(self, states: Tensor) -> dict[str, Tensor]:
+        """Each row's parameters, ``(B,)`` per name (the env's values for plain rows)."""
+        if self.carries(states):
+            return {k: states[:, self.STATE_DIM + i].clone()
+                    for i, k in enumerate(self.PARAMS)}
+        return {k: states.new_full((states.shape[0],), v, dtype=torch.float64)
+                for k, v in self.params.items()}
+
+    def perturbed(self, **params: float) -> _ClassicEnv:
+        """A new env of this class, discount, device, time limit and ``carry_physics`` with
+        these parameters (every other one as this env's) and a generator of its own."""
+        cls: Any = type(self)
+        made: _ClassicEnv = cls(gamma=self.gamma, device=self.device,
+                                max_episode_steps=self.max_episode_steps,
+                                carry_physics=self.carry_physics,
+                                **{**self.params, **params})
+        return made
 
     def _checked(self, key: str, value: Any) -> Param:
         """``value`` as a float or a (B,) float64 tensor on ``self.device``, if allowed."""
@@ -137,7 +231,13 @@ class _ClassicEnv:
         return number
 
     def _derive(self) -> None:
-        """Recompute the quantities derived from ``self.params`` (none by default)."""
+        """Keep the attributes derived from ``self.params`` (none by default)."""
+
+    @classmethod
+    def _derived(cls, p: dict[str, Any]) -> dict[str, Any]:
+        """``p`` (parameters: floats or per-row tensors) with the quantities derived from
+        them added (none by default)."""
+        return p
 
     # ------------------------------------------------------------------ protocol
     def _uniform(self, size: int, width: int) -> Tensor:
@@ -150,27 +250,52 @@ class _ClassicEnv:
         raise NotImplementedError
 
     def reset(self, size: int) -> Tensor:
-        """``size`` initial states ``s0 ~ ρ`` (gymnasium's distribution), clock 0."""
+        """``size`` initial states ``s0 ~ ρ`` (gymnasium's distribution), clock 0: plain rows,
+        or rows carrying the env's current parameters where ``carry_physics``."""
         phys = self._initial(size)
+        if self.carry_physics:
+            values = torch.tensor([self.params[k] for k in self.PARAMS], dtype=torch.float64,
+                                  device=phys.device)
+            return torch.cat([phys, values.expand(size, -1), phys.new_zeros(size, 1)], dim=1)
         return torch.cat([phys, phys.new_zeros(size, 1)], dim=1)
 
-    def _dynamics(self, states: Tensor, actions: Tensor
+    def _restart(self, rows: Tensor) -> Tensor:
+        """Carrying rows whose episode ended, restarted: a fresh physical state ``s0 ~ ρ``
+        (the same draws as ``reset``), clock 0, their own parameters kept."""
+        out = rows.clone()
+        out[:, : self.STATE_DIM] = self._initial(rows.shape[0])
+        out[:, -1] = 0.0
+        return out
+
+    def _dynamics(self, states: Tensor, actions: Tensor, p: dict[str, Any]
                   ) -> tuple[list[Tensor], Tensor, Tensor]:
-        """Gymnasium's step from ``states`` (with clock): the successor's physical columns,
-        the rewards (B,) and the termination flags (B,)."""
+        """Gymnasium's step from ``states`` with parameters ``p`` (``_derived``; floats or
+        per-row tensors): the successor's physical columns, the rewards (B,) and the
+        termination flags (B,)."""
         raise NotImplementedError
 
     def step(self, states: Tensor, actions: Tensor) -> Transition:
         """One step of every copy; ended episodes (terminated or truncated) restart at a fresh
-        ``s0 ~ ρ`` in ``next_states`` (random numbers are drawn for those rows only)."""
-        if self._batch is not None and states.shape[0] != self._batch:
-            raise ValueError(f"{self.name}: the per-copy parameters are set for "
-                             f"{self._batch} copies, step got {states.shape[0]} states")
+        ``s0 ~ ρ`` in ``next_states`` (random numbers are drawn for those rows only; a row
+        that carries its physics keeps it). Plain rows are stepped with the env's
+        parameters, carrying rows each with its own."""
         self._check_actions(states, actions)
-        columns, rewards, terminated = self._dynamics(states, actions)
-        columns.append(states[:, -1] + 1.0)
-        return finish_step(torch.stack(columns, dim=1), rewards, terminated,
-                           self.max_episode_steps, self.reset)
+        if not self.carries(states):
+            columns, rewards, terminated = self._dynamics(states, actions, self._p)
+            columns.append(states[:, -1] + 1.0)
+            return finish_step(torch.stack(columns, dim=1), rewards, terminated,
+                               self.max_episode_steps, self.reset)
+        d = self.STATE_DIM
+        carried = states[:, d:-1]
+        # one contiguous copy of the parameter columns: elementwise ops on strided columns
+        # are slower
+        p = self._derived(dict(zip(self.PARAMS, carried.t().contiguous().unbind(0),
+                                   strict=True)))
+        columns, rewards, terminated = self._dynamics(states, actions, p)
+        final = torch.cat([torch.stack(columns, dim=1), carried,
+                           (states[:, -1] + 1.0)[:, None]], dim=1)
+        return finish_step(final, rewards, terminated, self.max_episode_steps, self.reset,
+                           restart=self._restart)
 
     def _check_actions(self, states: Tensor, actions: Tensor) -> None:
         """Raise ValueError unless there is one valid action per state (an index in
@@ -192,6 +317,7 @@ class _ClassicEnv:
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}({self.name}, max_episode_steps={self.max_episode_steps})"
+
 
 
 class BatchedCartPole(_ClassicEnv):
@@ -221,21 +347,26 @@ class BatchedCartPole(_ClassicEnv):
 
     def __init__(self, gamma: float = 0.99, generator: torch.Generator | None = None,
                  device: Any = "cpu", max_episode_steps: int | None = 500,
-                 **params: Param) -> None:
-        super().__init__(gamma, generator, device, max_episode_steps, params)
+                 carry_physics: bool = False, **params: float) -> None:
+        super().__init__(gamma, generator, device, max_episode_steps, params, carry_physics)
+
+    @classmethod
+    def _derived(cls, p: dict[str, Any]) -> dict[str, Any]:
+        p["total_mass"] = p["masspole"] + p["masscart"]
+        p["polemass_length"] = p["masspole"] * p["length"]
+        return p
 
     def _derive(self) -> None:
-        p = self.params
-        self.total_mass = p["masspole"] + p["masscart"]
-        self.polemass_length = p["masspole"] * p["length"]
+        self.total_mass = self._p["total_mass"]
+        self.polemass_length = self._p["polemass_length"]
 
     def _initial(self, size: int) -> Tensor:
         return -0.05 + (0.05 - -0.05) * self._uniform(size, 4)
 
-    def _dynamics(self, states: Tensor, actions: Tensor
+    def _dynamics(self, states: Tensor, actions: Tensor, p: dict[str, Any]
                   ) -> tuple[list[Tensor], Tensor, Tensor]:
-        p, tau = self.params, self.tau
-        total_mass, polemass_length = self.total_mass, self.polemass_length
+        tau = self.tau
+        total_mass, polemass_length = p["total_mass"], p["polemass_length"]
         x, x_dot, theta, theta_dot = states[:, :4].unbind(1)
         force = (actions * 2 - 1).to(torch.float64) * p["force_mag"]  # ±force_mag, exact
         costheta = torch.cos(theta)
@@ -298,15 +429,20 @@ class BatchedAcrobot(_ClassicEnv):
 
     def __init__(self, gamma: float = 0.99, generator: torch.Generator | None = None,
                  device: Any = "cpu", max_episode_steps: int | None = 500,
-                 **params: Param) -> None:
-        super().__init__(gamma, generator, device, max_episode_steps, params)
+                 carry_physics: bool = False, **params: float) -> None:
+        super().__init__(gamma, generator, device, max_episode_steps, params, carry_physics)
+
+    @classmethod
+    def _derived(cls, p: dict[str, Any]) -> dict[str, Any]:
+        p["lc1"] = p["link_length_1"] / 2  # 0.5 at the nominal length
+        p["lc2"] = p["link_length_2"] / 2
+        p["I1"] = cls.LINK_MOI * p["link_mass_1"] * p["link_length_1"] ** 2  # 1.0 nominal
+        p["I2"] = cls.LINK_MOI * p["link_mass_2"] * p["link_length_2"] ** 2
+        return p
 
     def _derive(self) -> None:
-        p = self.params
-        self.lc1 = p["link_length_1"] / 2  # 0.5 at the nominal length
-        self.lc2 = p["link_length_2"] / 2
-        self.I1 = self.LINK_MOI * p["link_mass_1"] * p["link_length_1"] ** 2  # 1.0 nominal
-        self.I2 = self.LINK_MOI * p["link_mass_2"] * p["link_length_2"] ** 2
+        self.lc1, self.lc2 = self._p["lc1"], self._p["lc2"]
+        self.I1, self.I2 = self._p["I1"], self._p["I2"]
 
     def _initial(self, size: int) -> Tensor:
         # gymnasium casts Acrobot's initial state to float32: the same support here
@@ -314,11 +450,11 @@ class BatchedAcrobot(_ClassicEnv):
         return s.to(torch.float32).to(torch.float64)
 
     def _dsdt(self, theta1: Tensor, theta2: Tensor, dtheta1: Tensor, dtheta2: Tensor,
-              a: Tensor) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+              a: Tensor, p: dict[str, Any]) -> tuple[Tensor, Tensor, Tensor, Tensor]:
         """Gymnasium's ``_dsdt`` ("book" branch): the time derivative of the state."""
-        p, pi, g = self.params, math.pi, self.g
+        pi, g = math.pi, self.g
         m1, m2, l1 = p["link_mass_1"], p["link_mass_2"], p["link_length_1"]
-        lc1, lc2, I1, I2 = self.lc1, self.lc2, self.I1, self.I2
+        lc1, lc2, I1, I2 = p["lc1"], p["lc2"], p["I1"], p["I2"]
         cos2, sin2 = torch.cos(theta2), torch.sin(theta2)
         d1 = m1 * lc1**2 + m2 * (l1**2 + lc2**2 + 2 * l1 * lc2 * cos2) + I1 + I2
         d2 = m2 * (lc2**2 + l1 * lc2 * cos2) + I2
@@ -335,7 +471,7 @@ class BatchedAcrobot(_ClassicEnv):
         ddtheta1 = -(d2 * ddtheta2 + phi1) / d1
         return dtheta1, dtheta2, ddtheta1, ddtheta2
 
-    def _dynamics(self, states: Tensor, actions: Tensor
+    def _dynamics(self, states: Tensor, actions: Tensor, p: dict[str, Any]
                   ) -> tuple[list[Tensor], Tensor, Tensor]:
         y0 = list(states[:, :4].unbind(1))
         torque = actions.to(torch.float64) - 1.0  # AVAIL_TORQUE = [-1, 0, 1]
@@ -343,7 +479,7 @@ class BatchedAcrobot(_ClassicEnv):
         dt2 = dt / 2.0
 
         def f(ys: list[Tensor]) -> tuple[Tensor, Tensor, Tensor, Tensor]:
-            return self._dsdt(ys[0], ys[1], ys[2], ys[3], torque)
+            return self._dsdt(ys[0], ys[1], ys[2], ys[3], torque, p)
 
         k1 = f(y0)
         k2 = f([y + dt2 * k for y, k in zip(y0, k1, strict=True)])
@@ -355,7 +491,6 @@ class BatchedAcrobot(_ClassicEnv):
         ns[1] = _wrap(ns[1], -math.pi, math.pi)
         ns[2] = ns[2].clamp(-self.MAX_VEL_1, self.MAX_VEL_1)
         ns[3] = ns[3].clamp(-self.MAX_VEL_2, self.MAX_VEL_2)
-        p = self.params
         height = (-p["link_length_1"] * torch.cos(ns[0])
                   - p["link_length_2"] * torch.cos(ns[1] + ns[0]))
         terminated = height > 1.0
@@ -389,16 +524,15 @@ class BatchedMountainCar(_ClassicEnv):
 
     def __init__(self, gamma: float = 0.99, generator: torch.Generator | None = None,
                  device: Any = "cpu", max_episode_steps: int | None = 200,
-                 **params: Param) -> None:
-        super().__init__(gamma, generator, device, max_episode_steps, params)
+                 carry_physics: bool = False, **params: float) -> None:
+        super().__init__(gamma, generator, device, max_episode_steps, params, carry_physics)
 
     def _initial(self, size: int) -> Tensor:
         position = -0.6 + (-0.4 - -0.6) * self._uniform(size, 1)
         return torch.cat([position, torch.zeros_like(position)], dim=1)
 
-    def _dynamics(self, states: Tensor, actions: Tensor
+    def _dynamics(self, states: Tensor, actions: Tensor, p: dict[str, Any]
                   ) -> tuple[list[Tensor], Tensor, Tensor]:
-        p = self.params
         position, velocity = states[:, :2].unbind(1)
         push = (actions - 1).to(torch.float64) * p["force"]
         velocity = velocity + (push + torch.cos(3 * position) * (-p["gravity"]))
@@ -436,16 +570,16 @@ class BatchedPendulum(_ClassicEnv):
 
     def __init__(self, gamma: float = 0.99, generator: torch.Generator | None = None,
                  device: Any = "cpu", max_episode_steps: int | None = 200,
-                 **params: Param) -> None:
-        super().__init__(gamma, generator, device, max_episode_steps, params)
+                 carry_physics: bool = False, **params: float) -> None:
+        super().__init__(gamma, generator, device, max_episode_steps, params, carry_physics)
 
     def _initial(self, size: int) -> Tensor:
         high = torch.tensor([np.pi, 1.0], dtype=torch.float64, device=self.device)
         return -high + (high - -high) * self._uniform(size, 2)
 
-    def _dynamics(self, states: Tensor, actions: Tensor
+    def _dynamics(self, states: Tensor, actions: Tensor, p: dict[str, Any]
                   ) -> tuple[list[Tensor], Tensor, Tensor]:
-        p, dt = self.params, self.dt
+        dt = self.dt
         g, m, length = p["g"], p["m"], p["l"]
         th, thdot = states[:, :2].unbind(1)
         u = actions.to(torch.float64).reshape(th.shape[0], -1)[:, 0]

@@ -1,4 +1,4 @@
-"""What a model-free learner may ask of an environment (DESIGN.md §5): the batched protocol.
+"""What a model-free learner may ask of an environment (docs/method.md §5): the batched protocol.
 
 A *state* is a tensor row (first dimension = the batch) that can be stored, indexed,
 concatenated and put back: a tabular env's states are indices (B,), a classic-control env's
@@ -37,7 +37,7 @@ class Transition(NamedTuple):
 
 @runtime_checkable
 class BatchedEnv(Protocol):
-    """A batch of copies of one environment, stepped as tensors (DESIGN.md §5).
+    """A batch of copies of one environment, stepped as tensors (docs/method.md §5).
 
     ``observation_space`` and ``action_space`` are one copy's gymnasium spaces; ``obs_dim``
     is the width of ``observe``'s rows for a ``Box`` observation space (for a ``Discrete``
@@ -105,6 +105,43 @@ class TwoPlayerEnv(BatchedEnv, Enumerable, Protocol):
 
     def step(self, states: Tensor, actions: Tensor, adversary_states: Tensor | None = None,
              adversary_prob: float = 0.0) -> Transition: ...
+
+
+@runtime_checkable
+class Perturbable(BatchedEnv, Protocol):
+    """A ``BatchedEnv`` whose physical parameters can be moved, per copy (perturbation
+    studies: ``robust_ac.evaluation.perturbed``).
+
+    The physics travels with the state: ``with_physics`` makes rows that carry their own
+    parameter values, which they keep however the batch is sliced, re-ordered or
+    concatenated, stored and put back, and through the fresh start of an ended episode.
+    ``params`` are the env's own values (what plain rows, and ``reset``'s, are stepped with),
+    ``nominal_params`` the env's nominal (unperturbed) values.
+    """
+
+    @property
+    def param_names(self) -> tuple[str, ...]: ...
+
+    @property
+    def nominal_params(self) -> dict[str, float]: ...
+
+    @property
+    def params(self) -> dict[str, float]: ...
+
+    def with_physics(self, states: Tensor, **params: float | Tensor) -> Tensor:
+        """``states`` as rows carrying the given parameters (floats or per-copy ``(B,)``
+        tensors; each other one as the row had it); ``ValueError`` for a value the env does
+        not allow."""
+        ...
+
+    def physics(self, states: Tensor) -> dict[str, Tensor]:
+        """Each row's parameter values, ``(B,)`` per name."""
+        ...
+
+    def perturbed(self, **params: float) -> Perturbable:
+        """A new env like this one (discount, device, time limit) whose own parameters are
+        ``params`` (every other one as this env's), with a generator of its own."""
+        ...
 
 
 def obs_dim(space: gym.Space) -> int:
