@@ -2,10 +2,13 @@
 
 Each run dir's ``policy.pt`` is loaded with ``robust_ac.load_policy`` and played for
 ``--episodes`` episodes of ``gymnasium.make(<the run's env id>)`` with SB3's
-``predict(obs, deterministic=True)``; the per-run mean, std and the median over runs are
-printed (and written as JSON with ``--json``).
+``predict(obs, deterministic=True)``; the per-run mean and std are printed, then one row per
+method: the runs grouped by env id and method (``algo.name``, ``algo.train_R`` of the run's
+``config.yaml``, as ``robust_ac.plot`` groups them), the median over their seeds of the mean
+return and the seeds' min and max. ``--json`` writes the runs, the methods and ``median``
+(the median over all runs where they are one method, else null).
 
-    python scripts/eval_gym.py outputs/*/*_robust_ac_CartPole-v1_* --episodes 100
+    python scripts/eval_gym.py outputs/*/*_CartPole-v1_* --episodes 100
 
 A run dir without a saved policy (an unfinished run, a model-based algorithm) is one line
 on stderr and exit status 2.
@@ -18,11 +21,14 @@ import json
 import statistics
 import sys
 from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
+import yaml
 
 from robust_ac import load_policy
+from robust_ac.plot import Method, method_of
 
 
 def episode_returns(run_dir: Path, episodes: int, seed: int,
@@ -44,6 +50,32 @@ def episode_returns(run_dir: Path, episodes: int, seed: int,
     return returns
 
 
+def run_method(run_dir: Path, summary: dict[str, Any]) -> Method:
+    """The run's method from its ``config.yaml`` (else from ``summary.json``'s keys)."""
+    cfg_path = run_dir / "config.yaml"
+    if cfg_path.exists():
+        config = yaml.safe_load(cfg_path.read_text())
+        if isinstance(config, dict):
+            return method_of(config)
+    return method_of({"algo": {"name": summary.get("algo", "?"),
+                               "train_R": summary.get("train_R")}})
+
+
+def by_method(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """One entry per (env id, method): the median, min and max over its runs' mean returns."""
+    groups: dict[tuple[str, Method], list[dict[str, Any]]] = {}
+    for row in rows:
+        groups.setdefault((row["env_id"], row["_method"]), []).append(row)
+    out = []
+    for (env_id, method), group in sorted(groups.items()):
+        means = [r["mean"] for r in group]
+        out.append({"env_id": env_id, "method": method.label, "algo": method.algo,
+                    "train_R": method.train_R, "median": statistics.median(means),
+                    "min": min(means), "max": max(means), "n_seeds": len(group),
+                    "seeds": [r["seed"] for r in group], "runs": [r["run"] for r in group]})
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("runs", nargs="+", type=Path)
@@ -52,7 +84,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--stochastic", action="store_true", help="sample actions instead")
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args(argv)
-    rows = []
+    rows: list[dict[str, Any]] = []
     for run in args.runs:
         try:
             ret = episode_returns(run, args.episodes, args.seed, not args.stochastic)
@@ -61,14 +93,24 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         summary = json.loads((run / "summary.json").read_text()) if (
             run / "summary.json").exists() else {}
-        rows.append({"run": str(run), "mean": float(np.mean(ret)), "std": float(np.std(ret)),
-                     "episodes": len(ret), "wall_s": summary.get("wall_s")})
-        print(f"{run}: mean {rows[-1]['mean']:.1f}  std {rows[-1]['std']:.1f}  over "
-              f"{len(ret)} episodes (training wall {summary.get('wall_s', float('nan')):.0f} s)")
-    median = statistics.median(r["mean"] for r in rows)
-    print(f"median over {len(rows)} runs of the mean return: {median:.1f}")
+        method = run_method(run, summary)
+        rows.append({"run": str(run), "env_id": load_policy(run).env_id,
+                     "method": method.label, "seed": summary.get("seed"),
+                     "mean": float(np.mean(ret)), "std": float(np.std(ret)),
+                     "episodes": len(ret), "wall_s": summary.get("wall_s"), "_method": method})
+        print(f"{run}: {method.label}  mean {rows[-1]['mean']:.1f}  std {rows[-1]['std']:.1f}  "
+              f"over {len(ret)} episodes (training wall "
+              f"{summary.get('wall_s', float('nan')):.0f} s)")
+    methods = by_method(rows)
+    for m in methods:
+        print(f"{m['env_id']} {m['method']}: median over {m['n_seeds']} seed(s) of the mean "
+              f"return {m['median']:.1f} (min {m['min']:.1f}, max {m['max']:.1f})")
+    median = statistics.median(r["mean"] for r in rows) if len(methods) == 1 else None
     if args.json:
-        args.json.write_text(json.dumps({"runs": rows, "median": median}, indent=1))
+        for row in rows:
+            del row["_method"]
+        args.json.write_text(json.dumps({"runs": rows, "methods": methods, "median": median},
+                                        indent=1))
     return 0
 
 
