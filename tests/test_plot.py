@@ -209,3 +209,43 @@ def test_the_module_runs_as_a_command(sweep: Path, tmp_path: Path) -> None:
 def test_the_console_script_is_declared() -> None:
     text = (Path(__file__).resolve().parents[1] / "pyproject.toml").read_text()
     assert 'robust-ac-plot = "robust_ac.plot:main"' in text
+
+
+def write_perturb(run: Path, param: str, rows: list[tuple[float, float, float]]) -> None:
+    """``perturb_<param>.csv`` as robust_ac.perturb writes it: (value, mean, factor) rows."""
+    with (run / f"perturb_{param}.csv").open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["value", "mean", "std", "episodes", "factor"])
+        w.writerows([[repr(v), repr(m), "1.0", 3, repr(k)] for v, m, k in rows])
+
+
+def test_perturbation_curves_grouped_by_method(sweep: Path, tmp_path: Path,
+                                               capsys: pytest.CaptureFixture[str]) -> None:
+    root = tmp_path / "runs"
+    means = {("robust_ac", 0): [20.0, 30.0], ("robust_ac", 1): [24.0, 10.0],
+             ("ac", 0): [5.0, 7.0], ("ac", 1): [9.0, 8.0]}
+    for (algo, seed), (m1, m2) in means.items():
+        run = copy_run(sweep / algo / f"s{seed}", root / f"{algo}_{seed}", env__name="Toy-v0")
+        write_perturb(run, "length", [(0.25, m1, 0.5), (0.1 + 0.2 + 0.2, m2, 1.0)])
+    write_perturb(root / "ac_0", "gravity", [(9.8, 1.0, 1.0)])  # one seed only
+    _, csv_path, panels = plot([root], out=tmp_path / "pt.png", perturb=[])
+    assert [(p.env, p.param) for p in panels] == [("Toy-v0", "gravity"), ("Toy-v0", "length")]
+    rows = [r for r in read_csv(csv_path) if r["y"] == "perturb_length"]
+    for algo, label in METHODS.items():
+        mine = [r for r in rows if r["method"] == label]
+        assert [float(r["x"]) for r in mine] == [0.25, 0.5]  # 0.1+0.2+0.2 matches 0.5
+        for k, r in enumerate(mine):
+            a, b = means[algo, 0][k], means[algo, 1][k]
+            assert (float(r["median"]), float(r["low"]), float(r["high"])) == (
+                (a + b) / 2, min(a, b), max(a, b))
+            assert r["n_seeds"] == "2"
+    _, csv_path, panels = plot([root], out=tmp_path / "pf.png", perturb=["length"], x="factor")
+    assert [p.param for p in panels] == ["length"]
+    assert sorted({float(r["x"]) for r in read_csv(csv_path)}) == [0.5, 1.0]
+    capsys.readouterr()
+    assert main([str(root), "--perturb", "mass", "--out", str(tmp_path / "m.png")]) == 2
+    assert "perturb_mass.csv" in capsys.readouterr().err
+    assert main([str(root), "--perturb", "--x", "wall"]) == 2
+    assert main([str(root), "--perturb", "--y", J]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 2 and "with --perturb" in err

@@ -2,6 +2,7 @@
 
     python -m robust_ac.plot <run or sweep dirs...> [--y COLUMN ...]
                              [--x iteration|env_steps|wall] [--band minmax|iqr] [--out FILE.png]
+    python -m robust_ac.plot <run or sweep dirs...> --perturb [PARAM ...] [--x value|factor]
 
 (also ``robust-ac-plot``). Every directory holding ``config.yaml`` and ``metrics.csv`` is a
 run (sweep dirs are searched recursively). Runs are grouped by method: ``(algo.name,
@@ -20,6 +21,11 @@ own; the median over the seeds is the x of the curve); ``env_steps``: a cumulati
 column, when the runs log one (``charts/env_steps`` is the count of one iteration, not a total:
 without such a column this says so in one line and plots against iterations).
 
+``--perturb``: the perturbation curves instead, from the ``perturb_<param>.csv`` that
+``python -m robust_ac.perturb`` wrote into each run dir (every parameter found, or the ones
+named): one panel per env and parameter, per method the median over its seeds of the mean
+return at each value, with the same band; ``--x factor``: against the value over the run's own.
+
 Writes the figure (``--out``, default ``curves.png``) and the plotted numbers next to it as CSV
 (``curves.csv``: ``env, R, y, method, x, median, low, high, n_seeds``; ``R`` is empty where the
 panel is not split by it). A failed run (``error.txt``) is left out with a note. Errors (no run
@@ -32,7 +38,7 @@ import argparse
 import csv
 import math
 import sys
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, NoReturn
@@ -246,7 +252,7 @@ class BandRow:
     n_seeds: int
 
 
-def seed_band(ys: Sequence[dict[int, float]], xs: Sequence[dict[int, float]],
+def seed_band(ys: Sequence[Mapping[Any, float]], xs: Sequence[Mapping[Any, float]],
               band: str = "minmax") -> list[BandRow]:
     """At each log step any seed has a value at: the median, and the min and max (``iqr``: the
     25th and 75th percentiles) of the seeds' values there, with x the median of those seeds'
@@ -276,10 +282,23 @@ class Panel:
     y: str
     x: str
     curves: dict[Method, tuple[list[RunCurves], list[BandRow]]]
+    param: str | None = None  # a perturbation panel: the parameter moved
 
     @property
     def title(self) -> str:
+        if self.param is not None:
+            return f"{self.env}: return as {self.param} moves"
         return self.env if self.R is None else f"{self.env}, R = {self.R:g}"
+
+    @property
+    def xlabel(self) -> str:
+        if self.param is not None:
+            return self.param if self.x == "value" else f"{self.param} / its trained value"
+        return X_LABELS.get(self.x, self.x)
+
+    @property
+    def ylabel(self) -> str:
+        return "mean return" if self.param is not None else self.y
 
 
 def default_y(runs: Sequence[RunCurves]) -> str:
@@ -344,6 +363,60 @@ def _panel(env: str, R: float | None, y: str, x: str, runs: list[RunCurves],
     return Panel(env, R, y, x, curves)
 
 
+# ----------------------------------------------------------------- perturbation curves
+PERTURB_X = ("value", "factor")
+
+
+def read_perturb(path: Path, x: str) -> tuple[dict[float, float], dict[float, float]]:
+    """A run's ``perturb_<param>.csv`` (``robust_ac.perturb``): ``key -> x`` and
+    ``key -> mean return``, keyed by x rounded to 12 significant digits (so that the seeds'
+    grids match)."""
+    with path.open(newline="") as f:
+        reader = csv.DictReader(f)
+        missing = {x, "mean"} - set(reader.fieldnames or [])
+        if missing:
+            raise PlotError(f"{path} has no {' or '.join(sorted(missing))} column "
+                            "(is it robust_ac.perturb's per-run CSV?)")
+        xs, ys = {}, {}
+        for row in reader:
+            try:
+                xv, yv = float(row[x]), float(row["mean"])
+            except (TypeError, ValueError):
+                continue
+            key = float(f"{xv:.12g}")
+            xs[key], ys[key] = xv, yv
+    return xs, ys
+
+
+def perturb_panels(runs: Sequence[RunCurves], params: Sequence[str], x: str = "value",
+                   band: str = "minmax") -> list[Panel]:
+    """Per env and perturbed parameter (``params``, or every ``perturb_<param>.csv`` found),
+    one curve per method: the median over its seeds of the mean return at each value."""
+    found: dict[tuple[str, str], list[tuple[RunCurves, Path]]] = {}
+    for r in runs:
+        for path in sorted(r.path.glob("perturb_*.csv")):
+            param = path.stem.removeprefix("perturb_")
+            if not params or param in params:
+                found.setdefault((r.env, param), []).append((r, path))
+    if not found:
+        which = ", ".join(f"perturb_{p}.csv" for p in params) if params else "perturb_<param>.csv"
+        raise PlotError(f"no run found holds {which} (python -m robust_ac.perturb run=<run dir> "
+                        "param=<name> ... writes one)")
+    out = []
+    for env, param in sorted(found):
+        by_method: dict[Method, list[tuple[RunCurves, Path]]] = {}
+        for r, path in found[env, param]:
+            by_method.setdefault(r.method, []).append((r, path))
+        curves = {}
+        for method in sorted(by_method):
+            group = sorted(by_method[method], key=lambda rp: str(rp[0].seed))
+            read = [read_perturb(path, x) for _, path in group]
+            curves[method] = ([r for r, _ in group],
+                              seed_band([ys for _, ys in read], [xs for xs, _ in read], band))
+        out.append(Panel(env, None, f"perturb_{param}", x, curves, param=param))
+    return out
+
+
 # ------------------------------------------------------------------------------ output
 def write_csv(path: Path, figure_panels: Sequence[Panel]) -> None:
     with path.open("w", newline="") as f:
@@ -387,8 +460,8 @@ def draw(path: Path, figure_panels: Sequence[Panel]) -> None:
             else:
                 ax.plot(xs, med, color=colors[method], label=label, lw=1.6, marker=marker)
         ax.set_title(p.title)
-        ax.set_xlabel(X_LABELS.get(p.x, p.x))
-        ax.set_ylabel(p.y)
+        ax.set_xlabel(p.xlabel)
+        ax.set_ylabel(p.ylabel)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
     for ax in list(axes.flat)[n:]:
@@ -398,12 +471,20 @@ def draw(path: Path, figure_panels: Sequence[Panel]) -> None:
     plt.close(fig)
 
 
-def plot(paths: Sequence[str | Path], ys: Sequence[str] | None = None, x: str = "iteration",
-         out: str | Path = "curves.png", band: str = "minmax") -> tuple[Path, Path, list[Panel]]:
+def plot(paths: Sequence[str | Path], ys: Sequence[str] | None = None,
+         x: str | None = None, out: str | Path = "curves.png", band: str = "minmax",
+         perturb: Sequence[str] | None = None) -> tuple[Path, Path, list[Panel]]:
     """Find the runs under ``paths``, draw them into ``out`` and write the CSV beside it;
-    returns both paths and the panels. Raises ``PlotError`` for a user error."""
-    if x not in X_CHOICES:
-        raise PlotError(f"--x must be one of {', '.join(X_CHOICES)}, not {x!r}")
+    returns both paths and the panels. ``perturb`` (a list, empty for every parameter found):
+    the perturbation curves instead of the learning curves. Raises ``PlotError`` for a user
+    error."""
+    choices = X_CHOICES if perturb is None else PERTURB_X
+    x = x or choices[0]
+    if x not in choices:
+        raise PlotError(f"--x must be one of {', '.join(choices)}"
+                        + (" with --perturb" if perturb is not None else "") + f", not {x!r}")
+    if perturb is not None and ys:
+        raise PlotError("--y picks metrics.csv columns; with --perturb the y is the mean return")
     if band not in ("minmax", "iqr"):
         raise PlotError(f"--band must be minmax or iqr, not {band!r}")
     out = Path(out)
@@ -421,14 +502,18 @@ def plot(paths: Sequence[str | Path], ys: Sequence[str] | None = None, x: str = 
         runs = [r for r in runs if not r.failed]
         if not runs:
             raise PlotError("every run found failed (error.txt)")
-    if ys:
-        check_columns(runs, ys)
-    x, _ = x_series(runs, x)  # iteration (and a note) where some run lacks x
-    figure_panels = [p for p in panels(runs, ys, x, band) if any(
-        rows for _, rows in p.curves.values())]
+    if perturb is not None:
+        figure_panels = perturb_panels(runs, perturb, x, band)
+    else:
+        if ys:
+            check_columns(runs, ys)
+        x, _ = x_series(runs, x)  # iteration (and a note) where some run lacks x
+        figure_panels = panels(runs, ys, x, band)
+    figure_panels = [p for p in figure_panels if any(rows for _, rows in p.curves.values())]
     if not figure_panels:
         wanted = ", ".join(ys) if ys else f"{SCORE} or {MC_SCORE}"
-        raise PlotError(f"no run logs a value of {wanted}")
+        raise PlotError(f"no run logs a value of {wanted}" if perturb is None
+                        else "the perturb_<param>.csv files found hold no values")
     out.parent.mkdir(parents=True, exist_ok=True)
     csv_path = out.with_suffix(".csv")
     write_csv(csv_path, figure_panels)
@@ -448,13 +533,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--y", nargs="+", action="extend", metavar="COLUMN",
                         help=f"metrics.csv columns (default: {MC_SCORE} where logged, "
                              f"else {SCORE})")
-    parser.add_argument("--x", default="iteration", choices=X_CHOICES)
+    parser.add_argument("--x", default=None, choices=X_CHOICES + PERTURB_X,
+                        help="iteration (default), env_steps or wall; with --perturb: value "
+                             "(default) or factor (over the run's own value)")
     parser.add_argument("--band", default="minmax", choices=("minmax", "iqr"),
                         help="the seed band: min-max (default) or the interquartile range")
     parser.add_argument("--out", default="curves.png", help="the figure (the CSV goes beside)")
+    parser.add_argument("--perturb", nargs="*", metavar="PARAM", default=None,
+                        help="the runs' perturbation curves (robust_ac.perturb's "
+                             "perturb_<PARAM>.csv; no PARAM: every one found) instead; "
+                             "after the dirs")
     args = parser.parse_args(argv)
     try:
-        out, csv_path, figure_panels = plot(args.dirs, args.y, args.x, args.out, args.band)
+        out, csv_path, figure_panels = plot(args.dirs, args.y, args.x, args.out, args.band,
+                                            args.perturb)
     except PlotError as err:
         print(f"{PROG}: {err}", file=sys.stderr)
         return 2
