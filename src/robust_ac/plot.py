@@ -17,7 +17,8 @@ at the run's ``R``: ``ac`` trains at ``train_R = 0`` but is scored at ``R``).
 main score: ``eval/greedy_return_mean`` where the runs log it (Monte-Carlo evaluation, discrete
 actions), else ``robust/worst_case_J``. ``--x``: ``iteration`` (the default); ``wall``: the
 training loop's time up to each log step, summed from ``charts/iterations_per_s`` (each seed's
-own; the median over the seeds is the x of the curve); ``env_steps``: a cumulative env-step
+own; the median over the seeds is the x of the curve; the evaluations of the earlier log steps
+are in it, that of the step itself is not, nor the set-up); ``env_steps``: a cumulative env-step
 column, when the runs log one (``charts/env_steps`` is the count of one iteration, not a total:
 without such a column this says so in one line and plots against iterations).
 
