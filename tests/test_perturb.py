@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 import math
 import os
 import shutil
@@ -24,12 +25,16 @@ from robust_ac.actions import FrozenPolicy
 from robust_ac.cli import CONFIG_DIR
 from robust_ac.config import ConfigError
 from robust_ac.envs.classic import CLASSIC, BatchedCartPole
-from robust_ac.evaluation.monte_carlo import nominal_returns
+from robust_ac.evaluation.monte_carlo import MonteCarloEvaluator, nominal_returns
 from robust_ac.perturb import (
+    Sweep,
+    band,
     grids,
+    group_by_method,
     linspace,
     load_grid,
     main,
+    method_label,
     parse,
     perturb_run,
     perturbed_returns,
@@ -82,9 +87,13 @@ def runs(tmp_path_factory: pytest.TempPathFactory,
     run dirs."""
     root = tmp_path_factory.mktemp("perturb")
     out = {"s0": root / "run_s0", "s1": root / "run_s1", "no_policy": process_error[1],
-           "taxi": root / "taxi"}
+           "taxi": root / "taxi", "gym": root / "gym"}
     train(_tiny_config(), out["s0"])
     shutil.copytree(out["s0"], out["s1"])
+    shutil.copytree(out["s0"], out["gym"])  # as if trained with env=gym env.name=CartPole-v1
+    cfg = OmegaConf.load(out["gym"] / "config.yaml")
+    cfg.env.kind = "gym"
+    (out["gym"] / "config.yaml").write_text(OmegaConf.to_yaml(cfg))
     out["taxi"].mkdir()
     (out["taxi"] / "config.yaml").write_text(yaml.safe_dump(
         {"env": {"kind": "toy_text", "name": "Taxi-v4", "params": {}}, "gamma": 0.9}))
@@ -220,13 +229,15 @@ ERRORS = {  # what the one line says: the arguments after run=
     "no physical parameters": ["param=length", "values=[1]"],
     "holds no config.yaml": ["param=length", "values=[1]"],
     "is not a key": ["param=length", "values=[1]", "episode=3"],
+    "retrain with env=cartpole": ["param=length", "values=[1]"],
+    "R=1.5; allowed: a number in [0, 1)": ["param=length", "values=[1]", "R=1.5"],
 }
 
 
 def _run_arg(case: str, runs: dict[str, Path], empty: Path) -> str:
     """The run= argument of an error case: the good run, with a broken one where it fails."""
     broken = {"holds no saved policy": runs["no_policy"], "no physical parameters": runs["taxi"],
-              "holds no config.yaml": empty}.get(case)
+              "holds no config.yaml": empty, "retrain with env=cartpole": runs["gym"]}.get(case)
     return f"run={runs['s0']}" if broken is None else f"run=[{runs['s0']},{broken}]"
 
 
@@ -244,6 +255,8 @@ def test_cli_errors_are_one_line_exit_2(case: str, runs: dict[str, Path], tmp_pa
     lines = err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("robust-ac perturb: ") and case in lines[0]
     assert _outputs(runs["s0"], tmp_path) == []
+    if case == "retrain with env=cartpole":  # says what to do, and nothing that contradicts it
+        assert "CartPole-v1" in lines[0] and "classic-control run" not in lines[0]
 
 
 def test_cli_process_error(process_error: tuple[subprocess.Popen, Path]) -> None:
@@ -260,22 +273,82 @@ def test_cli_process_error(process_error: tuple[subprocess.Popen, Path]) -> None
 
 def test_csv_and_png_are_written(runs: dict[str, Path], tmp_path: Path,
                                  capsys: pytest.CaptureFixture[str]) -> None:
+    """Two seeds of one method and a run of another: per run a CSV, JSON and PNG with the
+    worst-case J per value; combined, one band per method (algo, train R)."""
     a, b = runs["s0"], runs["s1"]
-    main([f"run=[{a},{b}]", "param=force_mag", "linspace=[5,20,4]", "episodes=4",
+    other = tmp_path / "ac_run"  # the same policy, labelled as another method
+    shutil.copytree(a, other, ignore=shutil.ignore_patterns("perturb_*"))
+    cfg = OmegaConf.load(other / "config.yaml")
+    cfg.algo.name, cfg.algo.train_R = "ac", 0.0
+    (other / "config.yaml").write_text(OmegaConf.to_yaml(cfg))
+    main([f"run=[{a},{other},{b}]", "param=force_mag", "linspace=[5,20,4]", "episodes=4",
           f"out={tmp_path / 'combined'}"])
-    assert "perturb_force_mag.png" in capsys.readouterr().out
-    for d in (a, b):
+    out = capsys.readouterr().out
+    assert "perturb_force_mag.png" in out and "worst-case J (R = 0.15)" in out
+    assert "robust_ac, train R = 0.15 (2 seeds); ac, train R = 0 (1 seed)" in out
+    for d in (a, b, other):
         with (d / "perturb_force_mag.csv").open() as f:
             rows = list(csv.DictReader(f))
         assert [float(r["value"]) for r in rows] == [5.0, 10.0, 15.0, 20.0]
         assert [float(r["factor"]) for r in rows] == [0.5, 1.0, 1.5, 2.0]
         assert all(int(r["episodes"]) == 4 and float(r["std"]) >= 0 for r in rows)
+        assert all(float(r["R"]) == 0.15 and float(r["worst_case_J_low"])
+                   <= float(r["worst_case_J_high"]) and math.isfinite(float(r["worst_case_J"]))
+                   for r in rows)
         assert is_png(d / "perturb_force_mag.png")
+        record = json.loads((d / "perturb_force_mag.json").read_text())
+        assert [p["worst_case_J"] for p in record["points"]] == [
+            float(r["worst_case_J"]) for r in rows]
     with (tmp_path / "combined" / "perturb_force_mag.csv").open() as f:
         band = list(csv.DictReader(f))
-    assert len(band) == 4 and all(float(r["p5"]) <= float(r["median"]) <= float(r["p95"])
-                                  and r["runs"] == "2" for r in band)
+    assert len(band) == 8 and all(float(r["p5"]) <= float(r["median"]) <= float(r["p95"])
+                                  and float(r["J_p5"]) <= float(r["J_median"]) <= float(r["J_p95"])
+                                  for r in band)
+    assert [(r["algo"], float(r["train_R"]), r["runs"]) for r in band[::4]] == [
+        ("robust_ac", 0.15, "2"), ("ac", 0.0, "1")]
+    combined = json.loads((tmp_path / "combined" / "perturb_force_mag.json").read_text())
+    assert [len(m["runs"]) for m in combined["methods"]] == [2, 1]
     assert is_png(tmp_path / "combined" / "perturb_force_mag.png")
+
+
+def _sweep(algo: str, train_R: float, mean: float) -> Sweep:
+    return Sweep("CartPole-v1", "length", 0.5, np.array([0.5, 1.0]),
+                 np.full((2, 3), mean), algo=algo, train_R=train_R)
+
+
+def test_runs_are_grouped_by_method() -> None:
+    """Method = (algo, train R): seeds of one method share a band, in first-seen order; a
+    median over everything would mix methods."""
+    runs = [_sweep("robust_ac", 0.1, 10.0), _sweep("ac", 0.0, 1.0),
+            _sweep("robust_ac", 0.1 + 1e-15, 30.0), _sweep("robust_ac", 0.2, 5.0),
+            _sweep("ac", 0.0, 3.0)]
+    groups = group_by_method(runs)
+    assert list(groups) == [("robust_ac", 0.1), ("ac", 0.0), ("robust_ac", 0.2)]
+    assert [len(g) for g in groups.values()] == [2, 2, 1]
+    assert band(groups[("robust_ac", 0.1)])[1].tolist() == [20.0, 20.0]
+    assert band(groups[("ac", 0.0)])[1].tolist() == [2.0, 2.0]
+    assert method_label(("ac", 0.0), 2) == "ac, train R = 0 (2 seeds)"
+
+
+def test_worst_case_at_the_trained_value_is_the_evaluators(runs: dict[str, Path]) -> None:
+    """The worst-case J at the run's own value is ``MonteCarloEvaluator``'s with the run's
+    eval settings and the same seed; R= overrides the run's R."""
+    run = runs["s0"]
+    res = perturb_run(run, "length", [1.0, 1.5], scale=True, episodes=4, seed=7,
+                      worst_case=True)
+    cfg = _tiny_config()
+    env = BatchedCartPole()
+    logged = MonteCarloEvaluator(env, cfg.R, episodes=4, rollouts=cfg.eval.rollouts,
+                                 starts=cfg.eval.starts, candidates=cfg.eval.candidates,
+                                 max_steps=cfg.eval.max_steps, level=cfg.eval.level, seed=7,
+                                 tail=cfg.eval.tail)(load_policy(run).policy)
+    assert res.R == cfg.R and res.J is not None and res.J_low is not None
+    assert res.J[0] == logged["robust/worst_case_J"]
+    assert res.J_low[0] == logged["robust/worst_case_J_low"]
+    other = perturb_run(run, "length", [1.0], scale=True, episodes=4, seed=7,
+                        worst_case=True, R=0.0)
+    assert other.R == 0.0 and other.J is not None and other.J[0] != res.J[0]
+    assert perturb_run(run, "length", [1.0], scale=True, episodes=4).J is None
 
 
 def test_a_gaussian_policy_is_perturbed_too(tmp_path: Path) -> None:

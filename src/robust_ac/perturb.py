@@ -1,12 +1,16 @@
-"""Return under perturbed physics: ``python -m robust_ac.perturb run=<run dir> param=<name> ...``.
+"""Return and worst-case J under perturbed physics: ``python -m robust_ac.perturb run=<dir> ...``.
 
 The robustness protocol of the deep robust-RL literature: a saved policy's undiscounted
-return as one physical parameter of a classic-control env (``robust_ac.envs.classic``
-``PARAMS``) moves away from the value it was trained at. For each run dir, the env is rebuilt
-from the run's ``config.yaml`` (``env.name``, ``env.params``, ``env.max_episode_steps``), the
-policy is ``policy.pt`` (``robust_ac.load_policy``), and ``episodes`` episodes at each of the
-``V`` values run as ONE batch of ``V × episodes`` copies with a per-copy parameter tensor
-(``perturbed_returns``; one Python loop over time steps, none over copies or values).
+return as one physical parameter of its env moves away from the value it was trained at, and
+beside it the worst-case J under R-contamination at each value. Any env with physical
+parameters (a ``robust_ac.envs.protocol.Perturbable`` env: the batched classic-control envs,
+``robust_ac.envs.classic`` ``PARAMS``) works. For each run dir, the env is rebuilt from the
+run's ``config.yaml`` (``env.*``), the policy is ``policy.pt`` (``robust_ac.load_policy``),
+and the grid is evaluated by ``robust_ac.evaluation.perturbed``: ``episodes`` episodes at
+each of the ``V`` values run as ONE batch of ``V × episodes`` copies whose state rows carry
+their own physics (one Python loop over time steps, none over copies or values); the
+worst-case J at each value is the Monte-Carlo evaluator's (``mc_worst_case``, with the
+run's ``eval.*`` settings and its R unless ``R=`` is given) on an env with that value.
 
 Every value gets the same ``episodes`` initial states (common random numbers: the curve's
 differences are the physics', not the start states'), drawn first from a generator seeded
@@ -14,28 +18,36 @@ with ``seed``, exactly as ``nominal_returns`` draws them. So with ``deterministi
 greedy, arg-max action: the default) the returns at the nominal value are those of
 ``nominal_returns`` on the unperturbed env with the same seed, episode for episode; with
 ``deterministic=false`` (actions sampled from π) they agree within Monte-Carlo error only
-(the action draws are batched differently).
+(the action draws are batched differently). The worst-case J (of the sampled policy π) at the
+run's own value is the ``robust/worst_case_J`` that ``MonteCarloEvaluator`` gives with the
+same seed and settings.
 
 Keys (Hydra override syntax, as ``train.py``)::
 
     run=<dir> | run=[dirA,dirB,...]   run dirs holding config.yaml and policy.pt (required)
-    param=<name>                      one of the env's PARAMS (e.g. length for CartPole)
+    param=<name>                      one of the env's parameters (e.g. length for CartPole)
     values=[v1,v2,...]                the values; or linspace=[start,stop,num] (both ends)
     grid=<name>                       a file of configs/perturb/ (param, scale, linspace)
     scale=false                       false: values are absolute (the default without grid=);
                                       true: factors of the run's own value (the grids' choice)
     episodes=100  seed=0  deterministic=true
     max_steps=null                    null: the env's time limit (CartPole 500, Pendulum 200)
-    out=.                             where the combined plot of several runs goes
+    worst_case=true                   false: the returns alone (no Monte-Carlo worst-case J)
+    R=null                            the radius of the worst-case J; null: each run's R
+    out=.                             where the combined outputs of several runs go
     plot=true  threads=1
 
-Writes ``perturb_<param>.csv`` (columns value, mean, std, episodes, factor: the absolute value,
-the mean and standard deviation of the return over the episodes, their number, and the value
-over the run's own value) and ``perturb_<param>.png`` (mean ± one std) into each run dir;
-given several run dirs, also ``perturb_<param>.csv`` / ``.png`` in ``out``: the median over
-runs of each run's mean return and its 5-95 % band. Every check (keys, values, run dirs,
-envs, policies) is made before anything is simulated or written; a failure is one line on
-stderr and exit status 2 (``HYDRA_FULL_ERROR=1`` for the traceback).
+Writes into each run dir ``perturb_<param>.csv`` (columns value, mean, std, episodes, factor:
+the absolute value, the mean and standard deviation of the return over the episodes, their
+number, and the value over the run's own value; then R, worst_case_J, worst_case_J_low,
+worst_case_J_high where computed), ``perturb_<param>.json`` (the same, with the run's method)
+and ``perturb_<param>.png`` (mean ± one std; the worst-case J and its interval beside it).
+Given several run dirs, also ``perturb_<param>.csv`` / ``.json`` / ``.png`` in ``out``: the
+runs grouped by method (``algo.name`` and ``algo.train_R`` of each run's config.yaml; seeds
+differ within a method), per method the median over its runs of each run's mean return (and
+worst-case J) with the 5-95 % band, one curve per method with a legend. Every check (keys,
+values, run dirs, envs, policies) is made before anything is simulated or written; a failure
+is one line on stderr and exit status 2 (``HYDRA_FULL_ERROR=1`` for the traceback).
 
     python -m robust_ac.perturb run=outputs/.../run param=length values=[0.25,0.5,1.0]
     python -m robust_ac.perturb run=[runs/s0,runs/s1,runs/s2] grid=cartpole_length out=plots
@@ -45,6 +57,7 @@ from __future__ import annotations
 
 import csv
 import importlib.util
+import json
 import math
 import os
 import sys
@@ -59,99 +72,71 @@ import torch
 import yaml
 from torch import Tensor
 
-from robust_ac.actions import FrozenPolicy, cdf_table, sample_from_cdf
 from robust_ac.config import ConfigError
-from robust_ac.envs.classic import CLASSIC, ClassicEnv
+from robust_ac.envs.classic import CLASSIC
+from robust_ac.envs.protocol import Perturbable, obs_dim
+from robust_ac.evaluation import perturbed
+from robust_ac.uncertainty import RContamination
 
-Act = Callable[[Tensor], Tensor]  # states (B, d + 1) -> actions (B, ...)
+Act = Callable[[Tensor], Tensor]  # states (B, ...) -> actions (B, ...)
 
 PROG = "robust-ac perturb"
 KEYS = ("run", "param", "values", "linspace", "grid", "scale", "episodes", "seed",
-        "deterministic", "max_steps", "out", "plot", "threads")
+        "deterministic", "max_steps", "worst_case", "R", "out", "plot", "threads")
 GRID_KEYS = ("env", "param", "values", "linspace", "scale")
 PERCENTILES = (5.0, 50.0, 95.0)
 
 
 # ---------------------------------------------------------------------------- core
 def parameters(env_id: str) -> tuple[str, ...]:
-    """The physical parameters a perturbation may move for gymnasium id ``env_id``."""
+    """The physical parameters of the batched classic-control env of gymnasium id
+    ``env_id`` (any other ``Perturbable`` env: its ``param_names``)."""
     return CLASSIC[env_id].PARAMS
 
 
 def linspace(start: float, stop: float, num: int) -> list[float]:
     """``num`` evenly spaced values from ``start`` to ``stop``, both ends included (numpy's
     ``linspace``; ``arange`` would silently drop the upper bound)."""
-    if isinstance(num, bool) or not isinstance(num, int) or num < 2:
-        raise ConfigError(f"invalid config: linspace num={num!r}; allowed: an int >= 2")
-    return [float(v) for v in np.linspace(float(start), float(stop), num)]
+    try:
+        return perturbed.linspace(start, stop, num)
+    except ValueError as err:
+        raise ConfigError(f"invalid config: {err}") from None
 
 
-def _like(env: ClassicEnv, generator: torch.Generator | None, **params: Any) -> ClassicEnv:
-    """A new env of ``env``'s class, discount, device and time limit with ``params``."""
-    cls: Any = type(env)
-    made: ClassicEnv = cls(gamma=env.gamma, generator=generator, device=env.device,
-                            max_episode_steps=env.max_episode_steps, **params)
-    return made
-
-
-def check_values(env: ClassicEnv, param: str, values: Sequence[float]) -> None:
+def check_values(env: Perturbable, param: str, values: Sequence[float]) -> None:
     """Raise ``ValueError`` (the env's message) unless every value of ``param`` is allowed."""
-    probe = _like(env, None, **env.params)
-    for v in values:  # validation only: the simulation is batched over values
-        probe.set_params(**{param: float(v)})
+    perturbed.check_grid(env, perturbed.Grid.of(**{param: [float(v) for v in values]}))
 
 
-def perturbed_returns(env: ClassicEnv, act: Act, param: str, values: Sequence[float] | Tensor,
-                      episodes: int, max_steps: int, generator: torch.Generator) -> Tensor:
+def perturbed_returns(env: Perturbable, act: Act, param: str,
+                      values: Sequence[float] | Tensor, episodes: int, max_steps: int,
+                      generator: torch.Generator) -> Tensor:
     """The undiscounted return ``(V, episodes)`` of one episode per copy at each of the ``V``
-    values of ``param``, every other parameter as in ``env``.
-
-    One batched env of ``V × episodes`` copies (copy ``v · episodes + e``) with a per-copy
-    parameter tensor; every value starts from the same ``episodes`` initial states, the first
-    draw from ``generator`` (as ``nominal_returns``). An episode ends at its first terminated
-    or truncated step or after ``max_steps`` steps; ended copies leave the batch (the
-    per-copy parameter follows). ``act`` maps states to actions and draws its randomness, if
-    any, from ``generator``. ``env`` is not modified.
-    """
-    vals = torch.as_tensor(values, dtype=torch.float64).reshape(-1).to(env.device)
-    if vals.numel() == 0 or episodes < 1 or max_steps < 1:
-        raise ValueError("perturbed_returns needs at least one value, episodes >= 1 and "
-                         f"max_steps >= 1 (got {vals.numel()}, {episodes}, {max_steps})")
-    check_values(env, param, vals.tolist())
-    batched = _like(env, generator, **env.params)
-    start = batched.reset(episodes)
-    states = torch.cat([batched.with_physics(start, **{param: float(v)}) for v in vals])
-    n = states.shape[0]
-    ret = torch.zeros(n, dtype=torch.float64, device=states.device)
-    live = torch.arange(n, device=states.device)
-    for _ in range(max_steps):
-        tr = batched.step(states, act(states))
-        ret.index_add_(0, live, tr.rewards.to(torch.float64))
-        keep = ~(tr.terminated | tr.truncated)
-        states = tr.next_states[keep]
-        if not bool(keep.all()):
-            live = live[keep]
-            if live.numel() == 0:
-                break
-    return ret.reshape(vals.numel(), episodes)
+    values of ``param``, every other parameter as in ``env``: ``perturbed.grid_returns`` (one
+    batch of ``V × episodes`` copies whose rows carry their physics, every value from the same
+    ``episodes`` initial states, the first draw from ``generator``). ``env`` is not
+    modified."""
+    vals = [float(v) for v in torch.as_tensor(values, dtype=torch.float64).reshape(-1)]
+    if not vals:
+        raise ValueError("perturbed_returns needs at least one value")
+    check_values(env, param, vals)
+    return perturbed.grid_returns(env, act, [{param: v} for v in vals], episodes, max_steps,
+                                  generator)
 
 
-def policy_actor(policy: Any, env: ClassicEnv, deterministic: bool,
+def policy_actor(policy: Any, env: Perturbable, deterministic: bool,
                  generator: torch.Generator) -> Act:
     """States -> actions of a saved policy: the most likely action (a Gaussian policy's
     clipped mean) where ``deterministic`` (as the evaluator's greedy return), else a draw
     from π (one uniform per copy from ``generator``, or Gaussian noise for Box actions)."""
-    frozen = FrozenPolicy(policy, env)
-    if deterministic:
-        return frozen.greedy
-    if frozen.continuous:
-        return lambda states: frozen.sample(states, generator)
-    return lambda states: sample_from_cdf(cdf_table(frozen.probs(states)), generator)
+    return perturbed.policy_act(policy, env, "greedy" if deterministic else "sampled",
+                                generator)
 
 
 @dataclass
 class Sweep:
-    """One run's returns over the values of one parameter."""
+    """One run's returns (and worst-case J, where computed) over the values of one
+    parameter."""
 
     env_id: str
     param: str
@@ -161,6 +146,13 @@ class Sweep:
     scale: bool = False  # whether the values were given as factors of ``nominal``
     run: Path | None = None
     given: np.ndarray | None = None  # the values as given (factors where ``scale``)
+    R: float | None = None  # the radius of the worst-case J (None: not computed)
+    J: np.ndarray | None = None  # worst-case J (V,) and its interval
+    J_low: np.ndarray | None = None
+    J_high: np.ndarray | None = None
+    algo: str = "?"  # the run's method: algo.name and algo.train_R of its config.yaml
+    train_R: float = math.nan
+    deterministic: bool = True
 
     def __post_init__(self) -> None:
         if self.given is None:
@@ -186,11 +178,31 @@ class Sweep:
         """The standard deviation over episodes (ddof 1)."""
         return self.returns.std(1, ddof=1)
 
+    @property
+    def method(self) -> tuple[str, float]:
+        """``(algo name, train R)``: what the runs of one curve share (seeds differ)."""
+        return self.algo, self.train_R
+
 
 # ---------------------------------------------------------------------------- run dirs
-def _run_env(run_dir: Path) -> tuple[Any, float, int]:
-    """The run's env config, discount and ``eval.max_steps`` (``ConfigError`` where the run
-    dir holds no config or its env is not classic control)."""
+@dataclass
+class RunConfig:
+    """What perturb reads of a run's ``config.yaml``."""
+
+    env_cfg: Any
+    gamma: float
+    R: float | None
+    algo: str
+    train_R: float
+    worst_case: perturbed.WorstCaseSettings
+
+
+_NO_PARAMETERS = ("garnet", "toy_text", "npz")  # env kinds whose envs have no physics
+
+
+def _run_config(run_dir: Path) -> RunConfig:
+    """The run's env config, discount, R, method and ``eval.*`` settings (``ConfigError``
+    where the run dir holds no config, or its env has no physical parameters)."""
     from omegaconf import OmegaConf
 
     path = run_dir / "config.yaml"
@@ -201,15 +213,40 @@ def _run_env(run_dir: Path) -> tuple[Any, float, int]:
         cfg = OmegaConf.load(path)
         env_cfg, gamma = cfg.env, float(cfg.gamma)
         kind, name = env_cfg.get("kind"), str(env_cfg.name)
-        max_steps = int(OmegaConf.select(cfg, "eval.max_steps", default=2000))
+
+        def get(key: str, default: Any) -> Any:
+            return OmegaConf.select(cfg, key, default=default)
+
+        R = get("R", None)
+        defaults = perturbed.WorstCaseSettings()
+        settings = perturbed.WorstCaseSettings(
+            starts=int(get("eval.starts", defaults.starts)),
+            rollouts=int(get("eval.rollouts", defaults.rollouts)),
+            candidates=int(get("eval.candidates", defaults.candidates)),
+            max_steps=int(get("eval.max_steps", defaults.max_steps)),
+            level=float(get("eval.level", defaults.level)),
+            tail=float(get("eval.tail", defaults.tail)))
+        train_R = get("algo.train_R", None)
+        run = RunConfig(env_cfg, gamma, None if R is None else float(R),
+                        str(get("algo.name", "?")),
+                        math.nan if train_R is None else float(train_R), settings)
     except Exception as err:  # a broken or foreign config.yaml
         raise ConfigError(f"invalid config: run={str(run_dir)!r}: config.yaml is not a run "
                           f"config ({type(err).__name__}: {err})") from err
-    if kind != "classic":
+    if kind == "gym" and name in CLASSIC:
+        from robust_ac.envs import ALIASES
+
+        short = {v: k for k, v in ALIASES.items()}.get(name, name)
+        raise ConfigError(f"invalid config: run={str(run_dir)!r} trained on {name} through "
+                          f"env=gym (gymnasium's own env, stepped row by row), whose physics "
+                          f"perturb cannot move; retrain with env={short} (the batched port "
+                          "of the same env, which it can)")
+    if kind in _NO_PARAMETERS:
         raise ConfigError(f"invalid config: run={str(run_dir)!r} trained on env {name} (kind "
-                          f"{kind}), which has no physical parameters; allowed: a "
-                          f"classic-control run ({', '.join(CLASSIC)})")
-    return env_cfg, gamma, max_steps
+                          f"{kind}), which has no physical parameters; allowed: a run on an "
+                          "env with physical parameters (env=cartpole, acrobot, mountaincar, "
+                          "pendulum)")
+    return run
 
 
 @dataclass
@@ -217,32 +254,42 @@ class Prepared:
     """A run dir checked and loaded: its env, policy and the absolute values to try."""
 
     run: Path
-    env: ClassicEnv
+    env: Perturbable
     policy: Any
     nominal: float
     values: list[float]  # absolute
     given: list[float]  # as given (factors where ``scale``)
     max_steps: int
+    config: RunConfig | None = None
+    R: float | None = None  # the radius of the worst-case J (None: none computed)
 
 
 def prepare(run_dir: str | Path, param: str, values: Sequence[float], scale: bool,
-            max_steps: int | None = None, env_id: str | None = None) -> Prepared:
-    """Check a run dir (config, classic env, parameter, values, policy) before any work;
-    raises ``ConfigError`` with one line naming what is wrong. ``env_id``: the env a grid
-    is for."""
+            max_steps: int | None = None, env_id: str | None = None,
+            worst_case: bool = True, R: float | None = None) -> Prepared:
+    """Check a run dir (config, a ``Perturbable`` env, parameter, values, policy) before any
+    work; raises ``ConfigError`` with one line naming what is wrong. ``env_id``: the env a
+    grid is for. ``worst_case``: also the worst-case J, at ``R`` (default: the run's R)."""
     from robust_ac.envs import make
-    from robust_ac.policy_io import load_policy
 
     run = Path(run_dir)
-    env_cfg, gamma, eval_steps = _run_env(run)
-    env = make(env_cfg, gamma, torch.Generator()).env
-    assert isinstance(env, ClassicEnv)
-    if env_id is not None and env.name != env_id:
+    rc = _run_config(run)
+    try:
+        env = make(rc.env_cfg, rc.gamma, torch.Generator()).env
+    except Exception as err:  # an env that cannot be built here
+        raise ConfigError(f"invalid config: run={str(run)!r}: its env cannot be built "
+                          f"({type(err).__name__}: {' '.join(str(err).split())})") from err
+    name = str(getattr(env, "name", rc.env_cfg.name))
+    if not isinstance(env, Perturbable):
+        raise ConfigError(f"invalid config: run={str(run)!r} trained on env {name}, which has "
+                          "no physical parameters; allowed: a run on an env with physical "
+                          "parameters (env=cartpole, acrobot, mountaincar, pendulum)")
+    if env_id is not None and name != env_id:
         raise ConfigError(f"invalid config: the grid is for {env_id}; run={str(run)!r} "
-                          f"trained on {env.name}")
-    if param not in env.PARAMS:
+                          f"trained on {name}")
+    if param not in env.param_names:
         raise ConfigError(f"invalid config: param={param!r} is not a parameter of "
-                          f"{env.name}; allowed: {', '.join(env.PARAMS)}")
+                          f"{name}; allowed: {', '.join(env.param_names)}")
     nominal = float(env.params[param])
     absolute = [float(v) * nominal if scale else float(v) for v in values]
     for given, v in zip(values, absolute, strict=True):
@@ -252,6 +299,35 @@ def prepare(run_dir: str | Path, param: str, values: Sequence[float], scale: boo
             shown = f"{given!r} (x {nominal:g} = {v!r})" if scale else f"{given!r}"
             raise ConfigError(f"invalid config: values: {param}={shown} for run="
                               f"{str(run)!r}: {err}") from None
+    radius = _radius(run, rc, env, R) if worst_case else None
+    policy = _fitting_policy(run, env, name)
+    limit = getattr(env, "max_episode_steps", None)
+    steps = max_steps if max_steps is not None else (limit or rc.worst_case.max_steps)
+    return Prepared(run, env, policy, nominal, absolute, [float(v) for v in values],
+                    int(steps), rc, radius)
+
+
+def _radius(run: Path, rc: RunConfig, env: Perturbable, R: float | None) -> float:
+    """The worst-case J's radius: ``R``, else the run's (checked)."""
+    radius = R if R is not None else rc.R
+    if radius is None:
+        raise ConfigError(f"invalid config: run={str(run)!r}: its config.yaml has no R; "
+                          "allowed: R=<radius> or worst_case=false")
+    try:
+        RContamination(radius)
+    except ValueError as err:
+        raise ConfigError(f"invalid config: R={radius!r}: {err}") from None
+    if not env.can_terminate and rc.worst_case.candidates < 1:
+        raise ConfigError(f"invalid config: run={str(run)!r}: eval.candidates=0 on an env "
+                          "that cannot terminate leaves nature no state; allowed: "
+                          "worst_case=false")
+    return float(radius)
+
+
+def _fitting_policy(run: Path, env: Perturbable, name: str) -> Any:
+    """The run's ``policy.pt``, checked to fit ``env``."""
+    from robust_ac.policy_io import load_policy
+
     try:
         loaded = load_policy(run)
     except FileNotFoundError as err:
@@ -266,62 +342,164 @@ def prepare(run_dir: str | Path, param: str, values: Sequence[float], scale: boo
     else:
         assert isinstance(space, gym.spaces.Box)
         n_actions = int(np.prod(space.shape))
-    if spec["index_input"] or spec["n_inputs"] != env.obs_dim or spec["n_actions"] != n_actions:
+    n_inputs = obs_dim(env.observation_space)
+    if spec["index_input"] or spec["n_inputs"] != n_inputs or spec["n_actions"] != n_actions:
         raise ConfigError(f"invalid config: run={str(run)!r}: its policy.pt does not fit "
-                          f"{env.name} (policy for env {loaded.env_id}, {spec['n_inputs']} "
+                          f"{name} (policy for env {loaded.env_id}, {spec['n_inputs']} "
                           f"inputs, {spec['n_actions']} actions)")
-    steps = max_steps if max_steps is not None else (env.max_episode_steps or eval_steps)
-    return Prepared(run, env, loaded.policy, nominal, absolute, [float(v) for v in values],
-                    int(steps))
+    return loaded.policy
 
 
 def sweep(prepared: Prepared, param: str, scale: bool, episodes: int = 100, seed: int = 0,
           deterministic: bool = True) -> Sweep:
-    """The returns of a prepared run at its values (``perturbed_returns``, seeded)."""
-    generator = torch.Generator(prepared.env.device).manual_seed(int(seed))
-    act = policy_actor(prepared.policy, prepared.env, deterministic, generator)
-    returns = perturbed_returns(prepared.env, act, param, prepared.values, episodes,
-                                prepared.max_steps, generator)
-    return Sweep(prepared.env.name, param, prepared.nominal, np.asarray(prepared.values),
-                 returns.cpu().numpy(), scale, prepared.run, np.asarray(prepared.given))
+    """The returns of a prepared run at its values, seeded, and the worst-case J where
+    ``prepared.R`` is set (``perturbed.evaluate_grid``)."""
+    mode = "greedy" if deterministic else "sampled"
+    rc = prepared.config
+    settings = rc.worst_case if rc is not None else perturbed.WorstCaseSettings()
+    res = perturbed.evaluate_grid(
+        prepared.env, prepared.policy, perturbed.Grid.of(**{param: prepared.values}),
+        episodes=episodes, max_steps=prepared.max_steps, modes=(mode,), R=prepared.R,
+        worst_case=settings if prepared.R is not None else None, seed=seed)
+    computed = res.worst_case is not None
+    return Sweep(str(getattr(prepared.env, "name", "?")), param, prepared.nominal,
+                 np.asarray(prepared.values), res.returns[mode], scale, prepared.run,
+                 np.asarray(prepared.given), R=prepared.R,
+                 J=res.J if computed else None, J_low=res.J_low if computed else None,
+                 J_high=res.J_high if computed else None,
+                 algo=rc.algo if rc is not None else "?",
+                 train_R=rc.train_R if rc is not None else math.nan,
+                 deterministic=deterministic)
 
 
 def perturb_run(run_dir: str | Path, param: str, values: Sequence[float], *,
                 scale: bool = False, episodes: int = 100, seed: int = 0,
-                deterministic: bool = True, max_steps: int | None = None) -> Sweep:
+                deterministic: bool = True, max_steps: int | None = None,
+                worst_case: bool = False, R: float | None = None) -> Sweep:
     """A saved run's undiscounted return over ``episodes`` episodes at each value of
-    ``param`` (absolute values, or factors of the run's own value where ``scale``)."""
-    prepared = prepare(run_dir, param, values, scale, max_steps)
+    ``param`` (absolute values, or factors of the run's own value where ``scale``), and
+    where ``worst_case`` the worst-case J at ``R`` (default: the run's R)."""
+    prepared = prepare(run_dir, param, values, scale, max_steps, worst_case=worst_case, R=R)
     return sweep(prepared, param, scale, episodes, seed, deterministic)
 
 
 # ---------------------------------------------------------------------------- output
+def _f(x: float) -> str:
+    return repr(float(x))
+
+
 def write_csv(result: Sweep, path: str | Path) -> None:
-    """``value, mean, std, episodes, factor`` per value."""
+    """``value, mean, std, episodes, factor`` per value, and where computed ``R,
+    worst_case_J, worst_case_J_low, worst_case_J_high``."""
     with Path(path).open("w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["value", "mean", "std", "episodes", "factor"])
-        for v, m, s, r in zip(result.values, result.mean, result.std, result.factors,
-                              strict=True):
-            w.writerow([repr(float(v)), repr(float(m)), repr(float(s)),
-                        result.returns.shape[1], repr(float(r))])
+        head = ["value", "mean", "std", "episodes", "factor"]
+        if result.J is not None:
+            head += ["R", "worst_case_J", "worst_case_J_low", "worst_case_J_high"]
+        w.writerow(head)
+        for i, (v, m, s, r) in enumerate(zip(result.values, result.mean, result.std,
+                                             result.factors, strict=True)):
+            row = [_f(v), _f(m), _f(s), result.returns.shape[1], _f(r)]
+            if result.J is not None:
+                assert result.J_low is not None and result.J_high is not None
+                row += [_f(result.R or 0.0), _f(result.J[i]), _f(result.J_low[i]),
+                        _f(result.J_high[i])]
+            w.writerow(row)
 
 
-def band(results: Sequence[Sweep]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(p5, median, p95)`` over runs of each run's mean return, per value."""
-    means = np.stack([r.mean for r in results])
-    lo, med, hi = np.percentile(means, PERCENTILES, axis=0)
+def _json_number(x: float) -> float | None:
+    return float(x) if math.isfinite(float(x)) else None
+
+
+def sweep_record(result: Sweep) -> dict[str, Any]:
+    """One run's results as a JSON-ready dict (non-finite numbers as null)."""
+    points = []
+    for i in range(len(result.values)):
+        point: dict[str, Any] = {
+            "value": float(result.values[i]), "factor": float(result.factors[i]),
+            "mean": _json_number(result.mean[i]), "std": _json_number(result.std[i])}
+        if result.J is not None:
+            assert result.J_low is not None and result.J_high is not None
+            point.update(worst_case_J=_json_number(result.J[i]),
+                         worst_case_J_low=_json_number(result.J_low[i]),
+                         worst_case_J_high=_json_number(result.J_high[i]))
+        points.append(point)
+    return {"run": str(result.run) if result.run else None, "env": result.env_id,
+            "param": result.param, "trained_value": result.nominal, "scale": result.scale,
+            "episodes": int(result.returns.shape[1]), "deterministic": result.deterministic,
+            "algo": result.algo, "train_R": _json_number(result.train_R), "R": result.R,
+            "points": points}
+
+
+def write_json(result: Sweep, path: str | Path) -> None:
+    Path(path).write_text(json.dumps(sweep_record(result), indent=1) + "\n")
+
+
+def group_by_method(results: Sequence[Sweep]) -> dict[tuple[str, float], list[Sweep]]:
+    """The runs grouped by method ``(algo name, train R)`` (seeds differ within a group), in
+    the order each method first appears; train R compared to 12 digits."""
+    groups: dict[tuple[str, float], list[Sweep]] = {}
+    for r in results:
+        key = (r.algo, r.train_R if math.isnan(r.train_R) else round(r.train_R, 12))
+        match = next((k for k in groups if k[0] == key[0] and (
+            k[1] == key[1] or (math.isnan(k[1]) and math.isnan(key[1])))), key)
+        groups.setdefault(match, []).append(r)
+    return groups
+
+
+def method_label(method: tuple[str, float], runs: int) -> str:
+    algo, train_R = method
+    R = "?" if math.isnan(train_R) else f"{train_R:g}"
+    return f"{algo}, train R = {R} ({runs} seed{'s' if runs != 1 else ''})"
+
+
+def band(results: Sequence[Sweep], what: str = "mean"
+         ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(p5, median, p95)`` over runs of each run's mean return (``what="J"``: of its
+    worst-case J), per value."""
+    rows = np.stack([r.mean if what == "mean" else r.J for r in results])  # type: ignore[misc]
+    lo, med, hi = np.percentile(rows, PERCENTILES, axis=0)
     return lo, med, hi
 
 
 def write_band_csv(results: Sequence[Sweep], path: str | Path) -> None:
-    """``factor | value, median, p5, p95, runs`` per value (factors where ``scale``)."""
-    lo, med, hi = band(results)
+    """Per method (algo, train R) and value: ``algo, train_R, factor | value, median, p5,
+    p95, runs`` of the runs' mean returns, and where computed ``J_median, J_p5, J_p95`` of
+    their worst-case J."""
+    with_J = all(r.J is not None for r in results)
     with Path(path).open("w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["factor" if results[0].scale else "value", "median", "p5", "p95", "runs"])
-        for row in zip(results[0].x, med, lo, hi, strict=True):
-            w.writerow([*(repr(float(x)) for x in row), len(results)])
+        head = ["algo", "train_R", "factor" if results[0].scale else "value", "median", "p5",
+                "p95", "runs"]
+        w.writerow(head + (["J_median", "J_p5", "J_p95"] if with_J else []))
+        for (algo, train_R), runs in group_by_method(results).items():
+            lo, med, hi = band(runs)
+            J = band(runs, "J") if with_J else None
+            for i, x in enumerate(runs[0].x):
+                row = [algo, _f(train_R), _f(x), _f(med[i]), _f(lo[i]), _f(hi[i]), len(runs)]
+                if J is not None:
+                    row += [_f(J[1][i]), _f(J[0][i]), _f(J[2][i])]
+                w.writerow(row)
+
+
+def write_band_json(results: Sequence[Sweep], path: str | Path) -> None:
+    """The per-method bands and every run's record, as JSON."""
+    with_J = all(r.J is not None for r in results)
+    methods = []
+    for method, runs in group_by_method(results).items():
+        lo, med, hi = band(runs)
+        entry: dict[str, Any] = {
+            "algo": method[0], "train_R": _json_number(method[1]),
+            "runs": [str(r.run) for r in runs], "x": [float(x) for x in runs[0].x],
+            "median": med.tolist(), "p5": lo.tolist(), "p95": hi.tolist()}
+        if with_J:
+            jlo, jmed, jhi = band(runs, "J")
+            entry.update(J_median=jmed.tolist(), J_p5=jlo.tolist(), J_p95=jhi.tolist())
+        methods.append(entry)
+    first = results[0]
+    Path(path).write_text(json.dumps(
+        {"env": first.env_id, "param": first.param, "scale": first.scale, "R": first.R,
+         "methods": methods, "runs": [sweep_record(r) for r in results]}, indent=1) + "\n")
 
 
 def _axis_label(result: Sweep) -> str:
@@ -329,50 +507,76 @@ def _axis_label(result: Sweep) -> str:
             else result.param)
 
 
+def _axes(plt: Any, with_J: bool) -> tuple[Any, list[Any]]:
+    if with_J:
+        fig, (a1, a2) = plt.subplots(1, 2, figsize=(9.0, 3.4))
+        return fig, [a1, a2]
+    fig, ax = plt.subplots(figsize=(5.0, 3.4))
+    return fig, [ax]
+
+
 def plot_run(result: Sweep, path: str | Path) -> None:
-    """The mean return and a ± one std band against the values, the run's value marked."""
+    """The mean return and a ± one std band against the values, the run's value marked;
+    beside it, where computed, the worst-case J and its interval."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     x, m, s = result.x, result.mean, result.std
-    fig, ax = plt.subplots(figsize=(5.0, 3.4))
+    fig, axes = _axes(plt, result.J is not None)
+    ax = axes[0]
     ax.plot(x, m, color="C0", marker="o", ms=3, lw=1.6,
             label=f"mean over {result.returns.shape[1]} episodes")
     ax.fill_between(x, m - s, m + s, color="C0", alpha=0.2, lw=0, label="± one std")
-    ax.axvline(1.0 if result.scale else result.nominal, color="grey", ls=":", lw=1,
-               label="trained value")
-    ax.set_xlabel(_axis_label(result))
     ax.set_ylabel("undiscounted return")
-    ax.set_title(f"{result.env_id}: {result.run.name if result.run else ''}", fontsize=8)
-    ax.legend(fontsize=7)
+    if result.J is not None:
+        assert result.J_low is not None and result.J_high is not None
+        axes[1].plot(x, result.J, color="C3", marker="o", ms=3, lw=1.6,
+                     label="worst-case J (Monte Carlo)")
+        axes[1].fill_between(x, result.J_low, result.J_high, color="C3", alpha=0.2, lw=0,
+                             label="its interval")
+        axes[1].set_ylabel(f"worst-case J at R = {result.R:g}")
+    for a in axes:
+        a.axvline(1.0 if result.scale else result.nominal, color="grey", ls=":", lw=1,
+                  label="trained value")
+        a.set_xlabel(_axis_label(result))
+        a.legend(fontsize=7)
+    axes[0].set_title(f"{result.env_id}: {result.run.name if result.run else ''}", fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
 
 
 def plot_runs(results: Sequence[Sweep], path: str | Path) -> None:
-    """The median over runs of the mean return and its 5-95 % band."""
+    """One curve per method (algo, train R): the median over its seeds of the mean return
+    and their 5-95 % band, a legend naming the methods; beside it, where computed, the same
+    for the worst-case J."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    lo, med, hi = band(results)
     first = results[0]
-    x = first.x
-    fig, ax = plt.subplots(figsize=(5.0, 3.4))
-    ax.plot(x, med, color="C0", marker="o", ms=3, lw=1.6,
-            label=f"median over {len(results)} runs")
-    ax.fill_between(x, lo, hi, color="C0", alpha=0.2, lw=0, label="5-95 % over runs")
-    if first.scale or len({r.nominal for r in results}) == 1:
-        ax.axvline(1.0 if first.scale else first.nominal, color="grey", ls=":", lw=1,
-                   label="trained value")
-    ax.set_xlabel(_axis_label(first))
-    ax.set_ylabel(f"mean return ({first.returns.shape[1]} episodes)")
-    ax.set_title(f"{first.env_id}: {first.param}", fontsize=9)
-    ax.legend(fontsize=7)
+    with_J = all(r.J is not None for r in results)
+    fig, axes = _axes(plt, with_J)
+    for k, (method, runs) in enumerate(group_by_method(results).items()):
+        color = f"C{k % 10}"
+        label = method_label(method, len(runs))
+        for a, what in zip(axes, ["mean", "J"], strict=False):
+            lo, med, hi = band(runs, what)
+            a.plot(runs[0].x, med, color=color, marker="o", ms=3, lw=1.6, label=label)
+            a.fill_between(runs[0].x, lo, hi, color=color, alpha=0.2, lw=0)
+    axes[0].set_ylabel(f"mean return ({first.returns.shape[1]} episodes)")
+    if with_J:
+        axes[1].set_ylabel(f"worst-case J at R = {first.R:g}")
+    for a in axes:
+        if first.scale or len({r.nominal for r in results}) == 1:
+            a.axvline(1.0 if first.scale else first.nominal, color="grey", ls=":", lw=1,
+                      label="trained value")
+        a.set_xlabel(_axis_label(first))
+        a.legend(fontsize=7, title="median, 5-95 % over seeds", title_fontsize=7)
+    axes[0].set_title(f"{first.env_id}: {first.param}", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -395,6 +599,8 @@ class Options:
     plot: bool = True
     threads: int = 1
     env: str | None = None  # the grid's env id
+    worst_case: bool = True
+    R: float | None = None  # the worst-case J's radius (None: each run's R)
 
 
 def grid_dir() -> Path:
@@ -503,6 +709,10 @@ def parse(argv: Sequence[str]) -> Options:
         raise ConfigError(f"invalid config: param={spec.get('param')!r}; allowed: a parameter "
                           "name (CartPole: length, masspole, masscart, force_mag, gravity)")
     max_steps = spec.get("max_steps")
+    R = spec.get("R")
+    if R is not None and not (_number(R) and 0.0 <= R < 1.0):
+        raise ConfigError(f"invalid config: R={R!r}; allowed: a number in [0, 1) or null "
+                          "(each run's R)")
     return Options(
         runs=[Path(str(r)) for r in runs], param=spec["param"], values=_values(spec),
         scale=_bool("scale", spec.get("scale", False)),
@@ -511,7 +721,9 @@ def parse(argv: Sequence[str]) -> Options:
         deterministic=_bool("deterministic", spec.get("deterministic", True)),
         max_steps=None if max_steps is None else _int("max_steps", max_steps, 1),
         out=Path(str(spec.get("out", "."))), plot=_bool("plot", spec.get("plot", True)),
-        threads=_int("threads", spec.get("threads", 1), 1), env=spec.get("env"))
+        threads=_int("threads", spec.get("threads", 1), 1), env=spec.get("env"),
+        worst_case=_bool("worst_case", spec.get("worst_case", True)),
+        R=None if R is None else float(R))
 
 
 def _check_runs(opts: Options) -> list[Prepared]:
@@ -519,12 +731,17 @@ def _check_runs(opts: Options) -> list[Prepared]:
     if opts.plot and importlib.util.find_spec("matplotlib") is None:
         raise ConfigError("invalid config: plot=true needs matplotlib (pip install -e "
                           "'.[plots]'); allowed: plot=false for the CSV alone")
-    prepared = [prepare(r, opts.param, opts.values, opts.scale, opts.max_steps, opts.env)
-                for r in opts.runs]
-    envs = sorted({p.env.name for p in prepared})
+    prepared = [prepare(r, opts.param, opts.values, opts.scale, opts.max_steps, opts.env,
+                        opts.worst_case, opts.R) for r in opts.runs]
+    envs = sorted({str(getattr(p.env, "name", "?")) for p in prepared})
     if len(envs) > 1:
         raise ConfigError(f"invalid config: the runs trained on different envs "
                           f"({', '.join(envs)}); allowed: runs of one env")
+    radii = sorted({p.R for p in prepared if p.R is not None})
+    if len(radii) > 1:
+        raise ConfigError(f"invalid config: the runs were evaluated at different R "
+                          f"({', '.join(f'{r:g}' for r in radii)}); allowed: R=<one radius> "
+                          "for all of them, or worst_case=false")
     for p in prepared:
         if not os.access(p.run, os.W_OK):
             raise ConfigError(f"invalid config: run={str(p.run)!r} is not writable")
@@ -533,10 +750,16 @@ def _check_runs(opts: Options) -> list[Prepared]:
 
 def _report(result: Sweep) -> str:
     """A short table of one run's results."""
-    head = f"{result.run}  ({result.env_id}, {result.param}, trained at {result.nominal:g})"
-    rows = [f"  {result.param}={v:<10.6g} x{f:<6.3g} return {m:10.4g} ± {s:.3g}"
-            for v, f, m, s in zip(result.values, result.factors, result.mean, result.std,
-                                  strict=True)]
+    head = (f"{result.run}  ({result.env_id}, {result.param}, trained at {result.nominal:g}; "
+            f"{result.algo}, train R = {result.train_R:g})")
+    rows = []
+    for i, (v, f, m, s) in enumerate(zip(result.values, result.factors, result.mean,
+                                         result.std, strict=True)):
+        row = f"  {result.param}={v:<10.6g} x{f:<6.3g} return {m:10.4g} ± {s:<8.3g}"
+        if result.J is not None and result.J_low is not None and result.J_high is not None:
+            row += (f" worst-case J (R = {result.R:g}) {result.J[i]:10.4g} "
+                    f"[{result.J_low[i]:.4g}, {result.J_high[i]:.4g}]")
+        rows.append(row.rstrip())
     return "\n".join([head, *rows])
 
 
@@ -550,7 +773,8 @@ def run(opts: Options) -> list[Sweep]:
     for res in results:
         assert res.run is not None
         write_csv(res, res.run / f"{name}.csv")
-        written = [res.run / f"{name}.csv"]
+        write_json(res, res.run / f"{name}.json")
+        written = [res.run / f"{name}.csv", res.run / f"{name}.json"]
         if opts.plot:
             plot_run(res, res.run / f"{name}.png")
             written.append(res.run / f"{name}.png")
@@ -559,10 +783,13 @@ def run(opts: Options) -> list[Sweep]:
     if len(results) > 1:
         opts.out.mkdir(parents=True, exist_ok=True)
         write_band_csv(results, opts.out / f"{name}.csv")
+        write_band_json(results, opts.out / f"{name}.json")
         if opts.plot:
             plot_runs(results, opts.out / f"{name}.png")
-        print(f"median and 5-95 % over {len(results)} runs: {opts.out / name}.csv"
-              + (f", {opts.out / name}.png" if opts.plot else ""))
+        groups = group_by_method(results)
+        methods = "; ".join(method_label(m, len(r)) for m, r in groups.items())
+        print(f"median and 5-95 % over seeds, per method ({methods}): {opts.out / name}.csv, "
+              f"{opts.out / name}.json" + (f", {opts.out / name}.png" if opts.plot else ""))
     return results
 
 
@@ -587,10 +814,11 @@ def main(argv: Sequence[str] | None = None) -> None:
         sys.exit(2)
 
 
-__all__ = ["Options", "Prepared", "Sweep", "band", "check_values", "linspace", "load_grid",
-           "main", "parameters", "parse", "perturb_run", "perturbed_returns", "plot_run",
-           "plot_runs", "policy_actor", "prepare", "run", "sweep", "write_band_csv",
-           "write_csv"]
+__all__ = ["Options", "Prepared", "RunConfig", "Sweep", "band", "check_values",
+           "group_by_method", "linspace", "load_grid", "main", "method_label", "parameters",
+           "parse", "perturb_run", "perturbed_returns", "plot_run", "plot_runs", "policy_actor",
+           "prepare", "run", "sweep", "sweep_record", "write_band_csv", "write_band_json",
+           "write_csv", "write_json"]
 
 if __name__ == "__main__":
     main()
