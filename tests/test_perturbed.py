@@ -122,3 +122,18 @@ def test_grids_and_their_checks() -> None:
         check_grid(env, Grid.of(masspole=[0.1, -0.1]))
     with pytest.raises(ValueError, match="modes"):
         evaluate_grid(env, _policy(), Grid.of(length=[0.5]), modes=("mean",))
+
+
+def test_the_evaluator_runs_on_rows_that_carry_their_physics() -> None:
+    """``MonteCarloEvaluator`` (start states, sampled candidates, rollouts repeated per row,
+    copies dropped as they terminate) on an env whose reset rows carry length 0.8 gives the
+    numbers of the plain env built with length 0.8, bit for bit."""
+    policy = _policy(1)
+    kw = {"episodes": 6, "rollouts": 3, "starts": 6, "candidates": 6, "max_steps": 80,
+          "level": 0.9, "seed": 4, "tail": 1e-3}
+    carrying = BatchedCartPole(max_episode_steps=50, carry_physics=True, length=0.8)
+    assert carrying.reset(2).shape == (2, 10)
+    plain = BatchedCartPole(max_episode_steps=50, length=0.8)
+    got = MonteCarloEvaluator(carrying, 0.1, **kw)(policy)
+    want = MonteCarloEvaluator(plain, 0.1, **kw)(policy)
+    assert got == want

@@ -3,7 +3,9 @@
 A *state* is a tensor row (first dimension = the batch) that can be stored, indexed,
 concatenated and put back: a tabular env's states are indices (B,), a classic-control env's
 are float64 rows (B, d + 1) holding the physical state and, last, the elapsed steps of the
-episode (so a stored state keeps its clock). ``observe`` maps states to what the networks see.
+episode (so a stored state keeps its clock); a ``Perturbable`` env's rows may also carry
+their physical parameters, before the clock (so a stored state keeps its physics).
+``observe`` maps states to what the networks see.
 
 Learners (robust TD, the sampler, the actor-critic algorithms) get an object with this
 interface and nothing else; every exact quantity belongs to the evaluator.
