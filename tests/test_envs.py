@@ -10,10 +10,9 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch
-from gymnasium.utils.env_checker import check_env
 
 from robust_ac import RContamination, TabularMDP, robust_value
-from robust_ac.envs import TabularEnv, garnet, make_env, make_tabular
+from robust_ac.envs import garnet, make_tabular
 
 Chi2 = Callable[..., tuple[float, float]]
 
@@ -181,47 +180,6 @@ def test_unknown_env_id_is_rejected() -> None:
         make_tabular("NoSuchEnv-v0")
     with pytest.raises(ValueError, match="tabular model"):
         make_tabular("CartPole-v1")
-
-
-# ---------------------------------------------------------------- the gymnasium adapter
-@pytest.mark.parametrize("name", ["garnet", "taxi", "frozenlake"])
-def test_tabular_env_passes_gymnasium_checker(name: str) -> None:
-    env = make_env(name, max_episode_steps=20)
-    check_env(env, skip_render_check=True)
-    assert env.observation_space.n == env.mdp.n_states
-
-
-def test_tabular_env_samples_the_model(make_mdp: Callable[..., TabularMDP], chi2: Chi2) -> None:
-    mdp = make_mdp(n=4, A=2, terminate=True, seed=2)
-    env = TabularEnv(mdp, max_episode_steps=None)
-    rng = np.random.default_rng(0)
-    counts = np.zeros((4, 2, 5))
-    starts = np.zeros(4)
-    s, _ = env.reset(seed=1)
-    starts[s] += 1
-    for _ in range(12_000):
-        a = int(rng.integers(2))
-        s_next, reward, terminated, truncated, _ = env.step(np.int64(a))
-        assert reward == float(mdp.r[s, a]) and not truncated
-        counts[s, a, 4 if terminated else s_next] += 1
-        if terminated:
-            s_next, _ = env.reset()
-            starts[s_next] += 1
-        s = s_next
-    stat, crit = chi2(counts.reshape(8, 5), _outcome_probs(mdp).reshape(8, 5))
-    assert stat <= crit
-    stat, crit = chi2(starts, mdp.rho.numpy())
-    assert starts.sum() > 500 and stat <= crit
-
-
-def test_tabular_env_truncates_and_rejects_bad_actions(
-        make_mdp: Callable[..., TabularMDP]) -> None:
-    env = TabularEnv(make_mdp(n=3, A=2), max_episode_steps=3)
-    env.reset(seed=0)
-    flags = [env.step(np.int64(0))[2:4] for _ in range(3)]
-    assert flags == [(False, False), (False, False), (False, True)]
-    with pytest.raises(ValueError, match="action"):
-        env.step(np.int64(2))
 
 
 def test_fickle_taxi_is_rejected_its_model_would_be_wrong() -> None:

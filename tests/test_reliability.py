@@ -419,28 +419,6 @@ def test_every_rng_is_restored_on_resume(tmp_path: Path,
     assert_same_results(run_dir, ref_dir)
 
 
-def test_a_run_saved_before_a_key_was_added_still_loads(tmp_path: Path) -> None:
-    """``load_run_config`` fills the keys added since (``ADDED_KEYS``) with the value that
-    reproduces the older run: a robust_ac run dir whose config.yaml has no
-    ``algo.mirror_fit`` loads with the cross-entropy fit; a config without the key's
-    section kind (rpg) is left alone."""
-    from omegaconf import OmegaConf
-
-    from robust_ac.trainer import ADDED_KEYS, load_run_config
-
-    assert ("algo", "mirror_fit", "mirror_eta", "cross_entropy") in ADDED_KEYS
-    cfg = compose_cfg("algo=robust_ac", "env.n_states=5", "env.n_actions=2")
-    saved = OmegaConf.to_container(cfg, resolve=True)
-    assert isinstance(saved, dict)
-    del saved["algo"]["mirror_fit"], saved["algo"]["mirror_floor"]
-    (tmp_path / "config.yaml").write_text(OmegaConf.to_yaml(OmegaConf.create(saved)))
-    loaded = load_run_config(tmp_path).algo
-    assert (loaded.mirror_fit, loaded.mirror_floor) == ("cross_entropy", 1e-9)
-    rpg = OmegaConf.to_container(compose_cfg("algo=rpg"), resolve=True)
-    (tmp_path / "config.yaml").write_text(OmegaConf.to_yaml(OmegaConf.create(rpg)))
-    assert "mirror_fit" not in load_run_config(tmp_path).algo
-
-
 def test_resume_needs_a_checkpoint(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match="resume="):
         train(compose_cfg("algo=rpg", f"resume={tmp_path}"), tmp_path)

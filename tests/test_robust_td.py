@@ -14,14 +14,13 @@ import pytest
 import torch
 from conftest import random_mdp, random_policy
 
-from robust_ac.actions import FrozenPolicy, cdf_table, sample_actions
+from robust_ac.actions import cdf_table, sample_actions
 from robust_ac.critics import MLPCritic, TabularCritic, make_critic
 from robust_ac.envs import BatchedSimulator, make_tabular
 from robust_ac.mdp import TabularMDP, robust_q
 from robust_ac.optim import make_optimizer
 from robust_ac.replay import ReplayBuffer
 from robust_ac.robust_td import RobustTD
-from robust_ac.uncertainty import soft_min
 
 torch.set_num_threads(1)
 
@@ -202,12 +201,10 @@ def test_batch_mode_runs_and_learns() -> None:
     assert float((critic.table().detach() - robust_q(mdp, pi, R)).abs().max()) < 0.03
 
 
-@pytest.mark.parametrize("options", [{}, {"n_step": 3}, {"replay": 100},
-                                     {"replay": 100, "target_tau": 0.1}],
-                         ids=["alg3", "n-step", "replay", "replay+target"])
+@pytest.mark.parametrize("options", [{}, {"replay": 100}], ids=["alg3", "replay"])
 def test_state_dict_resumes_bit_for_bit(options: dict[str, float]) -> None:
     """A fresh RobustTD loaded from a state dict continues exactly (chains, optimiser, the
-    n-step window, the replay buffer, the target network)."""
+    replay buffer)."""
     mdp = random_mdp(n=6, A=3, terminate=True, seed=5)
     pi = random_policy(6, 3, seed=5)
     torch.manual_seed(0)
@@ -326,78 +323,3 @@ def test_replay_converges_to_the_current_policys_robust_q(terminate: bool) -> No
     assert float((robust_q(mdp, pi1, R) - robust_q(mdp, pi2, R)).abs().max()) > 10 * err
     with pytest.raises(ValueError, match="replay must be"):
         RobustTD(TabularCritic(6, 3), td.env, R, replay=-1)
-
-
-def test_target_network_keeps_the_fixed_point() -> None:
-    """Targets from a Polyak-averaged copy of the critic (target_tau < 1) converge to the
-    same robust Q^π; target_tau = 1 is Alg. 3 exactly."""
-    mdp = random_mdp(n=6, A=3, terminate=True, seed=3)
-    pi, R = random_policy(6, 3, seed=1), 0.3
-    critic = TabularCritic(6, 3)
-    td = RobustTD(critic, BatchedSimulator(mdp, torch.Generator().manual_seed(0)), R,
-                  lr=1.0, batch=512, target_tau=0.1)
-    run_schedule(td, pi, [(5.0, 400), (1.0, 600), (0.2, 800)])
-    exact = robust_q(mdp, pi, R)
-    assert float((critic.table().detach() - exact).abs().max()) < 0.06
-    assert td._target is not None and float((td._target.table() - exact).abs().max()) < 0.06
-    tables = []
-    for tau in (None, 1.0):
-        c = TabularCritic(6, 3)
-        kwargs = {} if tau is None else {"target_tau": tau}
-        t = RobustTD(c, BatchedSimulator(mdp, torch.Generator().manual_seed(0)), R, lr=1.0,
-                     batch=64, **kwargs)
-        t.run(pi, 50)
-        tables.append(c.table().detach())
-    assert torch.equal(tables[0], tables[1])
-    with pytest.raises(ValueError, match="target_tau must lie"):
-        RobustTD(TabularCritic(6, 3), td.env, R, target_tau=0.0)
-
-
-# --------------------------------------------------------------------------- n-step
-
-
-@pytest.mark.parametrize("terminate", [False, True], ids=["no-termination", "termination"])
-def test_n_step_converges_to_robust_q(terminate: bool) -> None:
-    """The n-step robust target (V* at each step, sum stopped at termination or restart)
-    has the same fixed point: the exact robust Q^π."""
-    mdp = random_mdp(n=6, A=3, terminate=terminate, seed=3)
-    pi, R = random_policy(6, 3, seed=1), 0.3
-    uniform = torch.full((6,), 1 / 6, dtype=torch.float64)
-    critic = TabularCritic(6, 3)
-    td = RobustTD(critic, BatchedSimulator(mdp, torch.Generator().manual_seed(0)), R,
-                  lr=1.0, batch=512, n_step=4, restart=0.05, restart_measure=uniform)
-    run_schedule(td, pi, SCHEDULE)
-    exact = robust_q(mdp, pi, R)
-    err = float((critic.table().detach() - exact).abs().max())
-    assert err < 0.06
-    # a target that ignores nature's V* beyond the first step is detectably wrong
-    assert float((robust_q(mdp, pi, 0.0) - exact).abs().max()) > 10 * err
-    with pytest.raises(ValueError, match="n_step must be"):
-        RobustTD(TabularCritic(6, 3), td.env, R, n_step=0)
-    with pytest.raises(ValueError, match="on-policy"):
-        RobustTD(TabularCritic(6, 3), td.env, R, n_step=3, replay=10)
-
-
-def test_n_step_target_by_hand() -> None:
-    """Two steps of a chain, against the formula written out: r0 + γR V* + γ'(r1 + γR V*)
-    + γ'^2 Q(s2, a2), γ' = γ(1-R); and the sum stops at a termination."""
-    mdp = random_mdp(n=5, A=2, terminate=True, seed=9)
-    pi, R = random_policy(5, 2, seed=9), 0.2
-    critic = TabularCritic(5, 2)
-    with torch.no_grad():
-        critic.values.copy_(torch.randn(5, 2, generator=torch.Generator().manual_seed(1),
-                                        dtype=torch.float64))
-    env = BatchedSimulator(mdp, torch.Generator().manual_seed(0))
-    td = RobustTD(critic, env, R, lr=0.0, batch=64, n_step=2)
-    td.run(pi, 2)  # lr 0: the critic is unchanged, the window holds two steps
-    first, second = td._window
-    table, g = critic.table().detach(), mdp.gamma * (1 - R)
-    v_star = soft_min((pi * table).sum(-1), math.inf, True)
-    bonus = mdp.gamma * R * v_star
-    q2 = table[second.boot_states, second.boot_actions] * (~second.terminated)
-    q1 = table[first.boot_states, first.boot_actions] * (~first.terminated)
-    expected = torch.where(first.cut, first.rewards + bonus + g * q1,
-                           first.rewards + bonus + g * (second.rewards + bonus) + g * g * q2)
-    got = td.n_step_targets(FrozenPolicy(None, env, table=pi))
-    torch.testing.assert_close(got, expected.double())
-    assert bool(first.cut.any()) and bool((~first.cut).any())  # both branches are checked

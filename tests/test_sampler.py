@@ -357,16 +357,17 @@ def test_mirror_logits_fit_in_expectation_is_the_weighted_advantage_step() -> No
     assert float(exact[0, best]) > 1e4 * abs(float(ce[0, best])) > 0
 
 
-def test_mirror_logits_fit_floors_the_target_at_log_mirror_floor() -> None:
+def test_mirror_logits_fit_floors_the_target_at_log_1e_minus_9() -> None:
     """The target's log-probabilities are floored at ``log 1e-9``: a policy already at the
     floor on a greedy state has zero residual (the logits stop growing)."""
-    from robust_ac.sampler import _logit_residual
+    from robust_ac.sampler import MIRROR_FLOOR, _logit_residual
 
-    floor = 1e-9
+    floor = MIRROR_FLOOR
+    assert floor == 1e-9
     at_floor = torch.tensor([[1.0 - 2 * floor, floor, floor]], dtype=torch.float64)
     further = torch.tensor([[1.0 - 2e-12, 1e-12, 1e-12]], dtype=torch.float64)
-    assert float(_logit_residual(at_floor, further, floor).abs().max()) < 1e-6
-    assert float(_logit_residual(further, further, floor).abs().max()) > 4.0  # pulled back up
+    assert float(_logit_residual(at_floor, further).abs().max()) < 1e-6
+    assert float(_logit_residual(further, further).abs().max()) > 4.0  # pulled back up
 
 
 def test_stable_ranking_needs_the_greedy_gain_above_twice_the_critics_last_change() -> None:
@@ -487,3 +488,25 @@ def test_vine_copies_share_their_noise() -> None:
     q = vine_q(env, frozen, critic, states, actions, env.gamma, 0.1, -5.0, 20, env.generator)
     torch.testing.assert_close(q[0], q[1], rtol=0, atol=0)
     assert float((q[0] - q[2]).abs().max()) > 1e-3
+
+
+def test_vine_and_the_entropy_bonus_belong_to_the_clipped_step() -> None:
+    """One rule (``check_clipped_options``), used by the sampler and by the config check:
+    vine rollouts and the entropy bonus need the clipped step."""
+    from hydra import compose, initialize_config_dir
+
+    from robust_ac.build import validate
+    from robust_ac.cli import CONFIG_DIR
+    from robust_ac.config import ConfigError
+    from robust_ac.sampler import check_clipped_options
+
+    check_clipped_options(0.2, 3, 0.01)  # the clipped step takes both
+    for vine, ent_coef in ((3, 0.0), (0, 0.01)):
+        with pytest.raises(ValueError, match="clipped step"):
+            check_clipped_options(0.0, vine, ent_coef)
+        overrides = ["env=cartpole", "algo.actor_step=gradient", f"algo.vine_horizon={vine}",
+                     f"algo.ent_coef={ent_coef}"]
+        with initialize_config_dir(config_dir=CONFIG_DIR, version_base="1.3"):
+            cfg = compose("config", overrides=overrides)
+        with pytest.raises(ConfigError, match=r"algo\.actor_step='gradient'.*clipped step"):
+            validate(cfg)

@@ -43,10 +43,10 @@ def test_hard_support_is_nature_minimum(make_mdp: Callable[..., TabularMDP], R: 
     state = unc.worst_state(V, can_terminate=terminate)
     if terminate and shift > 0:
         assert state is None
-        assert (unc.worst_weights(V, can_terminate=True) == 0).all()
+        assert (min_weights(V, math.inf, can_terminate=True) == 0).all()
     else:
         assert state == int(np.argmin(V.numpy()))
-        w = unc.worst_weights(V, can_terminate=terminate)
+        w = min_weights(V, math.inf, can_terminate=terminate)
         assert w.sum() == 1 and w[state] == 1
 
 

@@ -29,10 +29,7 @@ ent_coef: ${env.ent_coef}  # the env family's; actor_step=clipped: PPO's entropy
 mirror_eta: 1.0       # actor_step=mirror: the step η of the target π ∝ π_t exp(η Â) (rpg's eta)
 mirror_fit: gated     # actor_step=mirror: how π_θ is fitted to the target: gated (least squares on the logits where the critic's greedy gain exceeds twice its last change, cross-entropy elsewhere; docs/method.md §4) | cross_entropy (Σ π' log π_θ everywhere) | logits (least squares everywhere)
 mirror_mix: 0.0       # actor_step=mirror: ε > 0: the target's step starts from (1-ε) π_t + ε/A (fixed share), so no action's target mass falls below ~ε/(A e^η)
-mirror_floor: 1.0e-9  # mirror_fit=logits or gated: the target's log-probabilities are floored at log mirror_floor (bounds the logits)
 td_replay: ${env.td_replay}  # the env family's; N > 0: each TD update fits a batch drawn from the last N transitions (experience replay; Q^π still the fixed point); 0: Alg. 3
-td_target_tau: 1.0    # < 1: the TD targets use a copy of the critic that follows it by Polyak averaging at this rate (DQN/SAC's target network); 1: Alg. 3
-td_n_step: 1          # n > 1: each TD update fits the pair of n steps ago with the n-step robust target along its chain (on-policy; no replay or td_explore); 1: Alg. 3
 td_explore: ${env.td_explore}  # the env family's; chance a TD chain's action is uniform instead of π's (the target still uses π: Q^π); 0: Alg. 3
 worst_over: auto      # auto: all states on a tabular env (Alg. 3), the worst-state memory elsewhere | all | batch | memory
 memory_size: 1024     # capacity of the worst-state memory (an optimistic adversary: W is a subset of S)

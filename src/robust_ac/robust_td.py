@@ -19,9 +19,7 @@ and the all-actions actor step trusts them (DESIGN.md §5).
 
 from __future__ import annotations
 
-import copy
 import math
-from dataclasses import asdict, dataclass
 from typing import Any
 
 import torch
@@ -40,19 +38,6 @@ WORST_OVER = ("all", "batch", "memory")
 WORST_CANDIDATES = 64  # memory mode: each update's V* is over W's 64 lowest at the last refresh
 
 
-@dataclass
-class _Step:
-    """One transition of every chain, as the n-step target reads it."""
-
-    states: Tensor
-    actions: Tensor
-    rewards: Tensor
-    terminated: Tensor
-    boot_states: Tensor  # the successor to bootstrap from (pre-reset where truncated)
-    boot_actions: Tensor  # a' ~ π there
-    cut: Tensor  # the chain's trajectory ends after this step (terminated, truncated, restarted)
-
-
 class RobustTD:
     """Batched (smoothed) robust TD on persistent chains of a ``BatchedEnv``.
 
@@ -67,10 +52,7 @@ class RobustTD:
     With ``replay = N > 0`` each update still advances the chains by one transition, stores
     it in a ``ReplayBuffer`` of the last N, and fits a batch drawn uniformly from the
     buffer instead of the current one (``a'`` drawn afresh from π: the fixed point is still
-    ``Q^π``, DQN/SAC-style experience replay); ``replay = 0`` is Alg. 3. With
-    ``n_step = n > 1`` each update fits the pair of n steps ago with the n-step robust target
-    along its chain (``n_step_targets``; the window persists across calls, so its first
-    n-1 steps after a policy change still hold the previous policy's actions).
+    ``Q^π``, DQN/SAC-style experience replay); ``replay = 0`` is Alg. 3.
     """
 
     def __init__(self, critic: Critic, env: BatchedEnv, R: float,
@@ -79,7 +61,7 @@ class RobustTD:
                  can_terminate: bool | None = None, restart: float = 0.0,
                  restart_measure: Tensor | None = None,
                  memory: WorstStateMemory | None = None, explore: float = 0.0,
-                 replay: int = 0, target_tau: float = 1.0, n_step: int = 1) -> None:
+                 replay: int = 0) -> None:
         if worst_over not in WORST_OVER:
             raise ValueError(f"worst_over must be one of {WORST_OVER}, got {worst_over!r}")
         if worst_over in ("all", "batch") and not is_tabular(env):
@@ -94,16 +76,6 @@ class RobustTD:
             raise ValueError(f"explore must lie in [0, 1], got {explore}")
         if replay < 0:
             raise ValueError(f"replay must be >= 0, got {replay}")
-        if not 0.0 < target_tau <= 1.0:
-            raise ValueError(f"target_tau must lie in (0, 1], got {target_tau}")
-        self.target_tau = float(target_tau)
-        if n_step < 1:
-            raise ValueError(f"n_step must be >= 1, got {n_step}")
-        if n_step > 1 and (replay > 0 or explore > 0.0):
-            raise ValueError("n_step > 1 needs on-policy chains: no replay, explore = 0")
-        self.n_step = int(n_step)
-        self._window: list[_Step] = []  # the chains' last n_step transitions (n_step > 1)
-        self._target: Critic | None = None  # the bootstrap copy (target_tau < 1), made lazily
         self.explore = float(explore)
         self.replay = ReplayBuffer(replay) if replay > 0 else None
         self.critic, self.env = critic, env
@@ -124,27 +96,6 @@ class RobustTD:
 
     def _q(self, states: Tensor) -> Tensor:
         return self.critic.q(self.env.observe(states))
-
-    @property
-    def bootstrap(self) -> Critic:
-        """The critic the targets use: the critic itself (Alg. 3), or with ``target_tau < 1``
-        a copy that follows it by Polyak averaging ``ζ̄ ← (1-τ) ζ̄ + τ ζ`` after every update
-        (DQN/SAC's target network; the fixed point is the same)."""
-        if self.target_tau == 1.0:
-            return self.critic
-        if self._target is None:  # made at first use, after the critic's units are set
-            self._target = copy.deepcopy(self.critic).requires_grad_(False)
-        return self._target
-
-    def _follow(self) -> None:
-        """``ζ̄ ← (1-τ) ζ̄ + τ ζ`` (buffers, e.g. the output scale, copied)."""
-        if self._target is None:
-            return
-        with torch.no_grad():
-            for p_bar, p in zip(self._target.parameters(), self.critic.parameters(), strict=True):
-                p_bar.lerp_(p, self.target_tau)
-            for b_bar, b in zip(self._target.buffers(), self.critic.buffers(), strict=True):
-                b_bar.copy_(b)
 
     def _q_sa(self, states: Tensor, actions: Tensor) -> Tensor:
         return self.critic.q_sa(self.env.observe(states), actions)
@@ -170,14 +121,13 @@ class RobustTD:
             return soft_min(V, self.sigma, self.can_terminate)
 
     def _table(self) -> Tensor | None:
-        """The bootstrap critic's (n, A) table where V* is over all states, else ``None``."""
-        return critic_table(self.bootstrap, self.env) if self.worst_over == "all" else None
+        """The critic's (n, A) table where V* is over all states, else ``None``."""
+        return critic_table(self.critic, self.env) if self.worst_over == "all" else None
 
     def _v_star_now(self, policy: FrozenPolicy, states: Tensor, next_states: Tensor,
                     pi_worst: Tensor | None, obs_worst: Tensor | None,
                     table: Tensor | None) -> Tensor:
-        """``V*`` of the bootstrap critic for one update (``table``: its ``_table()``)."""
-        critic = self.bootstrap
+        """``V*`` of the critic for one update (``table``: its ``_table()``)."""
         if table is not None:
             assert policy.table is not None
             V = (policy.table * table).sum(-1)
@@ -185,14 +135,14 @@ class RobustTD:
             return self.v_star(policy, torch.cat([states, next_states]))
         else:
             assert pi_worst is not None and obs_worst is not None
-            V = _worst_values(critic, pi_worst, obs_worst)
+            V = _worst_values(self.critic, pi_worst, obs_worst)
         return soft_min(V, self.sigma, self.can_terminate)
 
     def _q_boot(self, states: Tensor, actions: Tensor, table: Tensor | None) -> Tensor:
-        """``Q(s, a)`` of the bootstrap critic (``table``: its ``_table()``)."""
+        """``Q(s, a)`` of the critic (``table``: its ``_table()``)."""
         if table is not None:
             return table[states, actions]
-        return self.bootstrap.q_sa(self.env.observe(states), actions)
+        return self._q_sa(states, actions)
 
     def targets(self, policy: FrozenPolicy, rewards: Tensor, next_states: Tensor,
                 next_actions: Tensor, terminated: Tensor, states: Tensor,
@@ -204,39 +154,6 @@ class RobustTD:
             q_next = self._q_boot(next_states, next_actions, table)
             q_next = torch.where(terminated, torch.zeros_like(q_next), q_next)
             return rewards + self.gamma * (1.0 - self.R) * q_next + self.gamma * self.R * v_star
-
-    def n_step_targets(self, policy: FrozenPolicy, pi_worst: Tensor | None = None,
-                       obs_worst: Tensor | None = None) -> Tensor:
-        """The n-step robust target of the window's first pair ``(s_j, a_j)``:
-        ``Σ_{k<m} (γ(1-R))^k (r_{j+k} + γR V*) + (γ(1-R))^m Q(s_{j+m}, a') (1 - terminated)``,
-        the sum stopping after the first step that terminated, was truncated (bootstrap
-        from the pre-reset successor) or restarted, else after n steps: the robust Bellman
-        operator of π applied n times along the chain, with ``V*`` held at the current
-        critic's (its fixed point is the same ``Q^π``). No gradient."""
-        with torch.no_grad():
-            first = self._window[0]
-            table = self._table()
-            v_star = self._v_star_now(policy, first.states, first.boot_states, pi_worst,
-                                      obs_worst, table)
-            g = self.gamma * (1.0 - self.R)
-            ret = torch.zeros_like(first.rewards)
-            disc = torch.ones_like(first.rewards)
-            ended = torch.zeros_like(first.terminated)
-            boot_s, boot_a = first.boot_states.clone(), first.boot_actions.clone()
-            weight = torch.zeros_like(first.rewards)
-            last = len(self._window) - 1
-            for k, step in enumerate(self._window):
-                live = ~ended
-                ret = ret + torch.where(live, disc * (step.rewards + self.gamma * self.R
-                                                      * v_star), 0.0)
-                stop = live & (step.cut | (k == last))
-                boot_s = torch.where(_rows(stop, boot_s), step.boot_states, boot_s)
-                boot_a = torch.where(_rows(stop, boot_a), step.boot_actions, boot_a)
-                weight = torch.where(stop, disc * g * (~step.terminated).to(disc.dtype),
-                                     weight)
-                disc = disc * g
-                ended = ended | step.cut
-            return ret + weight * self._q_boot(boot_s, boot_a, table)
 
     def run(self, policy: Tensor | FrozenPolicy, steps: int) -> dict[str, float]:
         """``steps`` robust TD updates (``T_c`` of Alg. 4) for the fixed ``policy`` (a
@@ -273,33 +190,21 @@ class RobustTD:
                 boot_s = torch.where(_rows(cut, s_next), step.final_states, s_next)
                 fresh_a = policy.sample(boot_s, self.generator)
                 boot_a = torch.where(_rows(cut, a_next), fresh_a, a_next)
-            if self.n_step > 1:  # the window's first pair, with its n-step target
-                self._window.append(_Step(s, a, step.rewards, step.terminated, boot_s, boot_a,
-                                          step.terminated | step.truncated))
-                if len(self._window) > self.n_step:
-                    self._window.pop(0)
-                if len(self._window) < self.n_step:  # the chains' first n-1 steps
-                    s, a = self._advance(policy, step, s_next, a_next, returns, lengths)
-                    continue
-                fit_s, fit_a = self._window[0].states, self._window[0].actions
-                target = self.n_step_targets(policy, pi_worst, obs_worst)
-            else:
-                fit_s, fit_a, fit_r, fit_next, fit_term = (s, a, step.rewards, boot_s,
-                                                           step.terminated)
-                if self.replay is not None:  # fit a batch of the last N transitions instead
-                    self.replay.add(s, a, step.rewards, boot_s, step.terminated)
-                    fit_s, fit_a, fit_r, fit_next, fit_term = self.replay.sample(
-                        self.batch, self.generator)
-                    boot_a = policy.sample(fit_next, self.generator)
-                target = self.targets(policy, fit_r, fit_next, boot_a, fit_term, fit_s,
-                                      pi_worst, obs_worst)
+            fit_s, fit_a, fit_r, fit_next, fit_term = (s, a, step.rewards, boot_s,
+                                                       step.terminated)
+            if self.replay is not None:  # fit a batch of the last N transitions instead
+                self.replay.add(s, a, step.rewards, boot_s, step.terminated)
+                fit_s, fit_a, fit_r, fit_next, fit_term = self.replay.sample(
+                    self.batch, self.generator)
+                boot_a = policy.sample(fit_next, self.generator)
+            target = self.targets(policy, fit_r, fit_next, boot_a, fit_term, fit_s,
+                                  pi_worst, obs_worst)
             # ALGO LOGIC: ζ ← ζ - β mean δ ∇Q(s,a) (semi-gradient)
             delta = self._q_sa(fit_s, fit_a) - target
             self.optimizer.zero_grad(set_to_none=True)
             squared = (delta * delta).mean()
             (0.5 * squared).backward()
             self.optimizer.step()
-            self._follow()
             total += squared.detach()
             updates += 1
             s, a = self._advance(policy, step, s_next, a_next, returns, lengths)
@@ -325,9 +230,7 @@ class RobustTD:
             self._return = self._return.masked_fill(done, 0.0)
             self._length = self._length.masked_fill(done, 0)
         if self.restart > 0.0:
-            s_next, a_next, jump = self._restart(policy, s_next, a_next)
-            if self._window:  # a restart ends the chain's n-step sum here
-                self._window[-1].cut = self._window[-1].cut | jump
+            s_next, a_next = self._restart(policy, s_next, a_next)
         if self.memory is not None:
             self.memory.add(s_next)
         return s_next, self._behave(a_next)
@@ -336,8 +239,7 @@ class RobustTD:
         """The chains' behaviour: π's actions, each uniform with probability ``explore``."""
         return explore(actions, self.env, self.explore, self.generator)
 
-    def _restart(self, policy: FrozenPolicy, s: Tensor,
-                 a: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+    def _restart(self, policy: FrozenPolicy, s: Tensor, a: Tensor) -> tuple[Tensor, Tensor]:
         """Move each chain, with probability ``restart``, to a fresh state: ``s ~ μ``
         (``restart_measure``, ρ when ``None``) on a tabular env, a uniform draw from the
         worst-state memory W elsewhere.
@@ -359,8 +261,7 @@ class RobustTD:
         fresh_a = policy.sample(fresh, self.generator)
         self._return = self._return.masked_fill(jump, 0.0)
         self._length = self._length.masked_fill(jump, 0)
-        return (torch.where(_rows(jump, s), fresh, s), torch.where(_rows(jump, a), fresh_a, a),
-                jump)
+        return torch.where(_rows(jump, s), fresh, s), torch.where(_rows(jump, a), fresh_a, a)
 
     def state_dict(self) -> dict[str, Any]:
         """The chains' states and the critic optimiser (the critic is saved by its owner)."""
@@ -368,11 +269,6 @@ class RobustTD:
                  "episode": (self._return.clone(), self._length.clone())}
         if self.replay is not None:
             state["replay"] = self.replay.state_dict()
-        if self._target is not None:
-            state["target"] = copy.deepcopy(self._target.state_dict())
-        if self._window:
-            state["window"] = [{k: v.clone() for k, v in asdict(step).items()}
-                               for step in self._window]
         return state
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -386,10 +282,6 @@ class RobustTD:
             self._return, self._length = (t.to(states.device) for t in state["episode"])
         if self.replay is not None and "replay" in state:
             self.replay.load_state_dict(state["replay"])
-        if self.target_tau < 1.0 and "target" in state:
-            self.bootstrap.load_state_dict(state["target"])
-        self._window = [_Step(**{k: v.to(states.device) for k, v in step.items()})
-                        for step in state.get("window", [])]
 
 
 def _worst_inputs(policy: FrozenPolicy, states: Tensor,

@@ -31,6 +31,7 @@ from robust_ac.policies import GaussianPolicy, Policy
 from robust_ac.uncertainty import check_sigma, d_term_coefficient, min_weights, soft_min
 
 MIRROR_FITS = ("cross_entropy", "logits", "gated")  # how π_θ is fitted to the mirror target
+MIRROR_FLOOR = 1e-9  # the logits fit floors the target's probabilities here (bounds the logits)
 
 
 def geometric_horizons(size: int, p: float, generator: torch.Generator,
@@ -113,7 +114,6 @@ def sample_robust_gradient(policy: Policy, Q: Tensor | QFunction, env: BatchedEn
                            mirror: float = 0.0, clip: float = 0.0,
                            vine: int = 0, ent_coef: float = 0.0,
                            mirror_fit: str = "cross_entropy",
-                           mirror_floor: float = 1e-9,
                            mirror_mix: float = 0.0,
                            q_previous: Tensor | QFunction | None = None) -> GradientSample:
     """Estimate ``∇J_μ`` from ``pairs`` trajectory pairs (paper Alg. 4 lines 5-15; Alg. 6).
@@ -142,13 +142,12 @@ def sample_robust_gradient(policy: Policy, Q: Tensor | QFunction, env: BatchedEn
     normalised advantages. ``mirror = η > 0`` fits the mirror-descent target
     (``mirror_target``, from the fixed share ``mirror_mix``) by cross-entropy or, with
     ``mirror_fit="logits"``, by least squares on its log-probabilities floored at
-    ``mirror_floor`` (``_logit_residual``), or with ``mirror_fit="gated"`` by least squares
+    ``MIRROR_FLOOR`` (``_logit_residual``), or with ``mirror_fit="gated"`` by least squares
     at the ends where the critic's ranking outlasts its change since ``q_previous`` (the
     critic before this iteration's TD updates; ``stable_ranking``), cross-entropy elsewhere.
     """
     sigma = check_sigma(sigma)
-    if ent_coef > 0 and clip <= 0:
-        raise ValueError("ent_coef > 0 is the clipped step's entropy bonus: set clip > 0")
+    check_clipped_options(clip, vine, ent_coef)
     if can_terminate is None:
         can_terminate = env.can_terminate
     if frozen is None:
@@ -181,8 +180,6 @@ def sample_robust_gradient(policy: Policy, Q: Tensor | QFunction, env: BatchedEn
     score = None
     vine_transitions = [0]
     if vine > 0:
-        if clip <= 0:
-            raise ValueError("vine rollouts score the clipped step's draws: set clip > 0")
         with torch.no_grad():
             v_star = float(soft_min(V, sigma, can_terminate)) if R > 0 else 0.0
 
@@ -194,8 +191,7 @@ def sample_robust_gradient(policy: Policy, Q: Tensor | QFunction, env: BatchedEn
     surrogate_of = _surrogate(policy, q_of, frozen, end, obs_end, generator, natural=natural,
                               pathwise=pathwise, likelihood_ratio=likelihood_ratio,
                               mirror=mirror, clip=clip, score=score, ent_coef=ent_coef,
-                              mirror_fit=mirror_fit, mirror_floor=mirror_floor,
-                              mirror_mix=mirror_mix,
+                              mirror_fit=mirror_fit, mirror_mix=mirror_mix,
                               q_previous=None if q_previous is None else _reader(q_previous))
     transitions += vine_transitions[0]  # the vine scores the draws once, above
 
@@ -221,7 +217,6 @@ def _surrogate(policy: Policy, q_of: Callable[..., Tensor], frozen: FrozenPolicy
                score: Callable[[Tensor, Tensor], Tensor] | None = None,
                ent_coef: float = 0.0,
                mirror_fit: str = "cross_entropy",
-               mirror_floor: float = 1e-9,
                mirror_mix: float = 0.0,
                q_previous: Callable[..., Tensor] | None = None) -> Callable[[], Tensor]:
     """The per-trajectory surrogate at the ends ``S_T`` for the policy's current parameters
@@ -243,8 +238,8 @@ def _surrogate(policy: Policy, q_of: Callable[..., Tensor], frozen: FrozenPolicy
         probs_t = frozen.probs(end)
         target = mirror_target(probs_t, q_end, mirror, mirror_mix)
         if mirror_fit == "logits":
-            return lambda: -_logit_residual(policy.probs(obs_end), target,
-                                            mirror_floor).square().sum(-1) / 2
+            return lambda: -_logit_residual(policy.probs(obs_end),
+                                            target).square().sum(-1) / 2
         least_squares = torch.zeros(end.shape[0], dtype=torch.bool, device=q_end.device)
         if mirror_fit == "gated" and q_previous is not None:
             with torch.no_grad():
@@ -255,12 +250,24 @@ def _surrogate(policy: Policy, q_of: Callable[..., Tensor], frozen: FrozenPolicy
             cross_entropy = (target * torch.log(probs.clamp(min=1e-300))).sum(-1)
             if not bool(least_squares.any()):
                 return cross_entropy
-            logits = -_logit_residual(probs, target, mirror_floor).square().sum(-1) / 2
+            logits = -_logit_residual(probs, target).square().sum(-1) / 2
             return torch.where(least_squares, logits, cross_entropy)
         return fit
     if natural:
         return lambda: _natural_surrogate(policy, q_end, obs_end)
     return lambda: (policy.probs(obs_end) * q_end).sum(-1)
+
+
+def check_clipped_options(clip: float, vine: int, ent_coef: float) -> None:
+    """Vine rollouts (``vine > 0``) and the entropy bonus (``ent_coef > 0``) belong to the
+    clipped step (``clip > 0``): the one home of this rule (the config check calls it with
+    ``clip = algo.clip_range`` where ``algo.actor_step=clipped``, else 0)."""
+    if ent_coef > 0 and clip <= 0:
+        raise ValueError("ent_coef > 0 is the clipped step's entropy bonus: set clip > 0 "
+                         "(algo.actor_step=clipped)")
+    if vine > 0 and clip <= 0:
+        raise ValueError("vine rollouts (algo.vine_horizon > 0) score the clipped step's "
+                         "draws: set clip > 0 (algo.actor_step=clipped)")
 
 
 def _reader(Q: Tensor | QFunction) -> Callable[..., Tensor]:
@@ -304,15 +311,16 @@ def stable_ranking(q: Tensor, probs: Tensor, q_previous: Tensor) -> Tensor:
     return gain > 2.0 * change
 
 
-def _logit_residual(probs: Tensor, target: Tensor, floor: float) -> Tensor:
-    """``c(log π_θ) - c(max(log π', log floor))`` (B, A), ``c`` centring over the actions: the
-    residual of the least-squares fit of the policy's logits to the mirror target's. Its
+def _logit_residual(probs: Tensor, target: Tensor) -> Tensor:
+    """``c(log π_θ) - c(max(log π', log MIRROR_FLOOR))`` (B, A), ``c`` centring over the
+    actions: the residual of the least-squares fit of the policy's logits to the mirror
+    target's. Its
     gradient with respect to the logits is the residual itself at every action (the
     cross-entropy's, ``π' - π_θ``, vanishes where both are small), so a state that is
     deterministic on a worse action still moves by ``η`` per step in logit space (Q-NPG,
     Agarwal et al. 2021, fitted over all actions); the floor bounds the logits."""
     log_pi = torch.log(probs.clamp(min=1e-300))
-    goal = torch.log(target.clamp(min=1e-300)).clamp(min=math.log(floor))
+    goal = torch.log(target.clamp(min=1e-300)).clamp(min=math.log(MIRROR_FLOOR))
     return (log_pi - log_pi.mean(-1, keepdim=True)) - (goal - goal.mean(-1, keepdim=True))
 
 

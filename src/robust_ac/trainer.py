@@ -49,11 +49,6 @@ from robust_ac.paper_eval import PolicyLog
 from robust_ac.policy_io import POLICY_FILE, save_policy
 
 SUMMARY = "summary.json"
-# keys added to a config section after runs were saved with it: (section, key, the marker key
-# that identifies the section's kind, the value that reproduces a run saved before the key)
-ADDED_KEYS = (("algo", "mirror_fit", "mirror_eta", "cross_entropy"),
-              ("algo", "mirror_floor", "mirror_eta", 1e-9),
-              ("algo", "mirror_mix", "mirror_eta", 0.0))
 
 
 class TrainingInterrupted(RuntimeError):
@@ -139,10 +134,6 @@ def load_run_config(run_dir: Path) -> DictConfig:
         if isinstance(saved, DictConfig) and "stop_at" not in saved:  # saved before the key
             saved.stop_at = None
         assert isinstance(saved, DictConfig)
-        for section, key, marker, value in ADDED_KEYS:
-            node = saved.get(section)
-            if isinstance(node, DictConfig) and marker in node and key not in node:
-                node[key] = value
         return validate(saved)
     except (ConfigError, OmegaConfBaseException, AssertionError) as err:
         raise ConfigError(f"invalid config: resume={str(run_dir)!r}; allowed: a run directory "

@@ -79,12 +79,6 @@ class RContamination:
         """Nature's worst value ``min V`` (``min(0, min V)`` with termination), or its soft-min."""
         return soft_min(V, sigma, can_terminate)
 
-    def worst_weights(
-        self, V: Tensor, sigma: float = math.inf, can_terminate: bool = False
-    ) -> Tensor:
-        """Worst-state indicator (hard) or soft-min weights over states (see ``min_weights``)."""
-        return min_weights(V, sigma, can_terminate)
-
     def worst_state(self, V: Tensor, can_terminate: bool = False) -> int | None:
         """``argmin_s V(s)``, or ``None`` when the terminal outcome (value 0) is the worst."""
         s = int(V.argmin())

@@ -169,12 +169,6 @@ class ActorCriticLearner:
                                             ("pathwise", False)):
             raise ValueError(f"actor_step={cfg.actor_step} needs "
                              f"{'discrete' if continuous else 'continuous'} actions")
-        if float(cfg.ent_coef) > 0 and cfg.actor_step != "clipped":
-            raise ValueError("ent_coef > 0 is the clipped step's entropy bonus; "
-                             f"actor_step is {cfg.actor_step}")
-        if int(cfg.vine_horizon) > 0 and cfg.actor_step != "clipped":
-            raise ValueError("vine_horizon > 0 scores the draws of actor_step=clipped; "
-                             f"actor_step is {cfg.actor_step}")
         mode = worst_over(cfg.worst_over, env)
         self.memory: WorstStateMemory | None = None
         if mode == "memory":
@@ -182,8 +176,7 @@ class ActorCriticLearner:
         self.td = RobustTD(critic, env, self.R, self.sigma, critic_lr, cfg.td_batch, mode,
                            cfg.critic_optimizer or cfg.optimizer, restart=cfg.td_restart,
                            restart_measure=self.measure, memory=self.memory,
-                           explore=float(cfg.td_explore), replay=int(cfg.td_replay),
-                           target_tau=float(cfg.td_target_tau), n_step=int(cfg.td_n_step))
+                           explore=float(cfg.td_explore), replay=int(cfg.td_replay))
         if cfg.value_scale == "auto":
             set_value_scale(critic, env, policy, self.td.states, R=self.R)
         self.actor_lr, self.critic_lr = float(actor_lr), float(critic_lr)
@@ -252,7 +245,6 @@ class ActorCriticLearner:
                                         vine=int(self.cfg.vine_horizon),
                                         ent_coef=float(self.cfg.ent_coef),
                                         mirror_fit=str(self.cfg.mirror_fit),
-                                        mirror_floor=float(self.cfg.mirror_floor),
                                         mirror_mix=float(self.cfg.mirror_mix),
                                         q_previous=previous)
         ascent_step(self.policy, self.optimizer, sample.grads)
@@ -353,11 +345,7 @@ class RobustActorCritic(Algorithm):
         return out
 
     def state_dict(self) -> dict[str, Any]:
-        # keys as before the learner existed, so older checkpoints still load
-        state = self.learner.state_dict()
-        return {"policy": state["policy"], "critic": state["critic"],
-                "actor_optimizer": state["optimizer"], "td": state["td"],
-                **({"memory": state["memory"]} if "memory" in state else {})}
+        return self.learner.state_dict()
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        self.learner.load_state_dict({**state, "optimizer": state["actor_optimizer"]})
+        self.learner.load_state_dict(state)

@@ -19,7 +19,6 @@ from robust_ac.envs.garnet import garnet
 from robust_ac.envs.npz import load_npz
 from robust_ac.envs.protocol import BatchedEnv, Enumerable, Transition, TwoPlayerEnv
 from robust_ac.envs.simulator import BatchedSimulator
-from robust_ac.envs.tabular_env import TabularEnv
 from robust_ac.envs.toy_text import from_gymnasium, state_features
 from robust_ac.mdp import TabularMDP
 
@@ -37,12 +36,6 @@ def make_tabular(name: str, gamma: float = 0.9, **kwargs: Any) -> TabularMDP:
     if name == "garnet":
         return garnet(gamma=gamma, **kwargs)
     return from_gymnasium(ALIASES.get(name.lower(), name), gamma=gamma, **kwargs)
-
-
-def make_env(name: str, gamma: float = 0.9, max_episode_steps: int | None = None,
-             **kwargs: Any) -> TabularEnv:
-    """A ``gymnasium.Env`` sampling from ``make_tabular(name, gamma, **kwargs)``."""
-    return TabularEnv(make_tabular(name, gamma, **kwargs), max_episode_steps=max_episode_steps)
 
 
 @dataclass
@@ -130,6 +123,6 @@ def make(env_cfg: Any, gamma: float, generator: torch.Generator,
                       "classic | gym | npz")
 
 
-__all__ = ["ALIASES", "BatchedEnv", "BatchedSimulator", "Built", "Enumerable", "TabularEnv",
-           "Transition", "TwoPlayerEnv", "from_gymnasium", "garnet", "load_npz", "make",
-           "make_env", "make_tabular", "state_features"]
+__all__ = ["ALIASES", "BatchedEnv", "BatchedSimulator", "Built", "Enumerable", "Transition",
+           "TwoPlayerEnv", "from_gymnasium", "garnet", "load_npz", "make", "make_tabular",
+           "state_features"]
