@@ -13,6 +13,7 @@ import subprocess
 import sys
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
+from typing import Any
 
 import pytest
 import yaml
@@ -248,3 +249,70 @@ def test_cases_are_all_checked() -> None:
                          "plus_algo_key", "plus_top_key", "plus_env_key", "garnet_key_on_taxi",
                          "schema_name"}
     assert checked == set(CASES)
+
+
+# ----------------------------------------------------------------------------------------
+# checked before spending: --cfg job, and every job of a sweep before the first one starts
+# ----------------------------------------------------------------------------------------
+
+CHECKS: dict[str, list[str]] = {
+    "cfg_job_bad": ["algo=rpg", "R=1.5", "--cfg", "job"],
+    "cfg_job_good": ["algo=rpg", "R=0.2", "--cfg", "job"],
+    "cfg_all_bad": ["algo=rpg", "--cfg=all", "--resolve", "R=1.5"],
+    # job 1 of 2 is invalid: the sweep stops before job 0 trains
+    "sweep_bad": ["-m", "algo=rpg", "R=0.1,1.5", "iterations=1", "progress=false"],
+    "sweep_bad_last": ["-m", "algo=rpg", "seed=0,1,2,-1", "iterations=1", "progress=false"],
+}
+
+
+@pytest.fixture(scope="module")
+def checks(tmp_path_factory: pytest.TempPathFactory
+           ) -> dict[str, tuple[Path, subprocess.CompletedProcess[str]]]:
+    base = tmp_path_factory.mktemp("cli_checks")
+    env = {k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"}
+
+    def run(name: str) -> tuple[Path, subprocess.CompletedProcess[str]]:
+        where = base / name
+        extra = [f"hydra.sweep.dir={where}"] if "-m" in CHECKS[name] else []
+        proc = subprocess.run([sys.executable, str(REPO / "train.py"), *CHECKS[name], *extra],
+                              cwd=base, env=env, capture_output=True, text=True, timeout=300,
+                              check=False)
+        return where, proc
+
+    with ThreadPoolExecutor(max_workers=len(CHECKS)) as pool:
+        return dict(zip(CHECKS, pool.map(run, CHECKS), strict=True))
+
+
+RUN_LINE = "error: invalid config: R=1.5; allowed: a number in [0, 1)"
+
+
+@pytest.mark.parametrize("name", ["cfg_job_bad", "cfg_all_bad"])
+def test_cfg_job_validates_as_a_run_does(checks: dict[str, Any], cli: CliRuns,
+                                         name: str) -> None:
+    _, proc = checks[name]
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert proc.stderr.strip() == RUN_LINE == cli["out_of_range"][1].stderr.strip()
+    assert proc.stdout == ""
+
+
+def test_cfg_job_of_a_valid_command_prints_the_config(checks: dict[str, Any]) -> None:
+    _, proc = checks["cfg_job_good"]
+    assert proc.returncode == 0, proc.stderr
+    assert yaml.safe_load(proc.stdout)["R"] == 0.2
+
+
+@pytest.mark.parametrize(("name", "job", "line"), [
+    ("sweep_bad", "in job 1 of the sweep's 0-1, before any job started: algo=rpg R=1.5",
+     RUN_LINE),
+    ("sweep_bad_last", "in job 3 of the sweep's 0-3, before any job started: algo=rpg seed=-1",
+     "error: invalid config: seed=-1; allowed: an integer in [0, 2**32)"),
+])
+def test_a_sweep_checks_every_job_before_the_first_starts(checks: dict[str, Any], name: str,
+                                                          job: str, line: str) -> None:
+    sweep, proc = checks[name]
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(line) and job in lines[0], proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert not sweep.exists() or not list(sweep.rglob("summary.json"))
+    assert not sweep.exists(), list(sweep.rglob("*"))

@@ -230,7 +230,7 @@ def _ray_sweep(base: Path) -> Proc:
             if head.poll() is not None or time.monotonic() > deadline:
                 return Proc(-1, "", log_path.read_text(), {"cluster": False})
             time.sleep(0.1)
-        proc = train("-m", "hydra/launcher=ray_cluster", *TINY, "env.n_states=6,0",
+        proc = train("-m", "hydra/launcher=ray_cluster", *TINY, "env=garnet,cartpole",
                      f"hydra.sweep.dir={base / 'ray_sweep'}", cwd=base,
                      env=child_env(RAY_ADDRESS=f"127.0.0.1:{port}"))
         proc.extra["cluster"] = True
@@ -286,7 +286,7 @@ def _jobs(base: Path) -> dict[str, Callable[[], Any]]:
     jobs["ckpt_truncated"] = lambda: train(f"resume={base / 'ckpt_truncated'}", cwd=base)
     if HAS_SUBMITIT:
         jobs["submitit"] = lambda: train("-m", "hydra/launcher=submitit_local", *TINY,
-                                         "env.n_states=6,0",
+                                         "env=garnet,cartpole",
                                          f"hydra.sweep.dir={base / 'submitit'}", cwd=base)
     if HAS_RAY:
         jobs["ray"] = lambda: _ray_sweep(base)
@@ -551,14 +551,19 @@ def test_the_end_of_run_block_of_a_monte_carlo_run(cli: dict[str, Any]) -> None:
 # ----------------------------------------------------------------------------------------
 
 
+# the failing job: what only building the run shows (every job's config is valid, so the
+# sweep starts; algo=rpg needs a tabular model, which CartPole has not)
+BUILD_FAILURE = "algo=rpg on env=CartPole-v1"
+
+
 def _check_sweep(proc: Proc, sweep: Path) -> None:
     assert proc.rc == 1, proc.err[-3000:]
-    assert "1 job(s) failed" in proc.err and "env.n_states=0" in proc.err, proc.err[-3000:]
+    assert "1 job(s) failed" in proc.err and BUILD_FAILURE in proc.err, proc.err[-3000:]
     good, bad = sorted(p for p in sweep.iterdir() if p.is_dir() and p.name[0].isdigit())
     summary = json.loads((good / "summary.json").read_text())
     assert summary["iterations"] == 3 and not (good / "error.txt").exists()
     assert "run finished" in (good / "train.log").read_text()
-    assert "env.n_states=0" in (bad / "error.txt").read_text()
+    assert BUILD_FAILURE in (bad / "error.txt").read_text()
     assert not (bad / "summary.json").exists() and not (bad / "metrics.csv").exists()
     assert not list(sweep.rglob(LOCK))
 

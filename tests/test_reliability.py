@@ -210,9 +210,10 @@ def cli_runs(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Any
         "reference": lambda: run_cli(train_cmd(*INTERRUPT_RUN,
                                                f"hydra.run.dir={base / 'reference'}"), base),
         "interrupt": lambda: _interrupt_and_resume(base),
-        # job 0 repeats the reference run in another process, job 1 has an invalid value
+        # job 0 repeats the reference run in another process, job 1 fails as it starts
+        # (a run to continue that does not exist: what a sweep checks only per job)
         "multirun": lambda: run_cli(train_cmd(
-            "-m", *[o if o != "env.n_states=6" else "env.n_states=6,0" for o in INTERRUPT_RUN],
+            "-m", *INTERRUPT_RUN, "resume=null,no_such_run",
             f"hydra.sweep.dir={base / 'sweep'}"), base),
         "nan": lambda: run_cli([sys.executable, str(base / "nan_cli.py"), "algo=rpg",
                                 "iterations=10", "checkpoint_every=5", "log_every=1",
@@ -263,8 +264,8 @@ def test_multirun_failure_does_not_stop_the_others(cli_runs: dict[str, Any]) -> 
     assert (good / SUMMARY).exists() and not (good / "error.txt").exists()
     assert (bad / "error.txt").exists() and not (bad / SUMMARY).exists()
     assert not (bad / "metrics.csv").exists()
-    assert "env.n_states=0" in (bad / "error.txt").read_text()
-    assert "1 job(s) failed" in proc.stderr and "env.n_states=0" in proc.stderr
+    assert "no_such_run" in (bad / "error.txt").read_text()
+    assert "1 job(s) failed" in proc.stderr and "no_such_run" in proc.stderr
 
 
 def test_nonfinite_metric_through_the_cli(cli_runs: dict[str, Any]) -> None:

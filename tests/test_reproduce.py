@@ -210,11 +210,12 @@ def test_reproduction_scripts_do_not_touch_sys_path() -> None:
 
 
 def test_a_failing_job_does_not_lose_the_sweep_with_joblib(tmp_path: Path) -> None:
-    """R=1.5 is rejected in its jobs; the R=0.1 jobs of the same joblib sweep finish."""
+    """The CartPole jobs fail as they build (algo=rpg needs a tabular model); the Garnet
+    jobs of the same joblib sweep finish."""
     sweep = tmp_path / "sweep"
     proc = subprocess.run(
-        [sys.executable, str(ROOT / "train.py"), "-m", "algo=rpg", "env.n_states=4",
-         "env.n_actions=2", "iterations=5", "R=0.1,1.5", "seed=0,1", "progress=false",
+        [sys.executable, str(ROOT / "train.py"), "-m", "algo=rpg", "iterations=5", "R=0.1",
+         "env=garnet,cartpole", "seed=0,1", "progress=false",
          "hydra/launcher=joblib", "hydra.launcher.n_jobs=2", f"hydra.sweep.dir={sweep}"],
         cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 1, proc.stderr[-2000:]
@@ -224,7 +225,7 @@ def test_a_failing_job_does_not_lose_the_sweep_with_joblib(tmp_path: Path) -> No
     assert sorted((r.get("R"), r.get("seed")) for r in finished) == [(0.1, 0), (0.1, 1)]
     assert len(failed_dirs(sweep)) == 2
     for path in failed_dirs(sweep):
-        assert "R=1.5" in (path / "error.txt").read_text()
+        assert "algo=rpg on env=CartPole-v1" in (path / "error.txt").read_text()
 
 
 # ---------------------------------------------------------------- the whole quick mode

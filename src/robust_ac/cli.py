@@ -31,7 +31,10 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 import hydra
+from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
+from hydra.core.global_hydra import GlobalHydra
 from hydra.core.hydra_config import HydraConfig
+from hydra.core.override_parser.overrides_parser import OverridesParser
 from hydra.errors import MissingConfigException
 from hydra.experimental.callback import Callback
 from hydra.types import RunMode
@@ -413,9 +416,52 @@ def run(cfg: DictConfig) -> dict[str, Any] | None:  # noqa: C901 (one handler pe
     return summary
 
 
+BASIC_SWEEPER = f"{BasicSweeper.__module__}.{BasicSweeper.__name__}"
+
+
+def sweep_jobs(config: DictConfig) -> list[list[str]] | None:
+    """The overrides of every job of a multirun, as Hydra's basic sweeper expands them from
+    ``hydra.sweeper.params`` and the command line (``None`` under another sweeper, whose
+    jobs are not known before it runs)."""
+    sweeper = config.hydra.get("sweeper")
+    if sweeper is None or sweeper.get("_target_") != BASIC_SWEEPER:
+        return None
+    params = sweeper.get("params") or {}
+    task = OmegaConf.to_container(config.hydra.overrides.task, resolve=False)
+    assert isinstance(task, list)
+    arguments = [f"{k}={v}" for k, v in params.items()] + [str(o) for o in task]
+    parsed = OverridesParser.create().parse_overrides(arguments)
+    return [list(job) for batch in BasicSweeper.split_arguments(parsed, None)
+            for job in batch]
+
+
+def check_sweep(config: DictConfig) -> None:
+    """Validate the config of every job of a multirun before the first one starts: the
+    first invalid one is a one-line error (exit 2) naming the job. Jobs that continue a run
+    (``resume=``) are checked when they start; so are what only building a run shows (a
+    model-based algorithm on an env without a model, a file that cannot be read)."""
+    jobs = sweep_jobs(config)
+    if not jobs:
+        return
+    loader = GlobalHydra.instance().config_loader()
+    for num, overrides in enumerate(jobs):
+        try:
+            task = _task(loader.load_sweep_config(config, overrides))
+            if task.get("resume") is None:
+                validate(task)
+        except ConfigError as err:
+            if _verbose():
+                raise
+            _fail(f"{err} (in job {num} of the sweep's 0-{len(jobs) - 1}, before any job "
+                  f"started: {' '.join(overrides)})")
+        except Exception:  # composition: Hydra reports it as it launches
+            return
+
+
 class FailureReport(Callback):
-    """A sweep refuses a sweep dir that already holds runs; at its end it lists the jobs
-    that wrote ``error.txt`` and exits non-zero."""
+    """A sweep refuses a sweep dir that already holds runs and validates every job's config
+    before the first one starts (``check_sweep``); at its end it lists the jobs that wrote
+    ``error.txt`` and exits non-zero."""
 
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
         sweep = Path(str(config.hydra.sweep.dir))
@@ -424,6 +470,7 @@ class FailureReport(Callback):
             if taken:
                 _fail(f"hydra.sweep.dir={sweep} already holds runs ({taken[0].name}/...); "
                       "use another directory, or leave hydra.sweep.dir unset for a new one")
+        check_sweep(config)
 
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
         sweep = Path(config.hydra.sweep.dir)
@@ -567,12 +614,51 @@ def _plan(args: list[str]) -> tuple[Path, list[str]]:
     return out_dir, [f"hydra.run.dir={_quoted(out_dir)}"]
 
 
+def shown_overrides(args: list[str]) -> list[str] | None:
+    """The overrides of a ``--cfg job`` (or ``--cfg all``) command line, which is validated
+    as the run would be; ``None`` for any other command line."""
+    rest: list[str] = []
+    show = False
+    i = 0
+    while i < len(args):
+        arg = args[i]
+        if arg in ("--cfg", "-c") and i + 1 < len(args):
+            show, i = args[i + 1] in ("job", "all"), i + 2
+        elif arg.startswith("--cfg="):
+            show, i = arg.split("=", 1)[1] in ("job", "all"), i + 1
+        elif arg in ("--package", "-p") and i + 1 < len(args):
+            i += 2
+        elif arg == "--resolve":
+            i += 1
+        else:
+            rest.append(arg)
+            i += 1
+    if not show or any(a.startswith("-") for a in rest):
+        return None
+    return rest
+
+
+def _check_shown(args: list[str]) -> None:
+    """``--cfg job``: the one-line error (exit 2) a run of the same overrides would give."""
+    try:
+        task = _task(compose(args))
+        if task.get("resume") is None:
+            validate(task)
+    except ConfigError as err:
+        if _verbose():
+            raise
+        _fail(str(err))
+
+
 def main() -> None:
     """``python train.py [overrides]``: a failure is one line and exit status 2."""
     args = sys.argv[1:]
     out_dir: Path | None = None
     try:
-        if not _verbose() and not any(a.startswith("-") for a in args):
+        shown = shown_overrides(args)
+        if shown is not None:
+            _check_shown(shown)
+        elif not _verbose() and not any(a.startswith("-") for a in args):
             try:
                 out_dir, extra = _plan(args)
             except ConfigError as err:
