@@ -286,14 +286,15 @@ class _ClassicEnv:
             return finish_step(torch.stack(columns, dim=1), rewards, terminated,
                                self.max_episode_steps, self.reset)
         d = self.STATE_DIM
-        carried = states[:, d:-1]
-        # one contiguous copy of the parameter columns: elementwise ops on strided columns
-        # are slower
-        p = self._derived(dict(zip(self.PARAMS, carried.t().contiguous().unbind(0),
+        # one contiguous copy of the parameter columns (elementwise ops on strided columns
+        # are slower); the successor is a copy of the rows with the physical columns and the
+        # clock replaced (cheaper than concatenating the pieces)
+        p = self._derived(dict(zip(self.PARAMS, states[:, d:-1].t().contiguous().unbind(0),
                                    strict=True)))
         columns, rewards, terminated = self._dynamics(states, actions, p)
-        final = torch.cat([torch.stack(columns, dim=1), carried,
-                           (states[:, -1] + 1.0)[:, None]], dim=1)
+        final = states.clone()
+        final[:, :d] = torch.stack(columns, dim=1)
+        final[:, -1] += 1.0
         return finish_step(final, rewards, terminated, self.max_episode_steps, self.reset,
                            restart=self._restart)
 
