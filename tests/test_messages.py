@@ -3,13 +3,32 @@ messages that say what to do."""
 
 from __future__ import annotations
 
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
+from typing import Any
 
+import numpy as np
 import pytest
 from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
 
-from robust_ac.cli import CONFIG_DIR, duration, summary_block
+from robust_ac.build import validate
+from robust_ac.cli import CONFIG_DIR, LOCK, duration, family_warning, summary_block
+from robust_ac.config import ConfigError
+from robust_ac.envs.npz import load_npz
 from robust_ac.trainer import train
+
+REPO = Path(__file__).resolve().parents[1]
+TRAIN = str(REPO / "train.py")
+# a run whose loop goes on until it is stopped (rpg on G(100, 6): about 5 ms an iteration)
+ENDLESS = ["algo=rpg", "env.n_states=100", "iterations=1000000", "progress=false"]
 
 
 def compose_cfg(*overrides: str):
@@ -37,3 +56,215 @@ def test_the_end_block_gives_both_times(tmp_path: Path) -> None:
 def test_a_run_reports_the_loop_and_the_whole_run(tmp_path: Path) -> None:
     summary = train(compose_cfg("algo=rpg", "progress=false", "iterations=5"), tmp_path)
     assert 0 < summary["wall_s"] < summary["elapsed_s"]
+
+
+# ----------------------------------------------------------------------------------------
+# messages that say what to do (in-process)
+# ----------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(("content", "why"), [
+    (b"P = [[1.0]]\n", "not an .npz archive: not a zip archive of arrays"),
+    (b"", "not an .npz archive: an empty file"),
+    (b"PK\x03\x04 cut short", "not an .npz archive: a truncated or damaged zip archive"),
+])
+def test_a_file_that_is_no_npz_archive_says_so(tmp_path: Path, content: bytes,
+                                                why: str) -> None:
+    path = tmp_path / "model.npz"
+    path.write_bytes(content)
+    with pytest.raises(ConfigError) as info:
+        load_npz(path)
+    assert str(info.value).startswith(f"invalid config: env.path='{path}' ({why}); allowed: ")
+    assert "pickle" not in str(info.value)
+
+
+def test_a_single_array_says_it_is_no_archive(tmp_path: Path) -> None:
+    path = tmp_path / "model.npz"
+    with path.open("wb") as f:
+        np.save(f, np.ones(3))
+    with pytest.raises(ConfigError, match=r"\(a single array \(\.npy\), not an \.npz archive\)"):
+        load_npz(path)
+
+
+@pytest.mark.parametrize(("override", "line"), [
+    ("env.policy_hidden=abc",
+     "invalid config: env.policy_hidden='abc'; allowed: a list of ints, e.g. [64, 64]"),
+    ("model.critic_hidden=5",
+     "invalid config: model.critic_hidden=5; allowed: a list of ints, e.g. [64, 64]"),
+])
+def test_a_layer_list_that_is_no_list_says_a_list_of_ints(override: str, line: str) -> None:
+    with pytest.raises(ConfigError) as info:
+        validate(compose_cfg("algo=rpg", override))
+    assert str(info.value) == line
+
+
+def test_env_params_that_is_no_mapping_says_so() -> None:
+    with pytest.raises(ConfigError) as info:
+        validate(compose_cfg("env=cartpole", "env.params=abc"))
+    assert str(info.value) == ("invalid config: env.params='abc'; allowed: a mapping, e.g. "
+                               "{key: value}")
+
+
+@pytest.mark.parametrize(("group", "name", "expected"), [
+    ("gym", "Pendulum-v1", "warning: Pendulum-v1 has a Box action space, but env.family="
+     "discrete holds the discrete-action family's values; use env=gym_box "
+     "env.name=Pendulum-v1 (or env=pendulum, its own config)"),
+    ("gym_box", "CartPole-v1", "warning: CartPole-v1 has a Discrete action space, but "
+     "env.family=box holds the continuous-action family's values; use env=gym "
+     "env.name=CartPole-v1 (or env=cartpole, its own config)"),
+    ("gym_box", "MountainCarContinuous-v0", None),
+    ("gym", "Acrobot-v1", None),
+    ("gym", "Taxi-v4", None),
+])
+def test_an_action_space_the_family_does_not_fit_is_a_warning(group: str, name: str,
+                                                             expected: str | None) -> None:
+    env = compose_cfg(f"env={group}", f"env.name={name}").env
+    assert family_warning(env) == expected
+    assert family_warning(OmegaConf.create({"kind": "garnet", "name": "garnet"})) is None
+
+
+# ----------------------------------------------------------------------------------------
+# the same through python train.py (started together)
+# ----------------------------------------------------------------------------------------
+
+
+def _child_env() -> dict[str, str]:
+    env = {k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"}
+    return {**env, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
+
+def _train(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, TRAIN, *args], cwd=cwd, env=_child_env(),
+                          capture_output=True, text=True, timeout=300, check=False)
+
+
+def _signalled(run_dir: Path, signals: list[int], *extra: str) -> dict[str, Any]:
+    """Start an ENDLESS run, send ``signals`` once its loop runs; what it left."""
+    proc = subprocess.Popen([sys.executable, TRAIN, *ENDLESS, *extra,
+                             f"hydra.run.dir={run_dir}"],
+                            cwd=run_dir.parent, env=_child_env(), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 300
+    while not (run_dir / "metrics.csv").exists() and proc.poll() is None \
+            and time.monotonic() < deadline:
+        time.sleep(0.05)
+    time.sleep(1.0)  # iteration 0's evaluation is logged just before the loop starts
+    for signum in signals:
+        proc.send_signal(signum)
+        time.sleep(0.02)
+    out, err = proc.communicate(timeout=300)
+    log = run_dir / "train.log"
+    return {"rc": proc.returncode, "out": out, "err": err,
+            "log": log.read_text() if log.exists() else ""}
+
+
+def _in_progress(base: Path) -> Path:
+    """A run dir as a run in progress leaves it before its first checkpoint: config.yaml
+    and a lock held by a live process (this one)."""
+    run_dir = base / "in_progress"
+    run_dir.mkdir()
+    cfg = validate(compose_cfg("algo=rpg", "iterations=3", "progress=false"))
+    (run_dir / "config.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))
+    (run_dir / LOCK).write_text(f"{socket.gethostname()} {os.getpid()}\n")
+    return run_dir
+
+
+@pytest.fixture(scope="module")
+def cli(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+    base = tmp_path_factory.mktemp("messages")
+    text = base / "model.npz"
+    text.write_text("P = [[1.0]]\n")
+    busy = _in_progress(base)
+    jobs: dict[str, Callable[[], Any]] = {
+        "sigterm": lambda: _signalled(base / "sigterm", [signal.SIGTERM]),
+        # G(800, 6): about 100 ms an iteration, so that the second signal lands in the first
+        # one's iteration
+        "sigterm_twice": lambda: _signalled(base / "sigterm_twice",
+                                            [signal.SIGTERM, signal.SIGTERM],
+                                            "env.n_states=800"),
+        "sigint": lambda: _signalled(base / "sigint", [signal.SIGINT]),
+        "npz_text": lambda: _train("algo=rpg", "env=npz", f"env.path={text}",
+                                   f"hydra.run.dir={base / 'npz'}", cwd=base),
+        "hidden": lambda: _train("algo=rpg", "env.policy_hidden=abc",
+                                 f"hydra.run.dir={base / 'hidden'}", cwd=base),
+        # the warning comes before the run is built (rpg then refuses Pendulum: no model)
+        "gym_box_id": lambda: _train("algo=rpg", "env=gym", "env.name=Pendulum-v1",
+                                     f"hydra.run.dir={base / 'gym'}", cwd=base),
+        "busy": lambda: _train(f"resume={busy}", cwd=base),
+    }
+    with ThreadPoolExecutor(max_workers=len(jobs)) as pool:
+        futures = {k: pool.submit(f) for k, f in jobs.items()}
+        results: dict[str, Any] = {k: f.result() for k, f in futures.items()}
+    results["base"] = base
+    return results
+
+
+def _one_line(proc: subprocess.CompletedProcess[str]) -> str:
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: "), proc.stderr
+    return lines[0]
+
+
+def test_the_cli_says_a_text_file_is_no_npz_archive(cli: dict[str, Any]) -> None:
+    line = _one_line(cli["npz_text"])
+    assert "(not an .npz archive: not a zip archive of arrays)" in line
+    assert "pickle" not in line
+
+
+def test_the_cli_says_a_list_of_ints(cli: dict[str, Any]) -> None:
+    assert _one_line(cli["hidden"]) == ("error: invalid config: env.policy_hidden='abc'; "
+                                       "allowed: a list of ints, e.g. [64, 64]")
+
+
+def test_the_cli_warns_when_the_family_does_not_fit(cli: dict[str, Any]) -> None:
+    lines = cli["gym_box_id"].stderr.strip().splitlines()
+    assert lines[0] == ("warning: Pendulum-v1 has a Box action space, but env.family=discrete "
+                        "holds the discrete-action family's values; use env=gym_box "
+                        "env.name=Pendulum-v1 (or env=pendulum, its own config)"), lines
+    assert len([ln for ln in lines if ln.startswith("warning: ")]) == 1
+
+
+def test_resuming_a_run_in_progress_without_a_checkpoint_says_so(cli: dict[str, Any]) -> None:
+    line = _one_line(cli["busy"])
+    busy = cli["base"] / "in_progress"
+    assert line.startswith(f"error: resume='{busy}': {busy} is in use by a run in progress "
+                           f"(pid {os.getpid()} on {socket.gethostname()}) that has written "
+                           "no checkpoint yet; wait for it to finish"), line
+    assert (busy / LOCK).exists()  # still the other run's
+
+
+def test_sigterm_exits_143_and_does_not_say_ctrl_c(cli: dict[str, Any]) -> None:
+    res = cli["sigterm"]
+    assert res["rc"] == 143, res["err"]
+    lines = res["err"].strip().splitlines()
+    assert lines[0] == ("stopping after this iteration, writing a checkpoint (SIGTERM; a "
+                        "second one stops at once)"), lines
+    assert lines[1].startswith("interrupted: stopped by signal 15 after iteration ")
+    assert len(lines) == 2 and "Ctrl-C" not in res["err"]
+    assert (cli["base"] / "sigterm" / "checkpoint.pt").exists()
+
+
+def test_a_second_sigterm_stops_at_once_with_143(cli: dict[str, Any]) -> None:
+    res = cli["sigterm_twice"]
+    assert res["rc"] == 143, res["err"]
+    assert res["err"].strip().splitlines()[-1] == "stopped at once, no checkpoint written"
+    assert "stopped at once, no checkpoint written" in res["log"]
+
+
+def test_sigint_keeps_its_message_and_130(cli: dict[str, Any]) -> None:
+    res = cli["sigint"]
+    assert res["rc"] == 130, res["err"]
+    assert res["err"].strip().splitlines()[0] == (
+        "stopping after this iteration, writing a checkpoint (press Ctrl-C again to stop at "
+        "once)")
+
+
+@pytest.mark.parametrize("name", ["sigterm", "sigint"])
+def test_an_interruption_is_written_to_train_log(cli: dict[str, Any], name: str) -> None:
+    res = cli[name]
+    number = 15 if name == "sigterm" else 2
+    interrupted = [ln for ln in res["log"].splitlines() if "interrupted: " in ln]
+    assert len(interrupted) == 1 and "[WARNING]" in interrupted[0], res["log"]
+    assert f"interrupted: stopped by signal {number} after iteration " in interrupted[0]
+    assert "resume with: python train.py resume=" in interrupted[0]

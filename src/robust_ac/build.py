@@ -111,6 +111,10 @@ def validate(cfg: Any) -> DictConfig:
         message = str(err).splitlines()[0]
         kinds = {"Float": "a number", "Integer": "an integer", "Boolean": "true or false"}
         allowed = next((v for k, v in kinds.items() if f"to {k}" in message), message)
+        if "is not a ListConfig" in message:
+            allowed = "a list of ints, e.g. [64, 64]"
+        elif "to Dict[" in message or "is not a DictConfig" in message:
+            allowed = "a mapping, e.g. {key: value}"
         value = getattr(err, "value", None)
         raise ConfigError(f"invalid config: {err.full_key}={value!r}; allowed: {allowed}") \
             from err

@@ -23,6 +23,7 @@ import logging
 import os
 import secrets
 import shutil
+import signal
 import socket
 import sys
 import traceback
@@ -43,7 +44,13 @@ from omegaconf import DictConfig, OmegaConf, open_dict
 from robust_ac.build import validate
 from robust_ac.checkpoint import CHECKPOINT, RUN_KEYS, load_checkpoint
 from robust_ac.config import ConfigError
-from robust_ac.trainer import SUMMARY, NonFiniteError, TrainingInterrupted, load_run_config
+from robust_ac.trainer import (
+    SUMMARY,
+    NonFiniteError,
+    StoppedAtOnce,
+    TrainingInterrupted,
+    load_run_config,
+)
 from robust_ac.trainer import train as run_training
 
 log = logging.getLogger("robust_ac")
@@ -84,6 +91,20 @@ class RunDirError(ConfigError):
 
 def _verbose() -> bool:
     return os.environ.get("HYDRA_FULL_ERROR") == "1"
+
+
+def _to_log_file(message: str) -> None:
+    """``message`` into the run's log file (Hydra's ``train.log``) alone: it went to stderr."""
+    record = log.makeRecord(log.name, logging.WARNING, __file__, 0, message, (), None)
+    for logger in (log, logging.getLogger()):
+        for handler in logger.handlers:
+            if isinstance(handler, logging.FileHandler):
+                handler.handle(record)
+
+
+def _signal_code(err: BaseException) -> int:
+    """The exit status of a run a signal stopped: 128 + the signal (SIGINT 130, SIGTERM 143)."""
+    return 128 + int(getattr(err, "signum", signal.SIGINT))
 
 
 def _fail(message: str, code: int = 2) -> NoReturn:
@@ -332,6 +353,51 @@ def _resumed(cfg: DictConfig, hc: Any, out_dir: Path) -> tuple[DictConfig, Path]
     return saved, resume_dir
 
 
+def _env_files() -> dict[str, str]:
+    """The gymnasium id of each env config file that names one (``CartPole-v1``: cartpole)."""
+    files: dict[str, str] = {}
+    for path in sorted(Path(CONFIG_DIR, "env").glob("*.yaml")):
+        try:
+            node = OmegaConf.load(path)
+        except Exception:  # a file that does not load is composition's business
+            continue
+        name = node.get("name") if isinstance(node, DictConfig) else None
+        if isinstance(name, str) and name not in ("???", "garnet", "npz"):
+            files.setdefault(name, path.stem)
+    return files
+
+
+def family_warning(env: Any) -> str | None:
+    """One line when an ``env=gym`` (discrete family) id has a Box action space, or an
+    ``env=gym_box`` (box family) id a Discrete one: which env config to use instead."""
+    family = env.get("family")
+    if env.get("kind") != "gym" or family not in ("discrete", "box"):
+        return None
+    import gymnasium as gym
+
+    from robust_ac.envs import ALIASES
+
+    env_id = ALIASES.get(str(env.name).lower(), str(env.name))
+    try:
+        made = gym.make(env_id, **dict(env.get("kwargs") or {}))
+        try:
+            space = made.action_space
+        finally:
+            made.close()
+    except Exception:  # building the run reports what is wrong with the id
+        return None
+    if family == "discrete" and isinstance(space, gym.spaces.Box):
+        have, want, values = "a Box", "gym_box", "discrete-action"
+    elif family == "box" and isinstance(space, gym.spaces.Discrete):
+        have, want, values = "a Discrete", "gym", "continuous-action"
+    else:
+        return None
+    port = _env_files().get(env_id)
+    also = f" (or env={port}, its own config)" if port else ""
+    return (f"warning: {env.name} has {have} action space, but env.family={family} holds "
+            f"the {values} family's values; use env={want} env.name={env.name}{also}")
+
+
 def _write_error(err: BaseException, out_dir: Path, text: str) -> None:
     """A failed job of a sweep: ``error.txt`` in its dir (the sweep goes on)."""
     try:
@@ -376,6 +442,10 @@ def run(cfg: DictConfig) -> dict[str, Any] | None:  # noqa: C901 (one handler pe
             summary = json.loads((out_dir / SUMMARY).read_text())
             print(summary_block("run already finished: nothing to resume", out_dir, summary))
             return summary
+        if cfg.resume is None:
+            warning = family_warning(cfg.env)
+            if warning:
+                print(warning, file=sys.stderr, flush=True)
         summary = run_training(cfg, out_dir)
     except ConfigError as err:
         if cfg.resume is None:
@@ -387,15 +457,17 @@ def run(cfg: DictConfig) -> dict[str, Any] | None:  # noqa: C901 (one handler pe
             raise
         _fail(str(err))
     except TrainingInterrupted as err:
-        print(f"interrupted: {err}", file=sys.stderr)
-        sys.exit(130)
-    except KeyboardInterrupt:  # a second Ctrl-C, or one before the training loop
+        print(f"interrupted: {err}", file=sys.stderr, flush=True)
+        _to_log_file(f"interrupted: {err}")
+        sys.exit(_signal_code(err))
+    except KeyboardInterrupt as err:  # a second signal, or one before the training loop
         if cfg.resume is None:
             _remove_if_not_a_result(out_dir)
         kept = out_dir / CHECKPOINT
-        print(STOPPED + (f"; the previous one is kept in {kept}" if kept.exists() else ""),
-              file=sys.stderr, flush=True)
-        sys.exit(130)
+        message = STOPPED + (f"; the previous one is kept in {kept}" if kept.exists() else "")
+        print(message, file=sys.stderr, flush=True)
+        _to_log_file(message)
+        sys.exit(_signal_code(err))
     except Exception as err:  # a failed job must not take the sweep down
         if multirun:
             _write_error(err, out_dir, traceback.format_exc())
@@ -575,6 +647,13 @@ def _plan_resume(task: DictConfig) -> Path:
     """Checks before resuming: the run exists, is not finished (then it says so and exits
     0), its checkpoint is readable; returns its directory (claimed)."""
     resume_dir = Path(str(task.resume)).expanduser().absolute()
+    owner = _lock_owner(resume_dir)
+    if owner is not None and not (resume_dir / CHECKPOINT).exists():
+        host, _, pid = owner.partition(" ")
+        raise RunDirError(f"resume={str(task.resume)!r}: {resume_dir} is in use by a run in "
+                          f"progress (pid {pid} on {host}) that has written no checkpoint "
+                          "yet; wait for it to finish, or stop it (Ctrl-C writes a "
+                          "checkpoint) and resume it then")
     saved = load_run_config(resume_dir)
     if (resume_dir / SUMMARY).exists():
         summary = json.loads((resume_dir / SUMMARY).read_text())
@@ -654,6 +733,14 @@ def main() -> None:
     """``python train.py [overrides]``: a failure is one line and exit status 2."""
     args = sys.argv[1:]
     out_dir: Path | None = None
+
+    def terminated(signum: int, _frame: object) -> None:  # the training loop has its own
+        raise StoppedAtOnce(signum)
+
+    try:
+        signal.signal(signal.SIGTERM, terminated)
+    except ValueError:  # not the main thread
+        pass
     try:
         shown = shown_overrides(args)
         if shown is not None:
@@ -666,9 +753,9 @@ def main() -> None:
             keep = [a for a in args if _key(a) not in ("hydra.run.dir", "hydra.output_subdir")]
             sys.argv = [sys.argv[0], *keep, *extra]
         _hydra_main()
-    except KeyboardInterrupt:  # Ctrl-C before the run started
+    except KeyboardInterrupt as err:  # Ctrl-C (or SIGTERM) before the run started
         print(STOPPED, file=sys.stderr, flush=True)
-        sys.exit(130)
+        sys.exit(_signal_code(err))
     finally:
         if out_dir is not None:
             release(out_dir)

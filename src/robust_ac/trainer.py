@@ -52,7 +52,20 @@ SUMMARY = "summary.json"
 
 
 class TrainingInterrupted(RuntimeError):
-    """SIGINT/SIGTERM arrived; a checkpoint was written and the run can be resumed."""
+    """SIGINT/SIGTERM arrived; a checkpoint was written and the run can be resumed
+    (``signum``: the signal; a command line exits with 128 + it: 130, 143)."""
+
+    def __init__(self, message: str, signum: int = signal.SIGINT) -> None:
+        super().__init__(message)
+        self.signum = int(signum)
+
+
+class StoppedAtOnce(KeyboardInterrupt):
+    """A second SIGINT/SIGTERM (or SIGTERM before the loop): stop now, no checkpoint."""
+
+    def __init__(self, signum: int = signal.SIGINT) -> None:
+        super().__init__()
+        self.signum = int(signum)
 
 
 class NonFiniteError(RuntimeError):
@@ -68,19 +81,21 @@ def seed_everything(seed: int) -> None:
 @contextmanager
 def _stop_on_signals() -> Iterator[dict[str, int]]:
     """Turn SIGINT/SIGTERM into a flag the loop checks after each iteration, saying so at
-    once on stderr (a second signal raises ``KeyboardInterrupt`` at once; ``robust_ac.cli``
-    turns it into "stopped at once, no checkpoint written")."""
+    once on stderr (a second signal raises ``StoppedAtOnce``, a ``KeyboardInterrupt``, at
+    once; ``robust_ac.cli`` turns it into "stopped at once, no checkpoint written")."""
     flag: dict[str, int] = {}
     handled = (signal.SIGINT, signal.SIGTERM)
 
     def handler(signum: int, _frame: object) -> None:
         if "signal" in flag:  # a second signal: stop at once, without a checkpoint
-            raise KeyboardInterrupt
+            raise StoppedAtOnce(signum)
         flag["signal"] = signum
         # os.write, not print: a handler may run inside another write to stderr (tqdm)
         lead = "\n" if sys.stderr.isatty() else ""
-        os.write(2, f"{lead}stopping after this iteration, writing a checkpoint (press Ctrl-C "
-                    "again to stop at once)\n".encode())
+        again = ("press Ctrl-C again to stop at once" if signum == signal.SIGINT else
+                 f"{signal.Signals(signum).name}; a second one stops at once")
+        os.write(2, f"{lead}stopping after this iteration, writing a checkpoint "
+                    f"({again})\n".encode())
 
     try:
         previous = {s: signal.signal(s, handler) for s in handled}
@@ -289,7 +304,8 @@ class _Run:
                     if stop and done < iterations:
                         raise TrainingInterrupted(
                             f"stopped by signal {stop['signal']} after iteration {done}; "
-                            f"resume with: python train.py resume={self.out_dir}")
+                            f"resume with: python train.py resume={self.out_dir}",
+                            stop["signal"])
         finally:
             bar.close()
             self.logger.close()

@@ -39,6 +39,17 @@ def _read(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
     if not file.is_file():
         raise _fail(path, "no such file")
     try:
+        with file.open("rb") as f:
+            magic = f.read(6)
+    except OSError as err:
+        raise _fail(path, f"unreadable: {err.strerror or err}") from err
+    if magic == b"\x93NUMPY":
+        raise _fail(path, "a single array (.npy), not an .npz archive")
+    if not zipfile.is_zipfile(file):  # np.load would try to unpickle it
+        why = ("a truncated or damaged zip archive" if magic.startswith(b"PK") else
+               "an empty file" if not magic else "not a zip archive of arrays")
+        raise _fail(path, f"not an .npz archive: {why}")
+    try:
         data = np.load(file, allow_pickle=False)
     except (OSError, ValueError, EOFError, zipfile.BadZipFile) as err:
         reason = " ".join(str(err).split()) or type(err).__name__
