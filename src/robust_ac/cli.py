@@ -513,7 +513,7 @@ def check_sweep(config: DictConfig) -> None:
     (``resume=``) are checked when they start; so are what only building a run shows (a
     model-based algorithm on an env without a model, a file that cannot be read)."""
     jobs = sweep_jobs(config)
-    if not jobs:
+    if not jobs or not GlobalHydra.instance().is_initialized():  # not inside Hydra's run
         return
     loader = GlobalHydra.instance().config_loader()
     for num, overrides in enumerate(jobs):
