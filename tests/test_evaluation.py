@@ -70,8 +70,8 @@ def test_every_summary_key_against_numpy(tmp_path: Path, algo: str, one_thread: 
     assert (summary["algo"], summary["env"], summary["R"], summary["seed"]) == (
         algo, "garnet", R, 4)
     assert summary["train_R"] == R
-    assert set(summary) == {*expected, "iterations", "wall_s", "algo", "env", "R", "train_R",
-                            "seed"}
+    assert set(summary) == {*expected, "iterations", "wall_s", "elapsed_s", "algo", "env", "R",
+                            "train_R", "seed"}
 
 
 def test_critic_error_and_adversary_on_worst_against_numpy(make_mdp, make_policy) -> None:

@@ -44,7 +44,7 @@ from robust_ac.trainer import SUMMARY, NonFiniteError, TrainingInterrupted, trai
 
 REPO = Path(__file__).resolve().parents[1]
 TRAIN_PY = REPO / "train.py"
-TIMING = ("per_s", "SPS", "wall", "time")  # columns/keys that measure time, not results
+TIMING = ("per_s", "SPS", "wall", "time", "elapsed")  # columns/keys that measure time, not results
 # a small, stochastic robust actor-critic run: ~10 ms per iteration on one core
 TINY_AC = ["algo=robust_ac", "env.n_states=6", "env.n_actions=3", "algo.critic_steps=3",
            "algo.pairs=8", "algo.td_batch=16", "progress=false"]

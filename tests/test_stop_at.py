@@ -19,7 +19,7 @@ from hydra import compose, initialize_config_dir
 from robust_ac.build import validate
 from robust_ac.checkpoint import CHECKPOINT
 from robust_ac.cli import CONFIG_DIR
-from robust_ac.config import ConfigError, parse_stop_at
+from robust_ac.config import STOP_METRICS, ConfigError, parse_stop_at
 from robust_ac.trainer import train
 
 REPO = Path(__file__).resolve().parents[1]
@@ -98,7 +98,10 @@ def test_a_run_stops_at_its_target_and_finishes(tmp_path: Path, evaluation: str)
     state = torch.load(tmp_path / CHECKPOINT, weights_only=False)
     assert state["iteration"] == 5
     assert (tmp_path / "policy.pt").exists() and (tmp_path / "policy.npy").exists()
-    assert [int(r["iteration"]) for r in _rows(tmp_path)] == [0, 5]
+    rows = _rows(tmp_path)
+    assert [int(r["iteration"]) for r in rows] == [0, 5]
+    # every metric stop_at accepts for this evaluator is one it logs
+    assert set(STOP_METRICS[evaluation == "exact"]) <= set(rows[0])
 
 
 def test_a_target_not_reached_runs_the_whole_budget(tmp_path: Path) -> None:

@@ -261,7 +261,10 @@ class _Run:
         if self.target is None:
             return False
         metric, target = self.target
-        value = self.last_eval[metric]
+        value = self.last_eval.get(metric)
+        if value is None:  # the evaluator's metrics and STOP_METRICS disagree
+            raise ConfigError(f"invalid config: stop_at={self.cfg.stop_at!r}; allowed: a "
+                              f"metric this run logs ({', '.join(sorted(self.last_eval))})")
         if not value >= target:
             return False
         self.stopped = {"metric": metric, "target": target, "value": value,
