@@ -78,10 +78,11 @@ class TabularMDP:
         object.__setattr__(self, "gamma", gamma)
         object.__setattr__(self, "_can_terminate", bool((row_sums < 1.0 - 1e-12).any()))
         object.__setattr__(self, "_blocks", _independent_blocks(P))
-        nz = P.reshape(n * A, n).nonzero()
-        sparse = len(nz) <= 0.1 * n * A * n  # the kernel's non-zeros, where that is cheaper
-        object.__setattr__(self, "_sparse", (nz[:, 0], nz[:, 1], P.reshape(n * A, n)[
-            nz[:, 0], nz[:, 1]]) if sparse else None)
+        flat = P.reshape(n * A, n)
+        sparse = int(torch.count_nonzero(flat)) <= 0.1 * n * A * n
+        nz = flat.nonzero() if sparse else None  # the kernel's non-zeros, where that is cheaper
+        object.__setattr__(self, "_sparse", None if nz is None else (
+            nz[:, 0], nz[:, 1], flat[nz[:, 0], nz[:, 1]]))
 
     @property
     def n_states(self) -> int:
@@ -118,7 +119,10 @@ def _independent_blocks(P: Tensor, max_fraction: float = 0.75) -> Tensor | None:
     """
     n = P.shape[0]
     support = (P > 0).any(1).numpy()
-    src, dst = np.nonzero(support | support.T)
+    linked = support | support.T
+    if _connected(linked):  # one component (every dense kernel): nothing to split
+        return None
+    src, dst = np.nonzero(linked)
     labels = np.arange(n)
     while True:  # label propagation: every state takes the smallest label of its component
         new = labels.copy()
@@ -135,6 +139,18 @@ def _independent_blocks(P: Tensor, max_fraction: float = 0.75) -> Tensor | None:
     for i, c in enumerate(comps):
         table[i, : len(c)] = c
     return torch.as_tensor(table, dtype=torch.long)
+
+
+def _connected(linked: np.ndarray) -> bool:
+    """Whether the undirected graph with the (n, n) adjacency ``linked`` is connected: a
+    breadth-first search from state 0, one boolean frontier at a time (``n²`` work in all)."""
+    seen = np.zeros(linked.shape[0], dtype=bool)
+    seen[0] = True
+    frontier = seen.copy()
+    while frontier.any():
+        frontier = linked[frontier].any(0) & ~seen
+        seen |= frontier
+    return bool(seen.all())
 
 
 def check_policy(mdp: TabularMDP, policy: Tensor) -> Tensor:

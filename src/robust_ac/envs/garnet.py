@@ -9,6 +9,7 @@ import torch
 from robust_ac.mdp import TabularMDP
 
 REWARDS = ("paper", "random")
+BLOCK_DRAWS = 1 << 18  # the kernel is finished by blocks of about this many draws (2 MB)
 
 
 def garnet(n_states: int = 12, n_actions: int = 6, branching: int | None = None,
@@ -40,12 +41,7 @@ def garnet(n_states: int = 12, n_actions: int = 6, branching: int | None = None,
     if not 1 <= k <= n_states:
         raise ValueError(f"branching must lie in [1, n_states={n_states}], got {branching}")
     rng = np.random.default_rng(seed)
-    P = np.zeros((n_states, n_actions, n_states))
-    for s in range(n_states):
-        for a in range(n_actions):
-            cuts = np.sort(rng.uniform(size=k - 1))
-            probs = np.diff(np.concatenate([[0.0], cuts, [1.0]]))
-            P[s, a, rng.choice(n_states, size=k, replace=False)] = probs
+    P = _kernel(rng, n_states * n_actions, n_states, k).reshape(n_states, n_actions, n_states)
     if reward == "paper":
         r = np.zeros((n_states, n_actions))
         r[0, 0] = 1.0
@@ -56,3 +52,38 @@ def garnet(n_states: int = 12, n_actions: int = 6, branching: int | None = None,
         P[rng.uniform(size=(n_states, n_actions)) < terminal_prob] = 0.0
     rho = np.full(n_states, 1.0 / n_states)
     return TabularMDP(torch.as_tensor(P), torch.as_tensor(r), gamma, torch.as_tensor(rho))
+
+
+def _kernel(rng: np.random.Generator, rows: int, n: int, k: int) -> np.ndarray:
+    """The (rows, n) kernel, row ``s * n_actions + a`` for ``(s, a)``: ``k`` distinct
+    successors with the gaps of ``k - 1`` sorted uniform cuts of [0, 1] as probabilities.
+
+    The draws are the generator's calls of the per-row definition, in its order (for each
+    row ``k - 1`` uniforms, then ``rng.choice(n, size=k, replace=False)``; ``choice`` takes
+    a varying number of raw draws, so these calls stay a loop; ``rng.random(out=...)`` is
+    ``rng.uniform(size=...)`` without the copy: both are the generator's doubles, times 1,
+    plus 0); the sorting, the gaps and the scatter into ``P`` run on blocks of rows at once.
+    Same seed, same kernel bit for bit (``tests/test_garnet_build.py`` compares it with the
+    per-row loop).
+    """
+    P = np.zeros(rows * n)
+    block = max(1, BLOCK_DRAWS // k)  # rows per block
+    random, choice = rng.random, rng.choice
+    for start in range(0, rows, block):
+        m = min(block, rows - start)
+        cuts = np.empty((m, k - 1))
+        successors = np.empty((m, k), dtype=np.int64)
+        for i in range(m):
+            random(out=cuts[i])
+            successors[i] = choice(n, size=k, replace=False)
+        cuts.sort(axis=1)
+        gaps = np.empty((m, k))  # np.diff of [0, cuts, 1], written out
+        if k == 1:
+            gaps[:, 0] = 1.0
+        else:
+            gaps[:, 0] = cuts[:, 0]
+            np.subtract(cuts[:, 1:], cuts[:, :-1], out=gaps[:, 1:-1])
+            np.subtract(1.0, cuts[:, -1], out=gaps[:, -1])
+        successors += (start + np.arange(m))[:, None] * n  # flat indices into P
+        np.put(P, successors, gaps)
+    return P.reshape(rows, n)
