@@ -16,12 +16,10 @@ from typing import Any
 
 from omegaconf import MISSING, OmegaConf
 
+from robust_ac.errors import ConfigError
+
 NET_DTYPES = ("float32", "float64")
 ENV_FAMILIES = ("tabular", "discrete", "box")  # env.family: the algorithms' defaults per family  # model.dtype / env.net_dtype: torch dtypes by name
-
-
-class ConfigError(ValueError):
-    """An invalid configuration value; the message names the key and the allowed range."""
 
 
 def fail(key: str, value: object, allowed: str) -> None:

@@ -144,7 +144,7 @@ def verdict(d: Diagnosis) -> str:
 
 def compose(overrides: list[str]) -> DictConfig:
     """The project's config with ``overrides``; the ``algo`` group is dropped unless named."""
-    from robust_ac.cli import CONFIG_DIR
+    from robust_ac.paths import CONFIG_DIR
 
     names_algo = any(o.lstrip("+~").split("=")[0].split(".")[0] == "algo" for o in overrides)
     extra = [] if names_algo else ["~algo"]

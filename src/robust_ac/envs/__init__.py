@@ -14,12 +14,12 @@ from typing import Any
 import gymnasium as gym
 import torch
 
-from robust_ac.config import ConfigError
 from robust_ac.envs.garnet import garnet
 from robust_ac.envs.npz import load_npz
 from robust_ac.envs.protocol import BatchedEnv, Enumerable, Transition, TwoPlayerEnv
 from robust_ac.envs.simulator import BatchedSimulator
 from robust_ac.envs.toy_text import from_gymnasium, state_features
+from robust_ac.errors import ConfigError
 from robust_ac.mdp import TabularMDP
 
 ALIASES = {"taxi": "Taxi-v4", "frozenlake": "FrozenLake-v1", "cliffwalking": "CliffWalking-v1",
@@ -112,7 +112,8 @@ def make(env_cfg: Any, gamma: float, generator: torch.Generator,
         kwargs = dict(env_cfg.kwargs)
         if _has_model(env_id, kwargs):
             return _tabular(env_cfg, gamma, generator, device)
-        from robust_ac.envs.gym_adapter import GymBatchedEnv, RestoreError
+        from robust_ac.envs.gym_adapter import GymBatchedEnv
+        from robust_ac.envs.restore import RestoreError
 
         try:
             return Built(GymBatchedEnv(env_id, gamma=gamma, generator=generator,

@@ -22,14 +22,11 @@ from torch import Tensor
 
 from robust_ac.envs.classic import finish_step
 from robust_ac.envs.protocol import Transition
+from robust_ac.envs.restore import RestoreError
 
 # Envs whose episodes never end in a terminal state (can_terminate=False is then exact);
 # any other env is assumed terminable, the safe choice (it only adds ⊥ to nature's choices).
 KNOWN_NON_TERMINATING = frozenset({"Pendulum-v1"})
-
-
-class RestoreError(ValueError):
-    """The env cannot be put in a given state (no settable ``unwrapped.state``)."""
 
 
 def _flatten(state: Any) -> np.ndarray:

@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from robust_ac.envs.gym_adapter import RestoreError
+from robust_ac.envs.restore import RestoreError
 
 
 class MujocoState:

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from robust_ac.config import ConfigError
+from robust_ac.errors import ConfigError
 from robust_ac.mdp import TabularMDP
 
 REQUIRED = ("P", "r", "rho")
