@@ -4,7 +4,7 @@
 # the discount and the network sizes; override any of them on the command line.
 defaults:
   - env: garnet
-  - algo: robust_ac
+  - algo: default/${env}   # each env's default algorithm (configs/algo/default/<env>.yaml); algo=<name> overrides
   - _self_
 
 seed: 0             # seeds python, numpy, torch and the env's generator; same seed and config: bit-identical runs

@@ -1,4 +1,4 @@
-"""Wall-clock to a mean return on classic control: robust_ac vs Stable-Baselines3 PPO.
+"""Wall-clock to a mean return on classic control: robust-ac's learners vs Stable-Baselines3 PPO.
 
 Both learners are scored by the same evaluator: the mean undiscounted return of the greedy
 (arg-max / mean) action over ``--episodes`` episodes of the project's batched port of the env
@@ -8,8 +8,13 @@ Only training time is counted (evaluation is excluded for both); both run torch 
 thread. PPO uses RL Zoo's tuned hyperparameters for the env (``hyperparams/ppo.yml``).
 
     pip install -e '.[bench]'      # stable-baselines3: a benchmark-only extra
-    python scripts/bench_classic_vs_sb3.py                       # CartPole-v1, R = 0, target 475
+    python scripts/bench_classic_vs_sb3.py --ours algo=ppo                   # CartPole-v1, 475
+    python scripts/bench_classic_vs_sb3.py --env Acrobot-v1 --ours algo=ppo  # target -100
+    python scripts/bench_classic_vs_sb3.py --env Pendulum-v1 --ours algo=ppo # target -250
     python scripts/bench_classic_vs_sb3.py --ours algo=ac --target 475 --cap 300
+
+``--ours`` are train.py overrides (the env's default algorithm without them). The targets
+of the speed-up are 5x on CartPole, 3x on Acrobot and 1x on Pendulum.
 """
 
 from __future__ import annotations
@@ -44,6 +49,8 @@ RL_ZOO_PPO: dict[str, dict[str, Any]] = {
     "Pendulum-v1": {"n_envs": 4, "n_timesteps": 1e5, "n_steps": 1024, "gae_lambda": 0.95,
                     "gamma": 0.9, "n_epochs": 10, "ent_coef": 0.0, "learning_rate": 1e-3,
                     "clip_range": 0.2, "use_sde": True, "sde_sample_freq": 4},
+    "Acrobot-v1": {"normalize": True, "n_envs": 16, "n_timesteps": 1e6, "n_steps": 256,
+                   "gae_lambda": 0.94, "gamma": 0.99, "n_epochs": 4, "ent_coef": 0.0},
 }
 
 
@@ -87,12 +94,15 @@ def run_ours(env_id: str, overrides: list[str], R: float, target: float, cap_s: 
     torch.manual_seed(seed)
     run = build(cfg)
     algo = run.algorithm
-    race = Race(f"robust_ac ({' '.join([f'env={group}', f'R={R}', *overrides])})")
+    label = " ".join([f"env={group}", f"algo={cfg.algo.name}", f"R={R}", *overrides])
+    race = Race(f"robust-ac ({label})")
     t, steps = 0, 0
     while race.train_seconds < cap_s:
         start = time.perf_counter()
         for _ in range(eval_every):
-            steps += int(algo.update(t).get("charts/env_steps", 0))
+            metrics = algo.update(t)
+            steps = int(metrics["charts/total_env_steps"]) if "charts/total_env_steps" in \
+                metrics else steps + int(metrics.get("charts/env_steps", 0))
             t += 1
         race.train_seconds += time.perf_counter() - start
         frozen = FrozenPolicy(algo.policy, run.env)
@@ -126,8 +136,13 @@ def run_ppo(env_id: str, target: float, cap_s: float, eval_every_steps: int, epi
     from stable_baselines3.common.env_util import make_vec_env
 
     n_envs, n_timesteps, hp = ppo_hyperparams(env_id)
+    normalize = bool(hp.pop("normalize", False))
     race = Race(f"SB3 PPO (RL Zoo {env_id}, {n_envs} envs)")
     vec = make_vec_env(env_id, n_envs=n_envs, seed=seed)
+    if normalize:  # RL Zoo's normalize: true is VecNormalize (observations and rewards)
+        from stable_baselines3.common.vec_env import VecNormalize
+
+        vec = VecNormalize(vec, gamma=float(hp.get("gamma", 0.99)))
     model = PPO("MlpPolicy", vec, seed=seed, device="cpu", verbose=0, **hp)
     clock = {"start": time.perf_counter(), "next": eval_every_steps}
 
@@ -141,6 +156,8 @@ def run_ppo(env_id: str, target: float, cap_s: float, eval_every_steps: int, epi
 
             def act(states: Tensor) -> Tensor:
                 obs = env.observe(states).numpy().astype(np.float32)
+                if normalize:
+                    obs = vec.normalize_obs(obs)
                 actions, _ = policy.predict(obs, deterministic=True)
                 return torch.as_tensor(actions).reshape(len(states), *env.action_space.shape)
 
@@ -172,8 +189,8 @@ def main() -> None:
     parser.add_argument("--ours", nargs="*", default=[], help="Hydra overrides for ours")
     args = parser.parse_args()
     torch.set_num_threads(1)
-    target = args.target if args.target is not None else (
-        475.0 if args.env == "CartPole-v1" else -250.0)
+    target = args.target if args.target is not None else {
+        "CartPole-v1": 475.0, "Acrobot-v1": -100.0}.get(args.env, -250.0)
     races = [run_ours(args.env, args.ours, args.R, target, args.cap, args.eval_every,
                       args.episodes, args.seed)]
     if not args.skip_ppo:
@@ -189,7 +206,9 @@ def main() -> None:
     if len(races) == 2 and all(r.seconds_to_target for r in races):
         ours, ppo = races
         assert ours.seconds_to_target and ppo.seconds_to_target
-        print(f"  speed-up: {ppo.seconds_to_target / ours.seconds_to_target:.1f}x (target >= 5x)")
+        goal = {"CartPole-v1": 5, "Acrobot-v1": 3}.get(args.env, 1)
+        print(f"  speed-up: {ppo.seconds_to_target / ours.seconds_to_target:.1f}x "
+              f"(target >= {goal}x)")
     if args.json:
         args.json.write_text(json.dumps([asdict(r) for r in races], indent=1))
 

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
-TINY = ["iterations=2", "log_every=2", "algo.critic_steps=2", "algo.td_batch=4",
+TINY = ["algo=robust_ac", "iterations=2", "log_every=2", "algo.critic_steps=2", "algo.td_batch=4",
         "algo.pairs=4", "eval.episodes=2", "eval.rollouts=2", "eval.starts=2",
         "eval.candidates=2", "eval.max_steps=20", "progress=false"]
 CASES = {

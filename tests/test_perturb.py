@@ -42,7 +42,7 @@ from robust_ac.perturb import (
 from robust_ac.plotting import is_png
 from robust_ac.trainer import train
 
-TINY = ["env=cartpole", "iterations=2", "algo.critic_steps=2", "algo.td_batch=8",
+TINY = ["env=cartpole", "algo=robust_ac", "iterations=2", "algo.critic_steps=2", "algo.td_batch=8",
         "algo.pairs=8", "progress=false", "eval.episodes=4", "eval.rollouts=2",
         "eval.starts=4", "eval.candidates=4", "eval.max_steps=50"]
 

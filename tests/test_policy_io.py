@@ -23,7 +23,8 @@ TINY_AC = ["algo.critic_steps=2", "algo.td_batch=8", "algo.pairs=8", "iterations
 
 def _train(tmp_path: Path, *overrides: str) -> Path:
     with initialize_config_dir(config_dir=CONFIG_DIR, version_base="1.3"):
-        cfg = compose("config", overrides=[*TINY_AC, *overrides])
+        algo = [] if any(o.startswith("algo=") for o in overrides) else ["algo=robust_ac"]
+        cfg = compose("config", overrides=[*algo, *TINY_AC, *overrides])
     train(cfg, tmp_path)
     return tmp_path
 

@@ -24,18 +24,24 @@ def cdf_table(probs: Tensor) -> Tensor:
     return cum / cum[..., -1:]
 
 
+def inverse_cdf(cum: Tensor, u: Tensor) -> Tensor:
+    """The index of each row's first CDF value above its uniform (B, A), (B, 1) -> (B,):
+    ``searchsorted(cum, u, right=True)``, computed as the count of ``cum <= u`` (the same
+    integers; batched ``searchsorted`` on short rows is ~30x slower)."""
+    return (cum <= u).sum(1).clamp_(max=cum.shape[1] - 1)
+
+
 def sample_from_cdf(cum: Tensor, generator: torch.Generator) -> Tensor:
     """One index per row of ``cum`` (B, A): ``a ~ π`` by inverse CDF."""
     u = torch.rand(cum.shape[0], 1, generator=generator, device=cum.device, dtype=cum.dtype)
-    return torch.searchsorted(cum, u, right=True).squeeze(1).clamp_(max=cum.shape[1] - 1)
+    return inverse_cdf(cum, u)
 
 
 def sample_actions(cum: Tensor, states: Tensor, generator: torch.Generator) -> Tensor:
     """``a ~ π(.|s)`` for each state index, from the CDF table ``cum`` (n, A) of ``cdf_table``."""
     u = torch.rand(states.shape[0], 1, generator=generator, device=cum.device,
                    dtype=cum.dtype)
-    a = torch.searchsorted(cum[states], u, right=True).squeeze(1)
-    return a.clamp_(max=cum.shape[1] - 1)
+    return inverse_cdf(cum[states], u)
 
 
 def is_tabular(env: BatchedEnv) -> bool:

@@ -131,6 +131,8 @@ class RobustPPO(Algorithm):
         self.d_probs: Tensor | None = None
         self.d_mass = 0.0  # Σ of the soft-min weights on states (1 hard, 0 when ⊥ is worst)
         self.steps, self.wall = 0, 0.0
+        self._d_was_active = False
+        self._table: Tensor | None = None  # π over every state (index observations)
 
     # ------------------------------------------------------------------ set-up
     def _modules(self, env: BatchedEnv, model: Any, seed: int) -> tuple[Policy, ValueNet]:
@@ -171,6 +173,10 @@ class RobustPPO(Algorithm):
             return self.values(self.env.observe(states))
 
     def _act(self, states: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+        if self._table is not None:  # index observations: one policy table per rollout
+            probs = self._table[states]
+            actions = torch.multinomial(probs, 1, generator=self.env.generator).squeeze(1)
+            return actions, actions, probs.gather(1, actions[:, None]).squeeze(1).log()
         obs = self.env.observe(states)
         with torch.no_grad():
             if self.continuous:
@@ -251,15 +257,24 @@ class RobustPPO(Algorithm):
 
     # ------------------------------------------------------------------ one iteration
     def collect(self) -> Rollout:
-        """One rollout; the D copies (when active) start it at nature's worst states."""
+        """One rollout. While nature's worst is a state, the D copies restart there at every
+        episode end and w.p. ``1 - γ(1-R)`` per step (so their states follow ``d_{s*}``
+        once they have run a few horizons; they are put there when D becomes active)."""
         col, steps = self.collector, int(self.cfg.n_steps)
         gamma_r = self.gamma * (1.0 - self.R)
         discounted = self.cfg.state_weighting == "discounted"
         prob = torch.full((col.size,), (1.0 - gamma_r) if discounted else 0.0,
                           dtype=torch.float64, device=self.device)
-        if self._d_active():
-            prob[self.d_rows] = 1.0 - gamma_r
+        self._table = None
+        if self.index_input and not self.continuous:
+            with torch.no_grad():
+                self._table = self.policy.matrix().detach()
+        active = self._d_active()
+        if active and not self._d_was_active:
             col.restart(self.d_rows, self._d_start(int(self.d_rows.sum())))
+        self._d_was_active = active
+        if active:
+            prob[self.d_rows] = 1.0 - gamma_r
             return col.rollout(self._act, steps, prob, self.d_rows, self._d_start)
         return col.rollout(self._act, steps, prob)
 
@@ -290,7 +305,7 @@ class RobustPPO(Algorithm):
         if isinstance(norm, ObservationNormalizer):  # moves after the update (fixed for the ratio)
             norm.update(self.env.observe(flat_states))
         self.wall += time.perf_counter() - started
-        metrics.update({"charts/env_steps": float(self.steps), "charts/learning_rate": lr,
+        metrics.update({"charts/total_env_steps": float(self.steps), "charts/learning_rate": lr,
                         "charts/SPS": self.steps / max(self.wall, 1e-9),
                         "robust/V_star": self.worst, "robust/kappa": ratio,
                         "robust/D_share": float(self.d_rows.float().mean()) if ratio else 0.0})
@@ -371,7 +386,7 @@ class RobustPPO(Algorithm):
                 "scaler": None if self.scaler is None else self.scaler.state_dict(),
                 "memory": self.memory.state_dict(), "steps": self.steps, "wall": self.wall,
                 "worst": [self.worst, self.d_mass], "d_starts": self.d_starts,
-                "d_probs": self.d_probs}
+                "d_probs": self.d_probs, "d_was_active": self._d_was_active}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.policy.load_state_dict(state["policy"])
@@ -384,3 +399,4 @@ class RobustPPO(Algorithm):
         self.steps, self.wall = int(state["steps"]), float(state["wall"])
         self.worst, self.d_mass = (float(x) for x in state["worst"])
         self.d_starts, self.d_probs = state["d_starts"], state["d_probs"]
+        self._d_was_active = bool(state["d_was_active"])

@@ -106,7 +106,8 @@ class BatchedSimulator:
         """
         row = states * self.n_actions + actions
         u = self._uniform(row.shape[0]).unsqueeze(1)
-        j = torch.searchsorted(self._cum[row], u, right=True).clamp_(max=self.max_outcomes - 1)
+        # the count of cum <= u is searchsorted(right=True)'s index, and ~30x faster on rows
+        j = (self._cum[row] <= u).sum(1, keepdim=True).clamp_(max=self.max_outcomes - 1)
         nxt = self._next[row].gather(1, j).squeeze(1)
         if adversary_states is not None and adversary_prob > 0.0:
             jump = self._uniform(row.shape[0]) < adversary_prob
