@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import importlib.util
 import sys
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Mapping
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from types import ModuleType
+from typing import Any
 
 import numpy as np
 import pytest
@@ -29,6 +31,44 @@ def load_script(name: str) -> ModuleType:
     sys.modules[name] = module
     spec.loader.exec_module(module)
     return module
+
+
+class RunGroups(Mapping[str, Any]):
+    """Named jobs (subprocess runs, mostly) run in groups when first read: reading one job's
+    result runs every job of its group at once, in threads (each Python start costs seconds
+    on two cores). ``groups`` lists the job names kept apart (e.g. those only ``slow`` tests
+    read); the other jobs form one group. ``values`` are plain entries (a base dir)."""
+
+    def __init__(self, jobs: Mapping[str, Callable[[], Any]],
+                 groups: Iterable[Iterable[str]] = (), **values: Any) -> None:
+        self._jobs = dict(jobs)
+        apart = [frozenset(g) & self._jobs.keys() for g in groups]
+        rest = frozenset(self._jobs).difference(*apart)
+        self._group = {name: group for group in (*apart, rest) for name in group}
+        self._done: dict[str, Any] = dict(values)
+        self._failed: dict[str, BaseException] = {}
+
+    def __getitem__(self, name: str) -> Any:
+        if name not in self._done and name not in self._failed:
+            group = self._group[name]  # KeyError: no such job
+            todo = [k for k in self._jobs if k in group and k not in self._done]  # in order
+            with ThreadPoolExecutor(max_workers=len(todo)) as pool:
+                futures = {k: pool.submit(self._jobs[k]) for k in todo}
+                for k, f in futures.items():
+                    error = f.exception()
+                    if error is None:
+                        self._done[k] = f.result()
+                    else:
+                        self._failed[k] = error
+        if name in self._failed:
+            raise self._failed[name]  # a job that raised fails each test that reads it
+        return self._done[name]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter({**dict.fromkeys(self._done), **dict.fromkeys(self._jobs)})
+
+    def __len__(self) -> int:
+        return len(self._done.keys() | self._jobs.keys())
 
 
 def random_mdp(n: int = 6, A: int = 3, gamma: float = 0.9, terminate: bool = False,

@@ -8,15 +8,18 @@ of a traceback and that no half-written run directory is left behind.
 
 from __future__ import annotations
 
+import functools
 import os
 import subprocess
 import sys
+from collections.abc import Mapping
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
 import pytest
 import yaml
+from conftest import RunGroups
 from hydra import compose, initialize_config_dir
 from omegaconf import DictConfig, OmegaConf
 
@@ -27,7 +30,7 @@ from robust_ac.config import ConfigError
 from robust_ac.trainer import load_run_config, train
 
 REPO = Path(__file__).resolve().parents[1]
-CliRuns = dict[str, tuple[Path, "subprocess.CompletedProcess[str]"]]
+CliRuns = Mapping[str, tuple[Path, "subprocess.CompletedProcess[str]"]]
 
 
 def compose_cfg(*overrides: str) -> DictConfig:
@@ -174,8 +177,15 @@ CASES: dict[str, tuple[list[str], dict[str, str]]] = {
 }
 
 
+# the cases only slow tests read: refusals that ``validate`` words (checked in-process by
+# test_validate_words_the_refusals_of_unknown_keys); the fast ones take each path of the CLI
+SLOW_CASES = ("wrong_type", "plus_algo_key", "plus_top_key", "plus_env_key")
+
+
 @pytest.fixture(scope="module")
 def cli(tmp_path_factory: pytest.TempPathFactory) -> CliRuns:
+    """Every case, run when a test first reads it: the slow cases together, the others
+    together."""
     base = tmp_path_factory.mktemp("cli_errors")
 
     def run(name: str) -> tuple[Path, subprocess.CompletedProcess[str]]:
@@ -189,8 +199,7 @@ def cli(tmp_path_factory: pytest.TempPathFactory) -> CliRuns:
             check=False)
         return run_dir, proc
 
-    with ThreadPoolExecutor(max_workers=len(CASES)) as pool:
-        return dict(zip(CASES, pool.map(run, CASES), strict=True))
+    return RunGroups({name: functools.partial(run, name) for name in CASES}, [SLOW_CASES])
 
 
 def _no_result_left(run_dir: Path) -> None:
@@ -216,15 +225,20 @@ def test_invalid_value_exits_2_with_one_line(
     _no_result_left(run_dir)
 
 
+SHORT: dict[str, list[str]] = {
+    "mistyped_key": ["algo.lrr is not a key of algo.name='rpg'", "allowed: the keys of"],
+    "wrong_type": ["R='abc'", "allowed: a number"],
+    "plus_algo_key": ["algo.lrr is not a key of algo.name='rpg'", "lr"],
+    "plus_top_key": ["foo is not a key of the top level", "allowed: env, algo"],
+    "plus_env_key": ["env.foo is not a key of env=garnet", "only under env.kwargs"],
+    "garnet_key_on_taxi": ["env.n_states is not a key of env=", "only under env.kwargs"],
+    "schema_name": ["invalid config: algo='rpg_schema'; allowed: ", "robust_ac, rpg"],
+}
+
+
 @pytest.mark.parametrize(("name", "expected"), [
-    ("mistyped_key", ["algo.lrr is not a key of algo.name='rpg'", "allowed: the keys of"]),
-    ("wrong_type", ["R='abc'", "allowed: a number"]),
-    ("plus_algo_key", ["algo.lrr is not a key of algo.name='rpg'", "lr"]),
-    ("plus_top_key", ["foo is not a key of the top level", "allowed: env, algo"]),
-    ("plus_env_key", ["env.foo is not a key of env=garnet", "only under env.kwargs"]),
-    ("garnet_key_on_taxi", ["env.n_states is not a key of env=", "only under env.kwargs"]),
-    ("schema_name", ["invalid config: algo='rpg_schema'; allowed: ", "robust_ac, rpg"]),
-])
+    pytest.param(name, expected, marks=[pytest.mark.slow] if name in SLOW_CASES else [])
+    for name, expected in SHORT.items()])
 def test_hydra_errors_are_short(cli: CliRuns,
                                 name: str, expected: list[str]) -> None:
     run_dir, proc = cli[name]
@@ -234,6 +248,18 @@ def test_hydra_errors_are_short(cli: CliRuns,
         assert piece in proc.stderr, proc.stderr
     assert "Traceback" not in proc.stderr and proc.stderr.startswith("error: ")
     _no_result_left(run_dir)
+
+
+@pytest.mark.parametrize("name", [name for name in SHORT if name in SLOW_CASES])
+def test_validate_words_the_refusals_of_unknown_keys(name: str) -> None:
+    """The slow cases' words, in-process: ``validate`` raises the ConfigError whose message
+    the CLI prints as its one line (the fast cases check that path through train.py)."""
+    with pytest.raises(ConfigError) as info:
+        validate(compose_cfg(*CASES[name][0]))
+    message = f"error: {info.value}"
+    assert len(message.strip().splitlines()) == 1, message
+    for piece in SHORT[name]:
+        assert piece in message, message
 
 
 def test_hydra_full_error_shows_the_traceback(

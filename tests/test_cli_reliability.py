@@ -24,13 +24,13 @@ import tempfile
 import textwrap
 import time
 from collections.abc import Callable, Iterator
-from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import pytest
 import torch
+from conftest import RunGroups
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
@@ -295,26 +295,31 @@ def _jobs(base: Path) -> dict[str, Callable[[], Any]]:
     return jobs
 
 
+# read only by slow tests: a second Ctrl-C (a run of 1-3 s iterations) and the sweeps on
+# submitit's local executor and on Ray (a process per job, or a cluster)
+SLOW_JOBS = ("twice", "submitit", "ray")
+
+
 @pytest.fixture(scope="module")
-def cli(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Any]]:
+def cli(tmp_path_factory: pytest.TempPathFactory) -> Iterator[RunGroups]:
+    """Every job, run when a test first reads it: the jobs slow tests read together, the
+    others together."""
     base = tmp_path_factory.mktemp("cli_reliability")
     jobs = _jobs(base)
     t0 = time.monotonic()
     done: dict[str, float] = {}
 
-    def timed(name: str) -> Any:
-        try:
-            return jobs[name]()
-        finally:
-            done[name] = time.monotonic() - t0
+    def timed(name: str) -> Callable[[], Any]:
+        def job() -> Any:
+            try:
+                return jobs[name]()
+            finally:
+                done[name] = time.monotonic() - t0
+        return job
 
-    with ThreadPoolExecutor(max_workers=len(jobs)) as pool:
-        futures: dict[str, Future[Any]] = {k: pool.submit(timed, k) for k in jobs}
-        results = {k: f.result() for k, f in futures.items()}
+    yield RunGroups({k: timed(k) for k in jobs}, [SLOW_JOBS], base=base)
     print("\njobs done at (s):", ", ".join(f"{k} {v:.0f}" for k, v in
                                            sorted(done.items(), key=lambda kv: kv[1])))
-    results["base"] = base
-    yield results
     (base / "readonly").chmod(0o755)
 
 
@@ -327,7 +332,7 @@ def _listing(path: Path) -> list[str]:
 # ----------------------------------------------------------------------------------------
 
 
-def test_two_identical_commands_started_together_get_two_dirs(cli: dict[str, Any]) -> None:
+def test_two_identical_commands_started_together_get_two_dirs(cli: RunGroups) -> None:
     procs = cli["twins"]
     assert [p.rc for p in procs] == [0, 0], [p.err for p in procs]
     dirs = sorted((cli["base"] / "twins" / "outputs").glob("*/*"))
@@ -349,7 +354,7 @@ def test_the_sweep_dir_is_unique_too() -> None:
     assert re.fullmatch(r"multirun/\d{4}-\d{2}-\d{2}/\d{2}-\d{2}-\d{2}\.\d{6}_[0-9a-f]{4}", a)
 
 
-def test_one_explicit_dir_two_runs_at_once_one_is_refused(cli: dict[str, Any]) -> None:
+def test_one_explicit_dir_two_runs_at_once_one_is_refused(cli: RunGroups) -> None:
     procs = sorted(cli["same_dir"], key=lambda p: p.rc)
     assert [p.rc for p in procs] == [0, 2], [p.err for p in procs]
     line = one_line(procs[1])
@@ -360,7 +365,7 @@ def test_one_explicit_dir_two_runs_at_once_one_is_refused(cli: dict[str, Any]) -
     assert not (same / LOCK).exists()
 
 
-def test_an_explicit_dir_holding_a_run_is_refused(cli: dict[str, Any]) -> None:
+def test_an_explicit_dir_holding_a_run_is_refused(cli: RunGroups) -> None:
     line = one_line(cli["taken"])
     taken = cli["base"] / "taken"
     assert f"hydra.run.dir={taken} already holds a run (config.yaml)" in line
@@ -373,7 +378,7 @@ def test_an_explicit_dir_holding_a_run_is_refused(cli: dict[str, Any]) -> None:
 # ----------------------------------------------------------------------------------------
 
 
-def test_an_unreadable_checkpoint_is_one_line(cli: dict[str, Any]) -> None:
+def test_an_unreadable_checkpoint_is_one_line(cli: RunGroups) -> None:
     run_dir = cli["base"] / "ckpt_truncated"
     line = one_line(cli["ckpt_truncated"])
     assert line == (f"error: checkpoint {run_dir / CHECKPOINT} is unreadable (a truncated or "
@@ -401,7 +406,7 @@ def test_every_unreadable_checkpoint_names_its_reason(tmp_path: Path, data: Any,
     assert str(info.value) == f"checkpoint {path} is unreadable ({reason})"
 
 
-def test_frozenlake_with_an_unknown_map_is_one_line(cli: dict[str, Any]) -> None:
+def test_frozenlake_with_an_unknown_map_is_one_line(cli: RunGroups) -> None:
     line = one_line(cli["frozenlake"])
     assert "map_name" in line and "9x9" in line, line
     assert not (cli["base"] / "frozen").exists()
@@ -412,7 +417,7 @@ def test_frozenlake_with_an_unknown_map_is_one_line(cli: dict[str, Any]) -> None
     ("readonly", "Permission denied"),
     ("full", "has 0 MB free"),
 ])
-def test_an_unwritable_or_full_output_dir_is_one_line(cli: dict[str, Any], name: str,
+def test_an_unwritable_or_full_output_dir_is_one_line(cli: RunGroups, name: str,
                                                       piece: str) -> None:
     """Root ignores permissions: ``readonly`` (chmod 555) is checked only as another user;
     a path under a file, sysfs (mounted read-only) and a full disk fail for root too."""
@@ -427,7 +432,7 @@ def test_an_unwritable_or_full_output_dir_is_one_line(cli: dict[str, Any], name:
     assert not (base / "full").exists() and _listing(base / "readonly") == []
 
 
-def test_a_write_failure_mid_run_is_one_line(cli: dict[str, Any]) -> None:
+def test_a_write_failure_mid_run_is_one_line(cli: RunGroups) -> None:
     """RLIMIT_FSIZE makes every write past 64 KB fail, as a full disk does."""
     line = one_line(cli["fsize"])
     assert "cannot write the run directory" in line and "File too large" in line, line
@@ -435,14 +440,14 @@ def test_a_write_failure_mid_run_is_one_line(cli: dict[str, Any]) -> None:
 
 
 @pytest.mark.skipif(mem_available() is None, reason="no /proc/meminfo MemAvailable here")
-def test_a_garnet_beyond_the_memory_is_refused_before_building(cli: dict[str, Any]) -> None:
+def test_a_garnet_beyond_the_memory_is_refused_before_building(cli: RunGroups) -> None:
     line = one_line(cli["memory"])
     assert "env.n_states=100000" in line and "GB of memory" in line, line
     assert "dense P" in line and "available here (MemAvailable" in line, line
     assert not (cli["base"] / "mem").exists()
 
 
-def test_a_large_run_warns_and_runs(cli: dict[str, Any]) -> None:
+def test_a_large_run_warns_and_runs(cli: RunGroups) -> None:
     for proc in cli["twins"]:  # ROBUST_AC_MEMORY_WARN_GB=0.01: every run is "large"
         assert proc.rc == 0, proc.err
         assert proc.err.startswith("warning: this run needs about"), proc.err
@@ -460,14 +465,14 @@ def test_a_file_in_the_way_of_the_run_dir(tmp_path: Path, where: str, reason: st
     assert reason in str(info.value) and (tmp_path / "run").is_file()
 
 
-def test_diagnose_help_prints_usage(cli: dict[str, Any]) -> None:
+def test_diagnose_help_prints_usage(cli: RunGroups) -> None:
     proc = cli["diagnose_help"]
     assert proc.rc == 0, proc.err
     assert proc.out.startswith("usage: python -m robust_ac.diagnose"), proc.out
     assert "Traceback" not in proc.err and proc.err == ""
 
 
-def test_train_help_lists_only_config_files(cli: dict[str, Any]) -> None:
+def test_train_help_lists_only_config_files(cli: RunGroups) -> None:
     proc = cli["train_help"]
     assert proc.rc == 0, proc.err
     assert "schema" not in proc.out.lower()
@@ -480,7 +485,7 @@ def test_train_help_lists_only_config_files(cli: dict[str, Any]) -> None:
 # ----------------------------------------------------------------------------------------
 
 
-def test_first_ctrl_c_says_so_at_once_then_checkpoints(cli: dict[str, Any]) -> None:
+def test_first_ctrl_c_says_so_at_once_then_checkpoints(cli: RunGroups) -> None:
     first = cli["once"]["first"]
     assert first.rc == 130, first.err
     lines = first.err.strip().splitlines()
@@ -493,7 +498,7 @@ def test_first_ctrl_c_says_so_at_once_then_checkpoints(cli: dict[str, Any]) -> N
     assert (run_dir / CHECKPOINT).exists() and not (run_dir / LOCK).exists()
 
 
-def test_a_resumed_run_says_where_it_resumes(cli: dict[str, Any]) -> None:
+def test_a_resumed_run_says_where_it_resumes(cli: RunGroups) -> None:
     resumed, run_dir = cli["once"]["resumed"], cli["once"]["run_dir"]
     assert resumed.rc == 0, resumed.err
     assert f"resuming from iteration 1 of 2 in {run_dir}" in resumed.out
@@ -502,7 +507,7 @@ def test_a_resumed_run_says_where_it_resumes(cli: dict[str, Any]) -> None:
     assert not (run_dir / LOCK).exists()
 
 
-def test_resuming_a_finished_run_says_so_and_keeps_summary(cli: dict[str, Any]) -> None:
+def test_resuming_a_finished_run_says_so_and_keeps_summary(cli: RunGroups) -> None:
     again = cli["once"]["again"]
     assert again.rc == 0, again.err
     assert "run already finished: nothing to resume" in again.out
@@ -511,7 +516,8 @@ def test_resuming_a_finished_run_says_so_and_keeps_summary(cli: dict[str, Any]) 
     assert cli["once"]["summary_after"] == cli["once"]["summary_before"]
 
 
-def test_second_ctrl_c_stops_at_once_in_one_line(cli: dict[str, Any]) -> None:
+@pytest.mark.slow
+def test_second_ctrl_c_stops_at_once_in_one_line(cli: RunGroups) -> None:
     proc = cli["twice"]
     assert proc.rc == 130, proc.err
     lines = proc.err.strip().splitlines()
@@ -523,7 +529,7 @@ def test_second_ctrl_c_stops_at_once_in_one_line(cli: dict[str, Any]) -> None:
     assert not (run_dir / LOCK).exists()
 
 
-def test_the_end_of_run_block_shows_the_headline_numbers(cli: dict[str, Any]) -> None:
+def test_the_end_of_run_block_shows_the_headline_numbers(cli: RunGroups) -> None:
     proc = min(cli["same_dir"], key=lambda p: p.rc)  # exact evaluation
     run_dir = Path(re.search(r"run dir\s+(\S+)", proc.out)[1])  # type: ignore[index]
     summary = json.loads((run_dir / "summary.json").read_text())
@@ -537,7 +543,7 @@ def test_the_end_of_run_block_shows_the_headline_numbers(cli: dict[str, Any]) ->
     assert re.search(r"^  elapsed\s+\d[\d.]* s$", block, re.M), block
 
 
-def test_the_end_of_run_block_of_a_monte_carlo_run(cli: dict[str, Any]) -> None:
+def test_the_end_of_run_block_of_a_monte_carlo_run(cli: RunGroups) -> None:
     proc = cli["twins"][0]
     run_dir = Path(re.search(r"run dir\s+(\S+)", proc.out)[1])  # type: ignore[index]
     summary = json.loads((run_dir / "summary.json").read_text())
@@ -568,15 +574,17 @@ def _check_sweep(proc: Proc, sweep: Path) -> None:
     assert not list(sweep.rglob(LOCK))
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not HAS_SUBMITIT, reason="pip install hydra-submitit-launcher")
-def test_submitit_local_runs_a_sweep_and_collects_failures(cli: dict[str, Any]) -> None:
+def test_submitit_local_runs_a_sweep_and_collects_failures(cli: RunGroups) -> None:
     """The code path of submitit_slurm (pickled jobs in their own processes) minus SLURM."""
     _check_sweep(cli["submitit"], cli["base"] / "submitit")
     assert (cli["base"] / "submitit" / ".submitit").is_dir()
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not HAS_RAY, reason="pip install -e '.[ray]' (hydra-ray-launcher, ray)")
-def test_ray_cluster_runs_a_sweep_and_collects_failures(cli: dict[str, Any]) -> None:
+def test_ray_cluster_runs_a_sweep_and_collects_failures(cli: RunGroups) -> None:
     proc = cli["ray"]
     if not proc.extra["cluster"]:
         pytest.skip(f"ray start --head failed here: {proc.err[-500:]}")
