@@ -17,11 +17,13 @@ from __future__ import annotations
 
 import math
 import time
+from types import SimpleNamespace
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 import torch
+from omegaconf import DictConfig, OmegaConf
 from torch import Tensor, nn
 
 from robust_ac.actions import policy_table
@@ -103,6 +105,9 @@ class RobustPPO(Algorithm):
     """Robust PPO (``algo=robust_ppo``) and PPO (``algo=ppo``, ``train_R = 0``)."""
 
     def __init__(self, env: BatchedEnv, cfg: Any, model: Any, seed: int) -> None:
+        # resolved once: the config's interpolations cost a parse at every read
+        cfg = SimpleNamespace(**OmegaConf.to_container(cfg, resolve=True)) \
+            if isinstance(cfg, DictConfig) else cfg
         self.env, self.cfg = env, cfg
         self.R, self.sigma = float(cfg.train_R), float(cfg.train_sigma)
         self.gamma = float(env.gamma)
