@@ -1,4 +1,5 @@
-"""scripts/study_classic.py --quick: both tables, finite returns, and a second call is cached."""
+"""scripts/study_classic.py --quick: both tables, finite returns, and a second call is cached
+(a slow test: it trains); the jobs, labels and grids, which need no training, fast."""
 
 from __future__ import annotations
 
@@ -8,6 +9,9 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+
+import pytest
+from conftest import load_script
 
 SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "study_classic.py"
 
@@ -23,6 +27,32 @@ def _rows(table: str) -> list[str]:
     return [line for line in table.splitlines() if line.startswith("| ")][1:]
 
 
+def test_the_jobs_labels_and_grids() -> None:
+    study = load_script("study_classic")
+    quick = study.study_jobs(None, True)
+    assert [j.key for j in quick] == ["cartpole/robust_ac_R0.05_s0", "cartpole/ac_R0.05_s0"]
+    assert all("iterations=2" in j.overrides(True) for j in quick)
+    assert not any("iterations=2" in j.overrides(False) for j in quick)
+    full = study.study_jobs(None, False)
+    keys = [j.key for j in full]
+    assert len(keys) == len(set(keys)) == 3 + 3 + 2 * 2 + 4
+    assert "cartpole/ac_R0.1_g0.891_s0" in keys and "acrobot/robust_ac_R0.1_s1" in keys
+    assert len(study.study_jobs(1, False)) == 1 + 1 + 2 + 4
+    check = next(j for j in full if j.gamma is not None)
+    assert f"env.gamma={check.gamma}" in check.overrides(False)
+    assert study.group_label("ac", 0.1, 0.891) == "ac at γ = 0.891"
+    assert study.group_label("robust_ac", 0.05, None) == "robust_ac R = 0.05"
+    assert study.group_label("ac", 0.05, study.NOMINAL_GAMMA) == "ac"
+    for param in study.PARAMS:
+        assert study.grid_factors(param, 3) == [0.5, 1.0, 2.0]
+        factors = study.grid_factors(param, None)
+        assert min(factors) <= 0.5 and max(factors) >= 2.0 and 1.0 in factors
+    with pytest.raises(SystemExit) as err:
+        study.main(["--seeds", "0"])
+    assert err.value.code == 2
+
+
+@pytest.mark.slow
 def test_quick_study_writes_both_tables_and_resumes(tmp_path: Path) -> None:
     out = tmp_path / "study"
     first, _ = _call(out)

@@ -1,5 +1,6 @@
-"""``scripts/study_robustness.py``: the quick study end to end (and cached on a second call),
-and the SB3 policy export every evaluation of PPO goes through."""
+"""``scripts/study_robustness.py``: the quick study end to end (and cached on a second call; a
+slow test: it trains every method on both envs), and, fast, its jobs, arguments and the SB3
+policy export every evaluation of PPO goes through."""
 
 from __future__ import annotations
 
@@ -61,6 +62,7 @@ def test_the_jobs_and_their_keys() -> None:
     assert m.parse_radii("0.1,0.2", envs) == {"cartpole": [0.1, 0.2], "pendulum": [0.1, 0.2]}
 
 
+@pytest.mark.slow
 def test_quick_study_runs_every_method_and_resumes(tmp_path: Path) -> None:
     out = tmp_path / "study"
     extra = () if HAS_SB3 else ("--no-ppo",)

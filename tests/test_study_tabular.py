@@ -1,4 +1,5 @@
-"""``scripts/study_tabular.py --quick`` end to end, and its pieces that need no training."""
+"""``scripts/study_tabular.py --quick`` end to end (a slow test: it trains 12 runs), and its
+pieces that need no training (fast)."""
 
 from __future__ import annotations
 
@@ -24,6 +25,7 @@ def _script() -> ModuleType:
     return load_script("study_tabular")
 
 
+@pytest.mark.slow
 def test_quick_study_end_to_end(tmp_path: Path) -> None:
     out = tmp_path / "study"
     cmd = [sys.executable, str(SCRIPT), "--quick", "--out", str(out)]
