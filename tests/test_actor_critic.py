@@ -305,7 +305,8 @@ def test_gated_fit_reads_the_critic_as_it_was_before_the_iterations_td_updates(
     assert build("robust_ac", garnet, 0, *SMALL, "algo.mirror_fit=cross_entropy"
                  ).learner._critic_snapshot(frozen) is None
 
-    cfg = validate(compose_cfg("env=cartpole", "algo=robust_ac", "algo.actor_step=mirror", "algo.vine_horizon=0",
+    cfg = validate(compose_cfg("env=cartpole", "algo=robust_ac", "algo.actor_step=mirror",
+                               "algo.vine_horizon=0",
                                "algo.ent_coef=0", *SMALL))
     env = CLASSIC["CartPole-v1"](0.99, generator=torch.Generator().manual_seed(0))
     cart = RobustActorCritic(env, cfg.algo, cfg.model, 0).learner

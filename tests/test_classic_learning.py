@@ -31,7 +31,8 @@ def test_robust_ac_balances_cartpole(tmp_path: Path) -> None:
     and vine rollouts) for 60 of its 500 iterations: greedy return ≥ 475 over 20 episodes
     of gymnasium's CartPole-v1 (the uniform policy returns about 22)."""
     with initialize_config_dir(config_dir=CONFIG_DIR, version_base="1.3"):
-        cfg = compose("config", overrides=["env=cartpole", "algo=robust_ac", "R=0.05", "iterations=60",
+        cfg = compose("config", overrides=["env=cartpole", "algo=robust_ac", "R=0.05",
+                                           "iterations=60",
                                            "progress=false", "eval.episodes=10",
                                            "eval.starts=16", "eval.candidates=16",
                                            "eval.rollouts=2"])

@@ -161,7 +161,8 @@ def test_actuator_activations_are_refused(tmp_path: Path) -> None:
 def test_train_py_runs(tmp_path: Path) -> None:
     run_dir = tmp_path / "run"
     proc = subprocess.run(
-        [sys.executable, str(REPO / "train.py"), "env=gym", f"env.name={ID}", "algo=robust_ac", "iterations=2",
+        [sys.executable, str(REPO / "train.py"), "env=gym", f"env.name={ID}", "algo=robust_ac",
+         "iterations=2",
          "log_every=2", "algo.critic_steps=2", "algo.td_batch=4", "algo.pairs=4",
          "eval.episodes=2", "eval.starts=2", "eval.candidates=2", "eval.rollouts=1",
          "eval.max_steps=50", "progress=false", f"hydra.run.dir={run_dir}"],

@@ -504,7 +504,8 @@ def test_vine_and_the_entropy_bonus_belong_to_the_clipped_step() -> None:
     for vine, ent_coef in ((3, 0.0), (0, 0.01)):
         with pytest.raises(ValueError, match="clipped step"):
             check_clipped_options(0.0, vine, ent_coef)
-        overrides = ["env=cartpole", "algo=robust_ac", "algo.actor_step=gradient", f"algo.vine_horizon={vine}",
+        overrides = ["env=cartpole", "algo=robust_ac", "algo.actor_step=gradient",
+                     f"algo.vine_horizon={vine}",
                      f"algo.ent_coef={ent_coef}"]
         with initialize_config_dir(config_dir=CONFIG_DIR, version_base="1.3"):
             cfg = compose("config", overrides=overrides)

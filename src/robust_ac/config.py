@@ -18,8 +18,8 @@ from omegaconf import MISSING, OmegaConf
 
 from robust_ac.errors import ConfigError
 
-NET_DTYPES = ("float32", "float64")
-ENV_FAMILIES = ("tabular", "discrete", "box")  # env.family: the algorithms' defaults per family  # model.dtype / env.net_dtype: torch dtypes by name
+NET_DTYPES = ("float32", "float64")  # model.dtype / env.net_dtype: torch dtypes by name
+ENV_FAMILIES = ("tabular", "discrete", "box")  # env.family: the algorithms' defaults per family
 
 
 def fail(key: str, value: object, allowed: str) -> None:

@@ -154,8 +154,12 @@ class MLPPolicy(Policy):
         self.index_input = index_input
         self.net = ObsMLP(n_inputs, n_actions, tuple(hidden), activation, dtype, index_input)
 
+    def logits(self, obs: Tensor) -> Tensor:
+        """The unnormalised log-probabilities (B, A)."""
+        return self.net(self.inputs(obs))
+
     def probs(self, obs: Tensor) -> Tensor:
-        return torch.softmax(self.net(self.inputs(obs)), dim=-1)
+        return torch.softmax(self.logits(obs), dim=-1)
 
     def matrix(self) -> Tensor:
         if not self.index_input:

@@ -31,7 +31,13 @@ from robust_ac.algos.base import Algorithm
 from robust_ac.collector import Collector, Rollout
 from robust_ac.envs.protocol import BatchedEnv, Enumerable, obs_dim
 from robust_ac.nets import ObsMLP
-from robust_ac.policies import GaussianPolicy, ObservationNormalizer, Policy, make_policy
+from robust_ac.policies import (
+    GaussianPolicy,
+    MLPPolicy,
+    ObservationNormalizer,
+    Policy,
+    make_policy,
+)
 from robust_ac.targets import gae, td_errors
 from robust_ac.uncertainty import min_weights, soft_min
 from robust_ac.worst_states import WorstStateMemory
@@ -106,8 +112,10 @@ class RobustPPO(Algorithm):
 
     def __init__(self, env: BatchedEnv, cfg: Any, model: Any, seed: int) -> None:
         # resolved once: the config's interpolations cost a parse at every read
-        cfg = SimpleNamespace(**OmegaConf.to_container(cfg, resolve=True)) \
-            if isinstance(cfg, DictConfig) else cfg
+        if isinstance(cfg, DictConfig):
+            resolved = OmegaConf.to_container(cfg, resolve=True)
+            assert isinstance(resolved, dict)
+            cfg = SimpleNamespace(**{str(k): v for k, v in resolved.items()})
         self.env, self.cfg = env, cfg
         self.R, self.sigma = float(cfg.train_R), float(cfg.train_sigma)
         self.gamma = float(env.gamma)
@@ -157,7 +165,7 @@ class RobustPPO(Algorithm):
             policy = make_policy("mlp", n_in, n_actions, tuple(model.policy_hidden),
                                  model.activation, dtype, index_input=self.index_input,
                                  box=box, gaussian_mean=model.gaussian_mean)
-            orthogonal_init(policy.net, float(model.policy_head_scale))
+            orthogonal_init(policy, float(model.policy_head_scale))
             critic = ValueNet(n_in, tuple(model.critic_hidden), model.activation, dtype,
                               self.index_input)
             orthogonal_init(critic, 1.0)
@@ -199,7 +207,9 @@ class RobustPPO(Algorithm):
             assert isinstance(policy, GaussianPolicy)
             entropy = (policy.log_std + 0.5 * math.log(2 * math.pi * math.e)).sum()
             return policy.log_prob(obs, actions), entropy.expand(obs.shape[0])
-        logits = torch.log_softmax(self.policy.net(self.policy.inputs(obs)), dim=-1)
+        policy = self.policy
+        assert isinstance(policy, MLPPolicy)
+        logits = torch.log_softmax(policy.logits(obs), dim=-1)
         log_prob = logits.gather(1, actions[:, None]).squeeze(1)
         return log_prob, -(logits.exp() * logits).sum(-1)
 
