@@ -18,14 +18,14 @@ import subprocess
 import sys
 import textwrap
 import time
-from collections.abc import Callable, Iterator
-from concurrent.futures import Future, ThreadPoolExecutor
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
 import torch
+from conftest import RunGroups
 from hydra import compose, initialize_config_dir
 from omegaconf import DictConfig
 
@@ -203,7 +203,10 @@ def _interrupt_and_resume(base: Path) -> dict[str, Any]:
 
 
 @pytest.fixture(scope="module")
-def cli_runs(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Any]]:
+def cli_runs(tmp_path_factory: pytest.TempPathFactory) -> RunGroups:
+    """Every job, run when a test first reads it: the SIGINT-and-resume chain (read by a slow
+    test only; test_stochastic_run_resumed_in_process_is_bit_identical is its fast
+    in-process counterpart) apart, the others together."""
     base = tmp_path_factory.mktemp("cli_runs")
     (base / "nan_cli.py").write_text(NAN_SCRIPT)
     jobs: dict[str, Callable[[], Any]] = {
@@ -219,15 +222,12 @@ def cli_runs(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Any
                                 "iterations=10", "checkpoint_every=5", "log_every=1",
                                 "progress=false", f"hydra.run.dir={base / 'nan'}"], base),
     }
-    with ThreadPoolExecutor(max_workers=len(jobs)) as pool:
-        futures: dict[str, Future[Any]] = {k: pool.submit(f) for k, f in jobs.items()}
-        results = {k: f.result() for k, f in futures.items()}
-    results["base"] = base
-    yield results
+    return RunGroups(jobs, [["interrupt"]], base=base)
 
 
+@pytest.mark.slow
 def test_interrupted_by_sigint_then_resumed_equals_uninterrupted(
-        cli_runs: dict[str, Any]) -> None:
+        cli_runs: RunGroups) -> None:
     ref = cli_runs["base"] / "reference"
     assert cli_runs["reference"].returncode == 0, cli_runs["reference"].stderr
     res = cli_runs["interrupt"]
@@ -247,17 +247,17 @@ def test_interrupted_by_sigint_then_resumed_equals_uninterrupted(
     assert_same_results(res["run_dir"], ref)
 
 
-def _sweep_jobs(cli_runs: dict[str, Any]) -> list[Path]:
+def _sweep_jobs(cli_runs: RunGroups) -> list[Path]:
     return sorted(p for p in (cli_runs["base"] / "sweep").iterdir() if p.is_dir())
 
 
-def test_same_seed_same_results_across_processes(cli_runs: dict[str, Any]) -> None:
+def test_same_seed_same_results_across_processes(cli_runs: RunGroups) -> None:
     assert cli_runs["reference"].returncode == 0, cli_runs["reference"].stderr
     twin = _sweep_jobs(cli_runs)[0]  # the same config and seed, run by another process
     assert_same_results(twin, cli_runs["base"] / "reference")
 
 
-def test_multirun_failure_does_not_stop_the_others(cli_runs: dict[str, Any]) -> None:
+def test_multirun_failure_does_not_stop_the_others(cli_runs: RunGroups) -> None:
     proc = cli_runs["multirun"]
     assert proc.returncode == 1, proc.stderr
     good, bad = _sweep_jobs(cli_runs)
@@ -268,7 +268,7 @@ def test_multirun_failure_does_not_stop_the_others(cli_runs: dict[str, Any]) -> 
     assert "1 job(s) failed" in proc.stderr and "no_such_run" in proc.stderr
 
 
-def test_nonfinite_metric_through_the_cli(cli_runs: dict[str, Any]) -> None:
+def test_nonfinite_metric_through_the_cli(cli_runs: RunGroups) -> None:
     proc = cli_runs["nan"]
     run_dir = cli_runs["base"] / "nan"
     assert proc.returncode == 1, proc.stderr
