@@ -150,6 +150,7 @@ def test_invalid_measure_is_a_config_error(garnet: TabularMDP) -> None:
         build("robust_ac", garnet, 0, "algo.mu=nominal")
 
 
+@pytest.mark.slow  # a learning check
 def test_learns_on_small_garnet() -> None:
     """A short default-config run on G(12,6) improves the worst-case J well past uniform."""
     mdp = make_tabular("garnet", n_states=12, n_actions=6, seed=0)

@@ -158,6 +158,7 @@ def test_actuator_activations_are_refused(tmp_path: Path) -> None:
         GymBatchedEnv(ID, xml_file=str(path))
 
 
+@pytest.mark.slow  # train.py end to end (test_gym_envs_cli keeps env=gym's CLI run fast)
 def test_train_py_runs(tmp_path: Path) -> None:
     run_dir = tmp_path / "run"
     proc = subprocess.run(

@@ -9,6 +9,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+import pytest
 import torch
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
@@ -93,6 +94,7 @@ def test_two_player_views_step_the_contaminated_kernel(make_mdp: Callable[..., T
     assert torch.allclose(rew, torch.full((N,), -float(mdp.r[s, a]), dtype=rew.dtype))
 
 
+@pytest.mark.slow  # a learning check: 80 iterations
 def test_adversary_finds_the_worst_state_and_the_agent_improves(one_thread: None) -> None:
     mdp, R = trap_mdp(), 0.3
     algo = make_rarl(mdp, R, td_batch=64, critic_steps=10, pairs=32)

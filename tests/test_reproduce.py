@@ -209,6 +209,7 @@ def test_reproduction_scripts_do_not_touch_sys_path() -> None:
                     and n.value.id == "sys"], path
 
 
+@pytest.mark.slow  # a sweep of four train.py jobs on joblib's worker processes
 def test_a_failing_job_does_not_lose_the_sweep_with_joblib(tmp_path: Path) -> None:
     """The CartPole jobs fail as they build (algo=rpg needs a tabular model); the Garnet
     jobs of the same joblib sweep finish."""
