@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
 
 import gymnasium as gym
@@ -29,6 +30,20 @@ def _train(tmp_path: Path, *overrides: str) -> Path:
     return tmp_path
 
 
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory: pytest.TempPathFactory) -> Callable[..., Path]:
+    """``trained(*overrides)``: the run dir of that config, trained once per module (the
+    tests only read it)."""
+    runs: dict[tuple[str, ...], Path] = {}
+
+    def get(*overrides: str) -> Path:
+        if overrides not in runs:
+            runs[overrides] = _train(tmp_path_factory.mktemp("run"), *overrides)
+        return runs[overrides]
+
+    return get
+
+
 @pytest.mark.parametrize("mean", ["linear", "tanh"])
 def test_gaussian_policy_runs_on_gymnasiums_pendulum(tmp_path: Path, mean: str) -> None:
     run = _train(tmp_path, "env=pendulum", "algo=ac", "algo.pairs=8",
@@ -48,8 +63,9 @@ def test_gaussian_policy_runs_on_gymnasiums_pendulum(tmp_path: Path, mean: str) 
 @pytest.mark.parametrize("overrides", [["env=cartpole"], ["env=acrobot"],
                                        ["env=taxi"], ["env=taxi", "env.observation=features"]],
                          ids=["cartpole", "acrobot", "taxi-index", "taxi-features"])
-def test_saved_policy_runs_on_gymnasiums_own_env(tmp_path: Path, overrides: list[str]) -> None:
-    run = _train(tmp_path, *overrides)
+def test_saved_policy_runs_on_gymnasiums_own_env(trained: Callable[..., Path],
+                                               overrides: list[str]) -> None:
+    run = trained(*overrides)
     policy = load_policy(run)
     env = gym.make(policy.env_id)
     obs, _ = env.reset(seed=0)
@@ -69,9 +85,9 @@ def test_saved_policy_runs_on_gymnasiums_own_env(tmp_path: Path, overrides: list
     assert (actions == probs.argmax(-1)).all()
 
 
-def test_loaded_policy_equals_the_trained_one(tmp_path: Path) -> None:
+def test_loaded_policy_equals_the_trained_one(trained: Callable[..., Path]) -> None:
     """Same probabilities as the trainer's own policy table (Taxi, index observations)."""
-    run = _train(tmp_path, "env=taxi")
+    run = trained("env=taxi")
     table = np.load(run / "policy.npy")
     policy = load_policy(run)
     assert np.allclose(policy.action_probs(np.arange(500)), table, atol=1e-12)
@@ -84,8 +100,8 @@ def test_a_dir_without_a_policy_is_a_clear_error(tmp_path: Path) -> None:
         load_policy(tmp_path)
 
 
-def test_cartpole_state_dict_round_trip(tmp_path: Path) -> None:
-    run = _train(tmp_path, "env=cartpole")
+def test_cartpole_state_dict_round_trip(trained: Callable[..., Path]) -> None:
+    run = trained("env=cartpole")
     payload = torch.load(run / "policy.pt", weights_only=False)
     assert payload["env_id"] == "CartPole-v1" and payload["spec"]["hidden"] == [64, 64]
 
@@ -96,10 +112,10 @@ def test_cartpole_state_dict_round_trip(tmp_path: Path) -> None:
     (["env=cartpole", "model.dtype=float32"], torch.float32)],
     ids=["cartpole", "taxi", "pendulum-float32", "cartpole-float32"])
 def test_the_networks_dtype_is_the_configs_and_survives_saving(
-        tmp_path: Path, overrides: list[str], dtype: torch.dtype) -> None:
+        trained: Callable[..., Path], overrides: list[str], dtype: torch.dtype) -> None:
     """``model.dtype`` (``env.net_dtype``, float64 by default on every env): the policy's
     parameters have it, and a loaded policy keeps it."""
-    run = _train(tmp_path, *overrides)
+    run = trained(*overrides)
     payload = torch.load(run / "policy.pt", weights_only=False)
     assert all(v.dtype == dtype for v in payload["state_dict"].values()
                if v.is_floating_point())
