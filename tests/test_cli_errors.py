@@ -232,7 +232,7 @@ SHORT: dict[str, list[str]] = {
     "plus_top_key": ["foo is not a key of the top level", "allowed: env, algo"],
     "plus_env_key": ["env.foo is not a key of env=garnet", "only under env.kwargs"],
     "garnet_key_on_taxi": ["env.n_states is not a key of env=", "only under env.kwargs"],
-    "schema_name": ["invalid config: algo='rpg_schema'; allowed: ", "robust_ac, rpg"],
+    "schema_name": ["invalid config: algo='rpg_schema'; allowed: ", "robust_ac, robust_ppo, rpg"],
 }
 
 

@@ -11,7 +11,7 @@ train_R: ${R}         # ppo: 0.0
 train_sigma: inf      # the worst value m as the hard min; finite: the σ soft-min (as srac)
 families:
   discrete:           # classic control with Discrete actions (CartPole, Acrobot, MountainCar, env=gym)
-    iterations: 60
+    iterations: 200
     n_envs: 32
     n_steps: 64
     batch_size: 512
@@ -21,7 +21,7 @@ families:
     ent_coef: 0.0
     normalize_reward: true
   box:                # Box actions (Pendulum, env=gym_box)
-    iterations: 100
+    iterations: 60
     n_envs: 32
     n_steps: 256
     batch_size: 1024

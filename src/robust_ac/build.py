@@ -195,8 +195,7 @@ class MonteCarloRunEvaluator:
                                              tail=eval_cfg.tail)
 
     def __call__(self, algorithm: Algorithm) -> dict[str, float]:
-        memory = getattr(getattr(algorithm, "learner", None), "memory", None)
-        return self.evaluator(algorithm.policy, None if memory is None else memory.states)
+        return self.evaluator(algorithm.policy, algorithm.worst_states())
 
     def summary(self, metrics: dict[str, float]) -> dict[str, Any]:
         out: dict[str, Any] = {

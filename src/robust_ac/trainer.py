@@ -330,6 +330,9 @@ class _Run:
             "train_R": float(cfg.algo.train_R), "seed": int(cfg.seed)}
         if self.stopped is not None:
             summary["stopped_at_target"] = self.stopped
+        steps = self.algo.env_steps()
+        if steps is not None:
+            summary["env_steps"] = steps
         summary["elapsed_s"] = self.elapsed()
         _finish(self.out_dir, self.run, cfg, summary)
         return summary

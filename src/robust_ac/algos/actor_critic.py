@@ -305,6 +305,10 @@ class RobustActorCritic(Algorithm):
         self.td = self.learner.td
         self.actor_optimizer = self.learner.optimizer
 
+    def worst_states(self) -> Tensor | None:
+        memory = self.learner.memory
+        return None if memory is None else memory.states
+
     def update(self, t: int) -> dict[str, float]:
         start = time.perf_counter()
         self.learner.anneal(t)

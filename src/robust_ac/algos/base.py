@@ -38,6 +38,15 @@ class Algorithm(ABC):
         the CPU; empty where the env has no state table."""
         return {}
 
+    def worst_states(self) -> Tensor | None:
+        """The states the method keeps as nature's candidates (its worst-state memory), for
+        the Monte-Carlo evaluator; None where it keeps none."""
+        return None
+
+    def env_steps(self) -> int | None:
+        """Env transitions simulated for training so far, where the method counts them."""
+        return None
+
     @abstractmethod
     def state_dict(self) -> dict[str, Any]:
         """Everything needed to continue training exactly (modules, optimisers)."""

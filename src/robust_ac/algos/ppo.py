@@ -383,6 +383,9 @@ class RobustPPO(Algorithm):
                 "losses/explained_variance": explained}
 
     # ------------------------------------------------------------------ interface
+    def env_steps(self) -> int:
+        return self.steps
+
     def worst_states(self) -> Tensor:
         """The worst-state memory, nature's candidates for the evaluator."""
         return self.memory.states
