@@ -33,7 +33,8 @@ def ppo_cfg(**kw: object) -> OmegaConf:
             "clip_schedule": "constant", "gae_lambda": 0.9, "ent_coef": 0.0, "vf_coef": 0.5,
             "max_grad_norm": 0.5, "normalize_advantage": False, "normalize_obs": False,
             "normalize_reward": False, "log_std_init": 0.0, "d_term": True, "d_share": 0.5,
-            "state_weighting": "visited", "worst_over": "auto", "memory_size": 64}
+            "state_weighting": "visited", "mu": "rho", "worst_over": "auto",
+            "memory_size": 64}
     base.update(kw)
     return OmegaConf.create(base)
 

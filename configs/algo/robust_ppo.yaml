@@ -20,6 +20,8 @@ families:
     gae_lambda: 0.95
     ent_coef: 0.0
     normalize_reward: true
+    mu: rho
+    state_weighting: visited
   box:                # Box actions (Pendulum, env=gym_box)
     iterations: 60
     n_envs: 32
@@ -30,6 +32,8 @@ families:
     gae_lambda: 0.95
     ent_coef: 0.0
     normalize_reward: true
+    mu: rho
+    state_weighting: visited
   tabular:            # Garnet, toy-text, npz (one-hot states; exact evaluation)
     iterations: 100
     n_envs: 64
@@ -40,6 +44,8 @@ families:
     gae_lambda: 0.95
     ent_coef: 0.0
     normalize_reward: false
+    mu: uniform       # exploring starts: every state's value is learned (nature's worst may be unreachable from ρ)
+    state_weighting: discounted
 iterations: ${.families.${env.family}.iterations}  # the budget: iterations x n_envs x n_steps env steps
 n_envs: ${.families.${env.family}.n_envs}          # copies stepped together (B)
 n_steps: ${.families.${env.family}.n_steps}        # steps per copy per rollout (T)
@@ -59,6 +65,7 @@ normalize_reward: ${.families.${env.family}.normalize_reward}  # SB3 VecNormaliz
 log_std_init: 0.0     # Box actions: the Gaussian's initial log-std (SB3, CleanRL)
 d_term: true          # false: no copies restart at the worst state (only B; shows what D does)
 d_share: 0.25         # share of the copies that estimate D while nature's worst is a state
-state_weighting: visited  # visited: PPO's on-policy states | discounted: restarts w.p. 1-γ(1-R) per step (Theorem 3.2's d_ρ)
+state_weighting: ${.families.${env.family}.state_weighting}  # visited: PPO's on-policy states | discounted: restarts w.p. 1-γ(1-R) per step (Theorem 3.2's d_μ)
+mu: ${.families.${env.family}.mu}  # rho | uniform (tabular envs): where the B copies start and restart (the paper's optimisation measure, §3)
 worst_over: auto      # auto: every state of a tabular env, else the worst-state memory | all | memory
 memory_size: 1024     # capacity of the worst-state memory (an optimistic adversary: W is a subset of S)

@@ -59,17 +59,21 @@ class Collector:
         self._from_rho[rows] = False
 
     def rollout(self, act: ActionRule, steps: int, restart_prob: Tensor | float = 0.0,
-                custom: Tensor | None = None, start: Callable[[int], Tensor] | None = None
-                ) -> Rollout:
+                custom: Tensor | None = None, start: Callable[[int], Tensor] | None = None,
+                reset: Callable[[int], Tensor] | None = None) -> Rollout:
         """Step every copy ``steps`` times with ``act``; see the module docstring for
         ``restart_prob`` (per copy, or one for all), ``custom`` (B,) bool and ``start``
-        (``n -> n`` states; the env's ρ where ``start`` is None)."""
+        (``n -> n`` states). ``reset``, if given, replaces the env's ρ for the other copies
+        at every episode end and restart (an optimisation measure μ: exploring starts); their
+        episodes then no longer count in the statistics (they did not start from ρ)."""
         env, gen, B = self.env, self.generator, self.size
         device = env.device
         prob = torch.as_tensor(restart_prob, dtype=torch.float64, device=device).expand(B)
         any_restart = bool((prob > 0).any())
         custom = (torch.zeros(B, dtype=torch.bool, device=device) if custom is None
                   or start is None else custom)
+        if reset is not None:
+            self._from_rho[:] = False
         out: dict[str, list[Tensor]] = {k: [] for k in
                                         ("states", "actions", "log_probs", "rewards",
                                          "terminated", "ends", "final_states")}
@@ -80,7 +84,7 @@ class Collector:
             actions, executed, log_probs = act(states)
             tr = env.step(states, executed)
             ended = tr.terminated | tr.truncated
-            restarted = ended & custom
+            restarted = ended & (custom if reset is None else torch.ones_like(custom))
             if any_restart:
                 draw = torch.rand(B, generator=gen, dtype=torch.float64, device=device)
                 restarted = restarted | ((draw < prob) & ~ended)
@@ -99,13 +103,14 @@ class Collector:
                     assert start is not None
                     nxt[to_custom] = start(int(to_custom.sum()))
                 if bool(to_rho.any()):
-                    nxt[to_rho] = env.reset(int(to_rho.sum()))
+                    nxt[to_rho] = (env.reset if reset is None else reset)(int(to_rho.sum()))
             new_episode = ended | restarted
             self._return = torch.where(new_episode, torch.zeros_like(self._return),
                                        self._return)
             self._length = torch.where(new_episode, torch.zeros_like(self._length),
                                        self._length)
-            self._from_rho = torch.where(new_episode, ~custom, self._from_rho)
+            self._from_rho = torch.where(new_episode, ~custom & (reset is None),
+                                         self._from_rho)
             for key, value in (("states", states), ("actions", actions),
                                ("log_probs", log_probs), ("rewards", tr.rewards),
                                ("terminated", tr.terminated), ("ends", new_episode),

@@ -431,6 +431,7 @@ class PPOConfig(AlgoConfig):
     d_term: bool = MISSING  # the D term (copies restarted at nature's worst state)
     d_share: float = MISSING  # share of the copies that estimate the D term
     state_weighting: str = MISSING  # visited (PPO's) | discounted (Theorem 3.2's d_ρ)
+    mu: str = MISSING  # rho | uniform: where the B copies (re)start (uniform: tabular envs)
     worst_over: str = MISSING  # auto | all | memory: where m and the worst state are taken
     memory_size: int = MISSING
 
@@ -450,6 +451,7 @@ class PPOConfig(AlgoConfig):
         for key in ("lr_schedule", "clip_schedule"):
             check_choice(f"algo.{key}", getattr(self, key), ("constant", "linear"))
         check_choice("algo.state_weighting", self.state_weighting, ("visited", "discounted"))
+        check_choice("algo.mu", self.mu, ("rho", "uniform"))
         check_choice("algo.worst_over", self.worst_over, ("auto", "all", "memory"))
 
 

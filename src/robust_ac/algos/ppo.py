@@ -132,6 +132,8 @@ class RobustPPO(Algorithm):
                                                  and isinstance(env, Enumerable))
         if exhaustive and not isinstance(env, Enumerable):
             raise ValueError("worst_over=all needs an env that enumerates its states")
+        if cfg.mu == "uniform" and not isinstance(env, Enumerable):
+            raise ValueError("mu=uniform needs an env that enumerates its states (tabular)")
         self.memory = WorstStateMemory(env, None if exhaustive else int(cfg.memory_size),
                                        env.generator)
         n_d = round(float(cfg.d_share) * int(cfg.n_envs))
@@ -288,10 +290,18 @@ class RobustPPO(Algorithm):
         if active and not self._d_was_active:
             col.restart(self.d_rows, self._d_start(int(self.d_rows.sum())))
         self._d_was_active = active
+        reset = self._mu_start if self.cfg.mu == "uniform" else None
         if active:
             prob[self.d_rows] = 1.0 - gamma_r
-            return col.rollout(self._act, steps, prob, self.d_rows, self._d_start)
-        return col.rollout(self._act, steps, prob)
+            return col.rollout(self._act, steps, prob, self.d_rows, self._d_start, reset)
+        return col.rollout(self._act, steps, prob, reset=reset)
+
+    def _mu_start(self, n: int) -> Tensor:
+        """``n`` states from the uniform optimisation measure μ (exploring starts)."""
+        env = self.env
+        assert isinstance(env, Enumerable)
+        uniform = torch.ones(env.n_states, dtype=torch.float64, device=self.device)
+        return env.sample_states(uniform, n)
 
     def update(self, t: int) -> dict[str, float]:
         cfg = self.cfg
