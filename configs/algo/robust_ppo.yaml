@@ -22,6 +22,7 @@ families:
     normalize_reward: true
     mu: rho
     state_weighting: visited
+    d_term: true
   box:                # Box actions (Pendulum, env=gym_box)
     iterations: 60
     n_envs: 32
@@ -34,6 +35,7 @@ families:
     normalize_reward: true
     mu: rho
     state_weighting: visited
+    d_term: false     # κ = γR/(1-γ) ≈ 10 at γ = 0.99 puts 91% of the step on the worst state: Pendulum R = 0.1 -1032 with D, -185 without (docs/results.md)
   tabular:            # Garnet, toy-text, npz (one-hot states; exact evaluation)
     iterations: 100
     n_envs: 64
@@ -46,6 +48,7 @@ families:
     normalize_reward: false
     mu: uniform       # exploring starts: every state's value is learned (nature's worst may be unreachable from ρ)
     state_weighting: discounted
+    d_term: true
 iterations: ${.families.${env.family}.iterations}  # the budget: iterations x n_envs x n_steps env steps
 n_envs: ${.families.${env.family}.n_envs}          # copies stepped together (B)
 n_steps: ${.families.${env.family}.n_steps}        # steps per copy per rollout (T)
@@ -63,7 +66,7 @@ normalize_advantage: true   # per minibatch (SB3, CleanRL)
 normalize_obs: true   # running observation normalisation (feature observations; saved with the policy)
 normalize_reward: ${.families.${env.family}.normalize_reward}  # SB3 VecNormalize's reward scaling
 log_std_init: 0.0     # Box actions: the Gaussian's initial log-std (SB3, CleanRL)
-d_term: true          # false: no copies restart at the worst state (only B; shows what D does)
+d_term: ${.families.${env.family}.d_term}  # false: no copies restart at the worst state (only B; shows what D does)
 d_share: 0.25         # share of the copies that estimate D while nature's worst is a state
 state_weighting: ${.families.${env.family}.state_weighting}  # visited: PPO's on-policy states | discounted: restarts w.p. 1-γ(1-R) per step (Theorem 3.2's d_μ)
 mu: ${.families.${env.family}.mu}  # rho | uniform (tabular envs): where the B copies start and restart (the paper's optimisation measure, §3)
