@@ -322,3 +322,22 @@ def test_resume_is_bit_for_bit() -> None:
     for key, value in algo.policy.state_dict().items():
         assert torch.equal(value, resumed.policy.state_dict()[key]), key
     assert torch.equal(algo.memory.states, resumed.memory.states)
+
+
+def test_every_env_config_has_a_default_algorithm() -> None:
+    """``python train.py env=<e>`` without ``algo=`` composes for every env file: the paper's
+    envs keep robust_ac, the deep envs get robust_ppo (README, "Which algorithm...")."""
+    from hydra import compose, initialize_config_dir
+
+    from robust_ac.paths import CONFIG_DIR
+
+    deep = {"cartpole", "acrobot", "pendulum", "gym", "gym_box"}
+    envs = sorted(p.stem for p in (Path(CONFIG_DIR) / "env").glob("*.yaml"))
+    assert deep < set(envs)
+    with initialize_config_dir(config_dir=CONFIG_DIR, version_base="1.3"):
+        for env in envs:
+            extra = ["env.name=CartPole-v1"] if env.startswith("gym") else []
+            cfg = compose("config", overrides=[f"env={env}", *extra])
+            assert cfg.algo.name == ("robust_ppo" if env in deep else "robust_ac"), env
+            if env in deep:
+                assert cfg.model.dtype == "float32" and cfg.algo.n_envs > 0
