@@ -12,12 +12,13 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
-TINY = ["algo=robust_ac", "iterations=2", "log_every=2", "algo.critic_steps=2", "algo.td_batch=4",
+TINY = ["iterations=2", "log_every=2", "algo.critic_steps=2", "algo.td_batch=4",
         "algo.pairs=4", "eval.episodes=2", "eval.rollouts=2", "eval.starts=2",
         "eval.candidates=2", "eval.max_steps=20", "progress=false"]
 CASES = {
-    "slow_path": ["env=gym", "env.name=gymnasium.envs.classic_control:CartPole-v1", *TINY],
-    "not_restorable": ["env=gym", "env.name=Blackjack-v1", *TINY],
+    "slow_path": ["env=gym", "env.name=gymnasium.envs.classic_control:CartPole-v1",
+                  "algo=robust_ac", *TINY],
+    "not_restorable": ["env=gym", "env.name=Blackjack-v1", "algo=robust_ac", *TINY],
     "rpg_on_cartpole": ["env=cartpole", "algo=rpg", "progress=false"],
     "rarl_on_cartpole": ["env=cartpole", "algo=rarl", *TINY],
     "srac_on_acrobot": ["env=acrobot", "algo=srac", *TINY],

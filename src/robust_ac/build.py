@@ -119,12 +119,22 @@ def validate(cfg: Any) -> DictConfig:
         raise ConfigError(f"invalid config: {err.full_key}={value!r}; allowed: {allowed}") \
             from err
     assert isinstance(obj, Config)
+    _check_needs(name, obj.env)
     for part in (obj, obj.env, obj.model, obj.eval, obj.algo):
         part.check()
     if obj.env.kind not in ("garnet", "npz"):  # the others are gymnasium ids
         _check_registered(obj.env.name)
     assert isinstance(typed, DictConfig)
     return typed
+
+
+def _check_needs(name: str, env: Any) -> None:
+    """A tabular-only method on classic control is refused before its own range checks
+    (whose messages would not say the real reason)."""
+    if ALGORITHMS[name].needs == "tabular" and env.kind == "classic":
+        raise ConfigError(f"invalid config: algo={name} on env={env.name}; allowed: "
+                          f"{name} needs a tabular env with index observations; use "
+                          "algo=robust_ppo, algo=robust_ac or algo=ac")
 
 
 def _check_registered(name: str) -> None:
@@ -227,13 +237,14 @@ def build(cfg: Any) -> Run:
         if mdp is None:
             raise ConfigError(f"invalid config: algo={name} on env={cfg.env.name}; allowed: "
                               f"{name} needs the tabular model (garnet, a toy-text env or a "
-                              "gymnasium env with unwrapped.P); use algo=robust_ac or algo=ac")
+                              "gymnasium env with unwrapped.P); use algo=robust_ppo, "
+                              "algo=robust_ac or algo=ac")
         algorithm: Algorithm = spec.cls(mdp, cfg.algo, cfg.model, seed)  # type: ignore[call-arg]
     else:
         if spec.needs == "tabular" and not is_tabular(env):
             raise ConfigError(f"invalid config: algo={name} on env={cfg.env.name}; allowed: "
                               f"{name} needs a tabular env with index observations; use "
-                              "algo=robust_ac or algo=ac")
+                              "algo=robust_ppo, algo=robust_ac or algo=ac")
         try:
             algorithm = spec.cls(env, cfg.algo, cfg.model, seed)  # type: ignore[call-arg]
         except ValueError as err:
