@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from conftest import random_mdp
 from omegaconf import OmegaConf
 
 from robust_ac.algos.ppo import RobustPPO
@@ -18,7 +19,6 @@ from robust_ac.envs.simulator import BatchedSimulator
 from robust_ac.gradients import robust_policy_gradient
 from robust_ac.mdp import evaluate_policy
 from robust_ac.targets import contaminate, gae, td_errors
-from tests.conftest import random_mdp
 
 MODEL = OmegaConf.create({"policy": "mlp", "critic": "mlp", "policy_hidden": [16],
                           "critic_hidden": [16], "activation": "tanh",
