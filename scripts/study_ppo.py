@@ -73,16 +73,17 @@ def run(overrides: list[str], out: Path) -> dict[str, Any]:
 
 
 def deep(rows: tuple[Row, ...], seeds: list[int], out: Path, episodes: int) -> list[str]:
-    lines = ["| env | algo | R | target | median return | per seed | env steps | training wall |",
-             "|---|---|---|---|---|---|---|---|"]
+    lines = ["| env | algo | R | target | median return | per seed | env steps | training wall "
+             "| whole run |", "|---|---|---|---|---|---|---|---|---|"]
     for row in rows:
-        scores, walls, steps = [], [], []
+        scores, walls, elapsed, steps = [], [], [], []
         for seed in seeds:
             run_dir = out / f"{row.env}_{row.algo}_R{row.R}_s{seed}"
             summary = run([f"env={row.env}", f"algo={row.algo}", f"R={row.R}",
                            f"seed={seed}"], run_dir)
             scores.append(float(np.mean(episode_returns(run_dir, episodes, 10_000))))
             walls.append(float(summary["wall_s"]))
+            elapsed.append(float(summary.get("elapsed_s", summary["wall_s"])))
             steps.append(int(summary.get("env_steps", 0)))
             print(f"  {row.label} seed {seed}: {scores[-1]:.1f} ({walls[-1]:.0f} s)", flush=True)
         median = statistics.median(scores)
@@ -90,7 +91,8 @@ def deep(rows: tuple[Row, ...], seeds: list[int], out: Path, episodes: int) -> l
         lines.append(f"| {row.env_id} | {row.algo} | {row.R} | ≥ {row.target:g} | "
                      f"{median:.1f}{mark} | {', '.join(f'{s:.1f}' for s in scores)} | "
                      f"{statistics.median(steps):.3g} | "
-                     f"{min(walls):.0f}-{max(walls):.0f} s |")
+                     f"{min(walls):.0f}-{max(walls):.0f} s | "
+                     f"{min(elapsed):.0f}-{max(elapsed):.0f} s |")
     return lines
 
 
