@@ -295,9 +295,10 @@ def _jobs(base: Path) -> dict[str, Callable[[], Any]]:
     return jobs
 
 
-# read only by slow tests: a second Ctrl-C (a run of 1-3 s iterations) and the sweeps on
-# submitit's local executor and on Ray (a process per job, or a cluster)
-SLOW_JOBS = ("twice", "submitit", "ray")
+# read only by slow tests: the Ctrl-C chains (a run of 1-3 s iterations, interrupted, then
+# resumed twice: three processes in a row) and the sweeps on submitit's local executor and
+# on Ray (a process per job, or a cluster)
+SLOW_JOBS = ("once", "twice", "submitit", "ray")
 
 
 @pytest.fixture(scope="module")
@@ -485,6 +486,7 @@ def test_train_help_lists_only_config_files(cli: RunGroups) -> None:
 # ----------------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_first_ctrl_c_says_so_at_once_then_checkpoints(cli: RunGroups) -> None:
     first = cli["once"]["first"]
     assert first.rc == 130, first.err
@@ -498,6 +500,7 @@ def test_first_ctrl_c_says_so_at_once_then_checkpoints(cli: RunGroups) -> None:
     assert (run_dir / CHECKPOINT).exists() and not (run_dir / LOCK).exists()
 
 
+@pytest.mark.slow
 def test_a_resumed_run_says_where_it_resumes(cli: RunGroups) -> None:
     resumed, run_dir = cli["once"]["resumed"], cli["once"]["run_dir"]
     assert resumed.rc == 0, resumed.err
@@ -507,6 +510,7 @@ def test_a_resumed_run_says_where_it_resumes(cli: RunGroups) -> None:
     assert not (run_dir / LOCK).exists()
 
 
+@pytest.mark.slow
 def test_resuming_a_finished_run_says_so_and_keeps_summary(cli: RunGroups) -> None:
     again = cli["once"]["again"]
     assert again.rc == 0, again.err
