@@ -1,6 +1,6 @@
-"""Benchmark the tabular core on Taxi-v4 (issue 2); prints figures, asserts nothing.
+"""Benchmark the tabular core on Taxi-v4; prints figures, asserts nothing.
 
-(a) exact robust evaluation of a random policy (closed form, DESIGN.md §2) vs robust Bellman
+(a) exact robust evaluation of a random policy (closed form, docs/method.md §2) vs robust Bellman
     iteration of the same policy to 1e-8; targets: >= 10x faster and <= 5 ms per evaluation.
 (b) batched-simulator transitions per second at B = 65,536 vs a gymnasium ``Taxi-v4`` step
     loop (one env, random actions); targets: >= 100x and >= 1e7 transitions/s.
@@ -65,7 +65,7 @@ def components(mdp: TabularMDP) -> np.ndarray:
 
 
 class BlockEvaluator:
-    """What-if (not the library path): the same exact closed form (DESIGN.md §2) with the
+    """What-if (not the library path): the same exact closed form (docs/method.md §2) with the
     solve split over the kernel's connected components. Nature's ``min`` couples the
     blocks only through the scalar ``m``, so ``a`` and ``b`` are solved block by block.
     Needs equal-sized blocks (Taxi: 4 destinations x 125 states)."""

@@ -249,7 +249,7 @@ def update_docs(markdown: str, results: list[dict[str, Any]],
 
 def main(argv: list[str] | None = None) -> int:
     args_in = sys.argv[1:] if argv is None else argv
-    if args_in[:1] == ["classic"]:  # the robustness study of the deep envs (issue 11)
+    if args_in[:1] == ["classic"]:  # the robustness study of the deep envs
         study = _script_module("study_robustness")
         return int(study.main(args_in[1:]))
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],

@@ -1,5 +1,5 @@
 #!/usr/bin/env python
-"""The classic-control study of issue 10: CartPole-v1 and Acrobot-v1 with the defaults.
+"""The classic-control study: CartPole-v1 and Acrobot-v1 with the defaults.
 
     python scripts/study_classic.py                  # the full study (about 1.5 h on 2 cores)
     python scripts/study_classic.py --jobs 2         # two processes (one torch thread each)

@@ -1,5 +1,5 @@
 #!/usr/bin/env python
-"""The robustness study of issue 11: robust_ac at several radii, ac and SB3 PPO, on CartPole-v1
+"""The robustness study: robust_ac at several radii, ac and SB3 PPO, on CartPole-v1
 and Pendulum-v1, scored by nominal return, Monte-Carlo worst-case J and return under
 perturbed physics.
 
@@ -19,7 +19,7 @@ Runs, per env (``configs/env/<env>.yaml``, the defaults only) and seed (0 .. ``-
   policy is exported into this project's ``policy.pt`` format, so every evaluation below
   is the same code for every method); skipped with a note when stable-baselines3 is not
   installed (``pip install -e '.[bench]'``);
-* on CartPole the discount check of DESIGN.md §5: ``algo=ac env.gamma=γ(1-r)`` for each r
+* on CartPole the discount check of docs/method.md §5: ``algo=ac env.gamma=γ(1-r)`` for each r
   (non-negative rewards: robust training at (γ, R) is vanilla training at γ(1-R)).
 
 Every saved policy is then scored **greedily** (the arg-max action, a Gaussian's clipped
@@ -30,7 +30,7 @@ mean: the policy as deployed) by the same three evaluations:
 2. the Monte-Carlo worst-case J at every radius of ``--radii``, at the env's discount 0.99
    (``robust_ac.evaluation.monte_carlo.mc_worst_case``: 256 starts, 256 candidate states from
    the policy's own discounted visits, 16 rollouts each, 95 % interval; an optimistic
-   adversary, DESIGN.md §5);
+   adversary, docs/method.md §5);
 3. the return under perturbed physics on the batched port (``robust_ac.perturb.perturb_run``):
    CartPole ``length``, ``masspole``, ``force_mag``; Pendulum ``m``, ``l``; the grids of
    ``configs/perturb/`` (0.5x-2x in 16 values), 100 episodes each.
@@ -550,7 +550,7 @@ def markdown(recs: Sequence[dict[str, Any]], radii: Sequence[float], budget: Bud
                 lines += [f"![{env_id} {param}]({figures[(env_id, param)]})", ""]
         check = discount_table(by_label, radii)
         if check:
-            lines += ["The discount check (DESIGN.md §5: on CartPole, robust at (γ, R) is "
+            lines += ["The discount check (docs/method.md §5: on CartPole, robust at (γ, R) is "
                       "vanilla at γ(1-R)), medians over seeds:", "", check, ""]
     return "\n".join(lines)
 

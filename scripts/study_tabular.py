@@ -1,5 +1,5 @@
 #!/usr/bin/env python
-"""The tabular study of issue 12: do the defaults reach J*, and where does robustness matter?
+"""The tabular study: do the defaults reach J*, and where does robustness matter?
 
     python scripts/study_tabular.py                      # both parts (one core: see --help)
     python scripts/study_tabular.py --part targets       # (a) the targets table only
@@ -15,7 +15,7 @@ tuned here), relative gap ``(J* - J) / |J*|`` of the exact worst-case J, median 
 random-reward Garnets G(12,6), G(30,20) without and with termination
 (``env.terminal_prob=0.2``), R in {0.1, 0.2}.
 
-(b) **Where robustness matters**: a suite of terminating MDPs (DESIGN.md §2: without
+(b) **Where robustness matters**: a suite of terminating MDPs (docs/method.md §2: without
 termination the robust optimum is the nominal one at discount γ(1-R)). For each instance and
 R: the ``diagnose`` figures (J*_R, the nominal optimum's worst-case J, the price of
 non-robustness), then rpg vs pg and robust_ac vs ac (defaults), scored by the exact
@@ -57,7 +57,7 @@ from robust_ac.mdp import TabularMDP  # noqa: E402
 R_VALUES = (0.1, 0.2)
 SEEDS = tuple(range(5))
 TERMINAL_PROB = 0.2  # the targets' "with termination" Garnets
-RPG_TARGET, AC_TARGET = 1e-3, 0.02  # issue 12: relative gap of rpg and of robust_ac
+RPG_TARGET, AC_TARGET = 1e-3, 0.02  # the targets: relative gap of rpg and of robust_ac
 BEGIN = "<!-- BEGIN GENERATED (scripts/study_tabular.py) -->"
 END = "<!-- END GENERATED (scripts/study_tabular.py) -->"
 
@@ -470,7 +470,7 @@ def markdown(parts: dict[str, str], quick: bool, train_s: float, n_runs: int) ->
              "evaluations come on top).", "", parts["provenance"], ""]
     if "targets" in parts:
         lines += ["### Targets: relative gap to J* with the default configs", "",
-                  "Relative gap `(J* - J) / |J*|` of the exact worst-case J at R (issue 12's "
+                  "Relative gap `(J* - J) / |J*|` of the exact worst-case J at R (the study's "
                   "targets: rpg ≤ 1e-3, robust_ac ≤ 2%). Median over 5 seeds; on the Garnets "
                   "the seed is also the instance (`env.seed = seed`), on the toy-text envs "
                   "it is the training seed (rpg is deterministic there: its 5 runs agree).",

@@ -135,7 +135,7 @@ def test_garnet_random_reward_has_a_price(capsys: pytest.CaptureFixture[str]) ->
     last = out.strip().splitlines()[-1]
     assert last.startswith(f"verdict: robustness matters little here: the nominal optimum loses "
                            f"{got['price']:.4g} (")
-    assert last.endswith("at discount gamma(1-R) = 0.665")  # no termination: DESIGN.md §2
+    assert last.endswith("at discount gamma(1-R) = 0.665")  # no termination: docs/method.md §2
 
 
 def test_taxi(capsys: pytest.CaptureFixture[str]) -> None:

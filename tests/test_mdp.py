@@ -1,4 +1,4 @@
-"""Exact robust evaluation (DESIGN.md §2) against independent numpy Bellman iterations."""
+"""Exact robust evaluation (docs/method.md §2) against independent numpy Bellman iterations."""
 
 from __future__ import annotations
 
@@ -146,7 +146,7 @@ def test_R_zero_is_nominal_evaluation(make_mdp: Callable[..., TabularMDP],
 def test_cost_reward_duality(make_mdp: Callable[..., TabularMDP],
                              make_policy: Callable[..., torch.Tensor], R: float,
                              terminate: bool, reward_low: float) -> None:
-    """DESIGN.md §1: for c = -r, the paper's robust cost value is minus our robust value."""
+    """docs/method.md §1: for c = -r, the paper's robust cost value is minus our robust value."""
     mdp = make_mdp(n=6, A=3, terminate=terminate, seed=6, reward_low=reward_low)
     pi = make_policy(6, 3, 6)
     P, r, g, term = _np(mdp)

@@ -1,4 +1,4 @@
-"""The Monte-Carlo worst-case J (DESIGN.md §5) against the exact closed form of ``mdp.py``.
+"""The Monte-Carlo worst-case J (docs/method.md §5) against the exact closed form of ``mdp.py``.
 
 Tabular envs give the oracle: ``a``, ``b`` of ``V = a + b m`` per state, the robust objective
 ``J``. Every Monte-Carlo number here is seeded, so each statistical check is a fixed

@@ -1,4 +1,4 @@
-"""The worst-state memory W (DESIGN.md §5): the keeping rule, and W = S is exactly Alg. 3."""
+"""The worst-state memory W (docs/method.md §5): the keeping rule, and W = S is exactly Alg. 3."""
 
 from __future__ import annotations
 

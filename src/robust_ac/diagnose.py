@@ -117,7 +117,7 @@ def verdict(d: Diagnosis) -> str:
 
     "Coincide" means a price within round-off (``1e-9 (1 + |J*_R|)``); a price under 1 % of
     ``|J*_R|`` "matters little". Without termination the robust optimum is the nominal one
-    at discount ``γ(1-R)`` (DESIGN.md §2), which the sentence then says.
+    at discount ``γ(1-R)`` (docs/method.md §2), which the sentence then says.
     """
     if d.price <= 1e-9 * (1.0 + abs(d.J_robust)):
         if d.differ_states == 0:

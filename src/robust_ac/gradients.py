@@ -1,6 +1,6 @@
 """The exact robust policy (sub)gradient (paper Theorem 3.2) and its smoothed form (Thm 5.1).
 
-In reward form (DESIGN.md §3), with ``d_x`` the contaminated visitation from ``x``:
+In reward form (docs/method.md §3), with ``d_x`` the contaminated visitation from ``x``:
 
     ∇J = 1/(1-γ+γR) Σ_s [d_ρ(s) + κ d_w(s)] Σ_a ∇π(a|s) Q(s,a)
 

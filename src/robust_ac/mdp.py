@@ -1,4 +1,4 @@
-"""Tabular MDPs and their exact robust evaluation under R-contamination (DESIGN.md §1-2).
+"""Tabular MDPs and their exact robust evaluation under R-contamination (docs/method.md §1-2).
 
 Everything here is float64 and exact: the robust value of a policy is two linear solves
 (closed form for the hard min, a scalar Newton solve for the soft-min), robust value
@@ -221,7 +221,7 @@ def contaminated_resolvent(mdp: TabularMDP, policy: Tensor, R: float) -> Resolve
 
 def _affine_parts(mdp: TabularMDP, policy: Tensor, R: float,
                   resolvent: Resolvent) -> tuple[Tensor, Tensor]:
-    """``(a, b)`` with ``V = a + b · m`` for any worst value ``m`` (DESIGN.md §2)."""
+    """``(a, b)`` with ``V = a + b · m`` for any worst value ``m`` (docs/method.md §2)."""
     r_pi = (policy * mdp.r).sum(-1)
     # γR Σ_a π(a|s) (= γR on the simplex) keeps V = T_π V exact off the simplex too, so that
     # autograd in any direction of π matches the policy gradient theorem.
@@ -288,7 +288,7 @@ def evaluate_policy(mdp: TabularMDP, policy: Tensor, R: float,
 def robust_value(mdp: TabularMDP, policy: Tensor, R: float, sigma: float = math.inf) -> Tensor:
     """Exact robust value ``V^π`` (n,) under R-contamination (smoothed ``V_σ`` for finite σ).
 
-    Hard min: the closed form ``V = a + b m``, ``m = min(0, min_s a_s / (1 - b_s))`` (DESIGN.md
+    Hard min: the closed form ``V = a + b m``, ``m = min(0, min_s a_s / (1 - b_s))`` (docs/method.md
     §2), differentiable in ``policy``. Soft-min: the fixed point of the smoothed Bellman
     operator (paper §5), solved to ~1e-13 and differentiable by the implicit function theorem.
     """
@@ -309,7 +309,7 @@ def robust_objective(mdp: TabularMDP, policy: Tensor, R: float, sigma: float = m
 
 def robust_bellman(mdp: TabularMDP, policy: Tensor, V: Tensor, R: float,
                    sigma: float = math.inf) -> Tensor:
-    """One application of the robust Bellman operator ``T_π V`` (DESIGN.md §1)."""
+    """One application of the robust Bellman operator ``T_π V`` (docs/method.md §1)."""
     support = RContamination(R).support(mdp.P, V, sigma, mdp.can_terminate)
     return (policy * (mdp.r + mdp.gamma * support)).sum(-1)
 

@@ -2,7 +2,7 @@
 
 The paper plots, for the policy ``θ_t`` stored at each time step, the 5/50/95 percentiles of
 30 estimates of ``J`` obtained by running Alg. 5 with 200 samples each. Alg. 5 (reward form,
-DESIGN.md §1), from ``s_0 ~ ρ`` on one chain of the nominal kernel:
+docs/method.md §1), from ``s_0 ~ ρ`` on one chain of the nominal kernel:
 
     a_t ~ π(.|s_t), observe r_t, s_{t+1}
     V_t(s) = Σ_a π(a|s) Q_t(s,a)                           for every s

@@ -1,4 +1,4 @@
-"""A ring buffer of nominal transitions for robust TD with experience replay (DESIGN.md §5).
+"""A ring buffer of nominal transitions for robust TD with experience replay (docs/method.md §4).
 
 Robust TD evaluates a fixed policy π: its target ``r + γ(1-R) Q(s', a') + γR V*`` draws
 ``a' ~ π(.|s')`` afresh, so a stored ``(s, a, r, s', terminated)`` from an older policy is

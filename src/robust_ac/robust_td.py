@@ -1,4 +1,4 @@
-"""Robust TD (paper Alg. 3) and its smoothed tabular form (Alg. 5), batched (DESIGN.md §4).
+"""Robust TD (paper Alg. 3) and its smoothed tabular form (Alg. 5), batched (docs/method.md §4).
 
 For a fixed policy π, every update draws one nominal transition ``(s, a, r, s', a')`` per
 chain and moves the critic by the semi-gradient of the robust TD error
@@ -14,7 +14,7 @@ the paper's sequential algorithm. With ``explore = ε > 0`` a chain's action is,
 probability ε, a uniform draw instead of π's (the target still bootstraps with
 ``a' ~ π(.|s')``, so the fixed point is still ``Q^π``; only which pairs are fitted
 changes): without it a nearly deterministic π leaves the critic's other actions unfitted,
-and the all-actions actor step trusts them (DESIGN.md §5).
+and the all-actions actor step trusts them (docs/method.md §4).
 """
 
 from __future__ import annotations
@@ -44,7 +44,7 @@ class RobustTD:
     Where ``V*`` is taken (``worst_over``): ``"all"`` every state (a tabular env: exact
     Alg. 3); ``"batch"`` only the states ``s`` and ``s'`` of the current batch (tabular, an
     approximation that over-estimates the worst value); ``"memory"`` the states of a
-    ``WorstStateMemory`` (any env; an optimistic adversary, DESIGN.md §5): each update takes
+    ``WorstStateMemory`` (any env; an optimistic adversary, docs/method.md §5): each update takes
     the min over the ``WORST_CANDIDATES`` members lowest at the memory's last refresh (the
     argmin of a critic that moves little within one run), not over all of W. The chains'
     visited states are offered to the memory.

@@ -1,4 +1,4 @@
-"""The geometric-horizon sampler of the robust actor-critic (paper Alg. 4 and 6, DESIGN.md §4).
+"""The geometric-horizon sampler of the robust actor-critic (paper Alg. 4 and 6, docs/method.md §4).
 
 With ``T ~ Geom(1-γ+γR)`` on {0, 1, ...}, the state ``S_T`` of a nominal trajectory is
 distributed as the contaminated visitation ``d_s`` (``robust_ac.mdp.visitation``); a

@@ -1,4 +1,4 @@
-"""The R-contamination uncertainty set, reward form (DESIGN.md §1; paper §2).
+"""The R-contamination uncertainty set, reward form (docs/method.md §1; paper §2).
 
 Nature picks ``(1-R) p(.|s,a) + R q`` for any ``q`` in the simplex over the states and, where
 the MDP can terminate, the absorbing terminal outcome whose value is 0. With rewards the

@@ -1,4 +1,4 @@
-"""The worst-state memory W (DESIGN.md §5): the states nature may send the agent to.
+"""The worst-state memory W (docs/method.md §5): the states nature may send the agent to.
 
 Robust TD's ``V* = smin_σ over W of V(s)`` (with the terminal outcome ⊥, value 0, where the
 env can terminate) and the D term's start ``x_0 = argmin_W V`` both come from W. On a

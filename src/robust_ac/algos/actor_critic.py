@@ -127,7 +127,7 @@ def set_value_scale(critic: Critic, env: BatchedEnv, policy: Policy, states: Ten
     order ``r/(1-γ)`` from an MLP initialised near 0 otherwise take hundreds of steps).
     Where the env can terminate and those rewards are all ``>= 0`` (CartPole), nature's
     worst outcome is ⊥ (V* = 0), the robust Q at radius ``R`` is the nominal Q at discount
-    γ(1-R) (DESIGN.md §5), and the horizon ``1/(1-γ)`` becomes ``1/(1-γ(1-R))``.
+    γ(1-R) (docs/method.md §5), and the horizon ``1/(1-γ)`` becomes ``1/(1-γ(1-R))``.
     Returns ``(shift, scale)``."""
     frozen = FrozenPolicy(policy, env)
     rewards = []

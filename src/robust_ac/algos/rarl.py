@@ -4,7 +4,7 @@ Two players share the environment. The agent picks ``a ~ π(.|s)``, the adversar
 state ``b ~ ν(.|s)`` (its action space is the state space); with probability ``R``
 (``train_R``) the environment moves to ``b``, otherwise it follows the nominal kernel
 ``p(.|s,a)`` (``BatchedSimulator.step`` with ``adversary_states``, batched). The agent
-maximises the reward, the adversary minimises it (DESIGN.md §1). They are trained
+maximises the reward, the adversary minimises it (docs/method.md §1). They are trained
 alternately, each with the project's VANILLA actor-critic (robust TD at R = 0, the
 geometric-horizon sampler at R = 0), on the environment the other player's current policy
 induces:

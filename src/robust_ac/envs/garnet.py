@@ -24,7 +24,7 @@ def garnet(n_states: int = 12, n_actions: int = 6, branching: int | None = None,
 
     ``terminal_prob`` makes some pairs terminal, by a per-pair draw: each ``(s, a)``
     independently, with probability ``terminal_prob``, ends the episode after its reward
-    (its row of ``P`` is zero; DESIGN.md §1: the terminal outcome has value 0). The draw
+    (its row of ``P`` is zero; docs/method.md §1: the terminal outcome has value 0). The draw
     comes from the same seeded generator *after* the kernel and the rewards, so the other
     pairs keep the rows of the ``terminal_prob = 0`` Garnet, which is bit-identical to the
     Garnet without the option.

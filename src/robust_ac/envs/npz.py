@@ -2,7 +2,7 @@
 
 The format is the one a run writes as ``mdp.npz`` (``TabularMDP.to_numpy``), so a run's model
 can be trained again: ``P`` (n, A, n), non-negative, each row summing to at most 1 (the
-missing mass is the probability of terminating, DESIGN.md §1); ``r`` (n, A); ``rho`` (n,), a
+missing mass is the probability of terminating, docs/method.md §1); ``r`` (n, A); ``rho`` (n,), a
 distribution; optionally ``gamma``, a scalar in [0, 1). Other arrays are ignored.
 
 The discount of a run is always the top-level ``gamma``. ``configs/env/npz.yaml`` sets

@@ -1,4 +1,4 @@
-"""Scoring policies: exactly on a tabular model, by Monte Carlo on any env (DESIGN.md §5)."""
+"""Scoring policies: exactly on a tabular model, by Monte Carlo on any env (docs/method.md §5)."""
 
 from robust_ac.evaluation.exact import Evaluator
 from robust_ac.evaluation.monte_carlo import (

@@ -1,6 +1,6 @@
-"""Monte-Carlo worst-case J on any ``BatchedEnv``: the closed form of DESIGN.md §2 from rollouts.
+"""Monte-Carlo worst-case J on any ``BatchedEnv``: docs/method.md §2's closed form from rollouts.
 
-DESIGN.md §5 ("Evaluation without a model"). For a policy π and a state s, nominal rollouts at
+docs/method.md §5 ("Evaluation without a model"). For a policy π and a state s, nominal rollouts at
 the contaminated discount ``c = γ(1-R)`` give
 
     a(s) = E[Σ_t c^t r_t]          b(s) = γR · E[Σ_t c^t 1{alive at t}]
@@ -119,7 +119,7 @@ def _rollout_parts(env: BatchedEnv, act: Act, starts: Tensor, R: float, rollouts
 def discounted_parts(env: BatchedEnv, act: Act, starts: Tensor, R: float, rollouts: int,
                      max_steps: int, generator: torch.Generator,
                      tail: float = 0.0) -> tuple[Tensor, Tensor]:
-    """Per-rollout ``a`` and ``b`` of DESIGN.md §5, each of shape (len(starts), rollouts).
+    """Per-rollout ``a`` and ``b`` of docs/method.md §5, each of shape (len(starts), rollouts).
 
     From each start state, ``rollouts`` nominal rollouts (all rows advance as one batch):
     ``a = Σ_t (γ(1-R))^t r_t`` and ``b = γR Σ_t (γ(1-R))^t 1{alive at t}`` over the steps
@@ -138,7 +138,7 @@ def discounted_parts(env: BatchedEnv, act: Act, starts: Tensor, R: float, rollou
 def _visited_states(env: BatchedEnv, act: Act, size: int, c: float, max_steps: int,
                     generator: torch.Generator) -> tuple[Tensor, int]:
     """``size`` states ``S_T`` of nominal rollouts from ``s0 ~ ρ``, ``T ~ Geom(1-c)`` on
-    {0, 1, ...} capped at ``max_steps - 1``: ``S_T ~ d_ρ``, the visitation of DESIGN.md §3 (the
+    {0, 1, ...} capped at ``max_steps - 1``: ``S_T ~ d_ρ``, the visitation of docs/method.md §3 (the
     law of the sampler's B-term states), normalised. A copy that terminates before its ``T``
     goes on from the env's fresh ``s0 ~ ρ`` (so with termination the law is that of the
     restarted chain); a truncated one from ``final_states``. Also the transitions."""
@@ -165,7 +165,7 @@ def _visited_states(env: BatchedEnv, act: Act, size: int, c: float, max_steps: i
 # ---------------------------------------------------------------------------- worst case
 @dataclass
 class MCResult:
-    """A Monte-Carlo worst-case J (DESIGN.md §5) with its bootstrap interval.
+    """A Monte-Carlo worst-case J (docs/method.md §5) with its bootstrap interval.
 
     ``m`` is nature's worst value over the candidates (0 where ⊥ is the worst),
     ``worst_state`` the arg-min candidate (a state row of the env) or ``None`` when ⊥ is the
@@ -255,7 +255,7 @@ def mc_worst_case(env: BatchedEnv, act: Act, R: float, *, starts: int, rollouts:
                   candidates: Tensor | None, sampled_candidates: int, max_steps: int,
                   level: float, generator: torch.Generator, bootstrap: int = 1000,
                   tail: float = 0.0) -> MCResult:
-    """The Monte-Carlo worst-case J of DESIGN.md §5, with a bootstrap interval at ``level``.
+    """The Monte-Carlo worst-case J of docs/method.md §5, with a bootstrap interval at ``level``.
 
     ``starts`` initial states ``s0 ~ ρ`` (``env.reset``) and the candidate set ``C`` = the
     given ``candidates`` (e.g. the worst-state memory) plus ``sampled_candidates`` states
@@ -323,7 +323,7 @@ def contaminated_value(env: BatchedEnv, act: Act, R: float, worst_state: Tensor 
                        tail: float = 0.0) -> tuple[float, float]:
     """Mean and standard error of the discounted return (at γ) of the contaminated process.
 
-    DESIGN.md §5's assumption-free check: from ``s0 ~ ρ``, each step, with probability R the
+    docs/method.md §5's assumption-free check: from ``s0 ~ ρ``, each step, with probability R the
     next state is ``worst_state`` (or, when it is ``None``, i.e. ⊥ is the worst, the episode
     ends with value 0), else the nominal successor (a nominal termination ends the episode
     unless the jump happens; a truncated copy continues from ``final_states``). Episodes
@@ -362,7 +362,7 @@ def nominal_returns(env: BatchedEnv, act: Act, episodes: int, max_steps: int,
                     generator: torch.Generator) -> Tensor:
     """The undiscounted return (episodes,) of one nominal episode per copy from ``s0 ~ ρ``,
     each ending at its first terminated or truncated step or after ``max_steps`` steps
-    (the number gymnasium users know; DESIGN.md §5)."""
+    (the number gymnasium users know; docs/method.md §5)."""
     _check("episodes", episodes)
     _check("max_steps", max_steps)
     with _env_generator(env, generator):
@@ -381,7 +381,7 @@ def nominal_returns(env: BatchedEnv, act: Act, episodes: int, max_steps: int,
 
 # ---------------------------------------------------------------------------- evaluator
 class MonteCarloEvaluator:
-    """Scores policies of any ``BatchedEnv`` by Monte Carlo (DESIGN.md §5), for logging.
+    """Scores policies of any ``BatchedEnv`` by Monte Carlo (docs/method.md §5), for logging.
 
     ``__call__`` gives the optimistic worst-case J at radius R with its bootstrap interval
     at ``level`` (``mc_worst_case`` over ``starts`` start states and a candidate set of the
