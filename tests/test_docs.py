@@ -13,12 +13,12 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 # Built from pieces so that this file does not match its own patterns.
-OUTSIDE_RE = re.compile(r"\bDESIGN\.md\b|\.\./shared\b|/work/shared\b", re.IGNORECASE)
+OUTSIDE_RE = re.compile(r"\bDESIGN\.md\b|\.\./shared\b|/work" r"/shared\b", re.IGNORECASE)
 ISSUE_RE = re.compile(
-    r"\b(?:issues?|tickets?|PRs?|pull requests?)[\s\-]*(?:no\.?\s*)?#?\d+\b"  # issue 28, PR #3
-    r"|\b(?:fix(?:es|ed)?|close[sd]?|resolve[sd]?|see|cf\.)\s+#\d+\b"       # fixes #28, see #28
-    r"|\(#\d+\)"                                                             # (#28)
-    r"|\bgh-\d+\b",                                                          # gh-28
+    r"\b(?:issues?|tickets?|PRs?|pull requests?)[\s\-]*(?:no\.?\s*)?#?\d+\b"  # "issue N", "PR #N"
+    r"|\b(?:fix(?:es|ed)?|close[sd]?|resolve[sd]?|see|cf\.)\s+#\d+\b"       # "fixes" / "see" + #N
+    r"|\(#\d+\)"                                                             # #N in brackets
+    r"|\bgh-\d+\b",                                                          # gh-N
     re.IGNORECASE)
 METHOD_CITE_RE = re.compile(r"method\.md`?\)?,?\s*§\s*(\d+)(?:\s*-\s*(\d+))?")
 LINK_RE = re.compile(r"!?\[[^\]]*\]\(\s*([^)\s]+)(?:\s+\"[^\"]*\")?\s*\)")
