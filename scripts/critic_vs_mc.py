@@ -10,7 +10,7 @@ of the action differences ``Q(s, a_max) - Q(s, a_min)``::
 
     python scripts/critic_vs_mc.py env=pendulum algo=ac algo.critic_lr=0.0001
 
-docs/results.md (Pendulum-v1) reports its output.
+docs/notes/probe_history.md ("Pendulum-v1: the earlier probes") reports its output.
 """
 
 from __future__ import annotations

@@ -7,9 +7,9 @@ policy π and critic Q are compared with the exact robust ``Q^π`` at the traini
 (``robust_ac.mdp.robust_q``): the states where π could improve (``max_a Q^π(s,a) - V^π(s)``
 above ``1e-3 max |V^π|``), in how many of them the critic's arg-max is the true one (then the
 actor is what stopped), and in how many the policy is deterministic (``max_a π > 0.99``) on
-another action. docs/results.md ("Probe: the mirror target fitted in logit space") reads
-G(30,20) runs this way. Last, at the start states (``rho > 0``) where the actions' exact values
-differ, the median of the critic's error ``max_a |Q - Q^π|`` over that spread
+another action. docs/notes/probe_history.md ("Probe: the mirror target fitted in logit space")
+reads G(30,20) runs this way. Last, at the start states (``rho > 0``) where the actions'
+exact values differ, the median of the critic's error ``max_a |Q - Q^π|`` over that spread
 ``max_a Q^π - min_a Q^π``: above 1 the critic cannot rank the actions where J is measured
 (FrozenLake 8x8, where J* is about 1e-5, reads this way).
 """

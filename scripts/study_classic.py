@@ -6,8 +6,8 @@
     python scripts/study_classic.py --seeds 5        # more seeds for the multi-seed groups
     python scripts/study_classic.py --quick          # a smoke run for CI, < 1 min
 
-This is what produced the "Classic control" section of ``docs/results.md``. It runs, with the
-defaults only (``configs/env/{cartpole,acrobot}.yaml``, 500 iterations):
+This is what produced the classic-control runs of ``docs/notes/probe_history.md``. It runs,
+with the defaults only (``configs/env/{cartpole,acrobot}.yaml``, 500 iterations):
 
 * CartPole-v1 (``env=cartpole``): robust_ac at R = 0.05 and ``algo=ac R=0.05``, seeds 0, 1, 2;
 * Acrobot-v1 (``env=acrobot``): robust_ac at R = 0.0 and R = 0.1, seeds 0, 1;
