@@ -1,36 +1,36 @@
 # Top-level config: python train.py env=garnet R=0.15  (see README "Configuration").
 # Every value lives in these YAML files (src/robust_ac/config.py holds only the key types).
-# The model group (policy and critic classes) is chosen by each algo file; env files state
-# the discount and the network sizes; override any of them on the command line.
+# An env file says what the env is; each algo file chooses its model (policy and critic
+# classes) and holds its values per env family; override any of them on the command line.
 defaults:
   - env: garnet
   - algo: default/${env}   # each env's default algorithm (configs/algo/default/<env>.yaml); algo=<name> overrides
   - _self_
 
-seed: 0             # seeds python, numpy, torch and the env's generator; same seed and config: bit-identical runs
-R: 0.15             # uncertainty radius the policy is EVALUATED at (worst-case J)
-sigma: inf          # soft-min temperature of the smoothed methods (srpg, srac); inf = hard min
-gamma: ${env.gamma} # the env's discount (garnet/toy-text 0.9: the paper does not state one; classic control 0.99)
-iterations: null    # null: the algorithm's default budget (algo.iterations)
-log_every: 10       # log (TensorBoard, metrics.csv) every this many iterations, and at the end; evaluations: eval.every
-checkpoint_every: 0 # 0: checkpoint only at the end and on SIGINT/SIGTERM
-threads: 1          # torch CPU threads
-device: cpu         # cpu | cuda[:N]: where the actor-critic methods keep their networks and simulate
-resume: null        # a run directory to continue: python train.py resume=outputs/...
-progress: true      # a tqdm progress bar
-save_policies: false # true: policies.npz, the policy at every log step (scripts/reproduce.py)
-stop_at: null       # <metric>:<value>, e.g. eval/greedy_return_mean:475: stop at the first evaluation with metric >= value
+seed: 0              # the run's seed for python, numpy, torch and the env's generator (same seed and config: bit-identical runs)
+R: 0.15              # the uncertainty radius the policy is evaluated at (its worst-case J)
+sigma: inf           # the soft-min temperature of the smoothed methods srpg and srac (inf: the hard min)
+gamma: ${env.gamma}  # the discount, by default the env's own (0.9 on the paper's envs, 0.99 on classic control)
+iterations: null     # the run's budget in iterations (null: the algorithm's default, algo.iterations)
+log_every: 10        # the iterations between log steps (TensorBoard, metrics.csv), and the last one
+checkpoint_every: 0  # the iterations between checkpoints (0: only at the end and on SIGINT/SIGTERM)
+threads: 1           # the number of torch CPU threads
+device: cpu          # where the actor-critic methods keep their networks and simulate: cpu or cuda[:N]
+resume: null         # a run directory to continue (python train.py resume=outputs/...)
+progress: true       # whether a tqdm progress bar is shown
+save_policies: false # whether policies.npz keeps the policy at every log step (scripts/reproduce.py draws the paper's curves from it)
+stop_at: null        # <metric>:<value> stops the run at the first evaluation whose metric reaches the value (e.g. eval/greedy_return_mean:475)
 
 eval:
-  method: auto      # auto: exact where a tabular model exists, else mc | exact | mc
-  episodes: 100     # nominal episodes for the undiscounted return (mc; also on tabular envs)
-  rollouts: 16      # mc: discounted rollouts per start or candidate state
-  starts: 256       # mc: start states s0 ~ rho
-  candidates: 256   # mc: sampled candidate states for nature, besides the worst-state memory
-  max_steps: 2000   # mc: cap on nominal episodes and discounted rollouts
-  tail: 1.0e-6      # mc: discounted rollouts stop once (γ(1-R))^t <= tail (relative error <= tail)
-  level: 0.95       # confidence level of the interval
-  every: null       # iterations between evaluations (and at the end; a multiple of log_every); null: every log step where scoring is exact, every 10th log step with mc
+  method: auto       # how runs are scored: auto (exact where a tabular model exists, else mc), exact or mc
+  episodes: 100      # the nominal episodes whose undiscounted return is reported
+  rollouts: 16       # mc: the discounted rollouts per start or candidate state
+  starts: 256        # mc: the start states drawn from rho
+  candidates: 256    # mc: the candidate states sampled for nature besides the worst-state memory
+  max_steps: 2000    # mc: the cap on the steps of nominal episodes and discounted rollouts
+  tail: 1.0e-6       # mc: discounted rollouts stop once (γ(1-R))^t <= tail, the relative error they leave
+  level: 0.95        # the confidence level of the interval
+  every: null        # the iterations between evaluations, a multiple of log_every, and the last one (null: every log step where scoring is exact, every 10th with mc)
 
 hydra:
   # unique by default: a time stamp to the microsecond and a random suffix (${uid:}), so two

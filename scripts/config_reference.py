@@ -12,6 +12,7 @@ that the committed file is what this script writes, so the reference cannot drif
 from __future__ import annotations
 
 import argparse
+import itertools
 import re
 import sys
 from pathlib import Path
@@ -33,9 +34,13 @@ meanings from the YAML comments); a test keeps it in step with the files.*
 
 Every run is configured by [Hydra](https://hydra.cc). `configs/config.yaml` picks an env
 (`env=...`) and an algorithm (`algo=...`); each algorithm file picks its model (policy and
-critic classes, `model=...` overrides it); each env file states its discount and network
-sizes. Every value lives in these YAML files; `robust_ac.config` holds only the key types
-and range checks. Override any key on the command line:
+critic classes, `model=...` overrides it). An env file says only what the env is (its id,
+discount and `family`); the values an algorithm or a model takes per env family (`tabular`,
+`discrete`, `box`) live in that file's `families` table, and each key that reads
+`${.families.${env.family}.<key>}` takes its env's family's value (the *per env family*
+tables below). Every value lives in these YAML files; `robust_ac.config` holds only the key
+types and range checks. Override any key on the command line (`algo.critic_lr=0.01` for one
+run, `algo.families.discrete.critic_lr=0.01` for the family):
 
 ```bash
 python train.py env=garnet algo=rpg R=0.2 algo.lr=0.05 seed=3
@@ -43,7 +48,7 @@ python train.py env=cartpole R=0.05                         # classic control, b
 python train.py env=gym_box env.name=Pendulum-v1 algo=ac     # a Box-action gymnasium id
 python train.py -m algo=robust_ac,ac R=0.1,0.2 seed=0,1,2    # a sweep (multirun)
 python train.py resume=outputs/<run dir>
-python train.py env=taxi algo=rpg --cfg job                  # print what would run
+python train.py env=taxi algo=rpg --cfg job                  # print what would run (resolved)
 ```
 
 ## How values are checked
@@ -99,13 +104,37 @@ def fmt(value: Any) -> str:
     return str(value)
 
 
+def by_family(value: Any, key: str) -> bool:
+    """Whether ``value`` is the family interpolation of ``key``."""
+    return value == f"${{.families.${{env.family}}.{key}}}"
+
+
 def table(node: dict[str, Any], notes: dict[str, str], prefix: str) -> list[str]:
+    """The keys and their values, then the keys that take their env family's value, one
+    column per family (``families``)."""
     rows = ["| key | value | meaning |", "|-|-|-|"]
+    families: dict[str, dict[str, Any]] = node.get("families") or {}
+    per_family = [k for k, v in node.items() if families and by_family(v, k)]
     for key, value in node.items():
-        if isinstance(value, dict) and value and key not in ("kwargs", "params"):
-            continue  # a nested group: its own table
         note = notes.get(key, "").replace("|", "\\|")
-        rows.append(f"| `{prefix}{key}` | `{fmt(value)}` | {note} |")
+        if key == "families" and families:
+            value = "{" + ", ".join(families) + "}"
+        elif key in per_family:
+            value = "per env family (below)"
+        elif isinstance(value, dict) and value and key not in ("kwargs", "params"):
+            continue  # a nested group: its own table
+        else:
+            value = f"`{fmt(value)}`"
+        rows.append(f"| `{prefix}{key}` | {value} | {note} |")
+    if per_family:
+        names = list(families)
+        rows += ["", f"Per env family (`{prefix}families.<family>.<key>`, chosen by "
+                 "`env.family`):", "",
+                 "| key | " + " | ".join(f"`{n}`" for n in names) + " |",
+                 "|-|" + "-|" * len(names)]
+        for key in per_family:
+            cells = [f"`{fmt(families[n].get(key))}`" for n in names]
+            rows.append(f"| `{prefix}{key}` | " + " | ".join(cells) + " |")
     return rows
 
 
@@ -138,7 +167,9 @@ def group_section(group: str, title: str, blurb: str) -> list[str]:
         notes: dict[str, str] = {}
         for p in chain(group, name):
             notes.update(comments(p))
-        head = path.read_text().splitlines()[0].lstrip("# ").strip()
+        head = " ".join(line.lstrip("#").strip() for line in
+                        itertools.takewhile(lambda t: t.startswith("#"),
+                                            path.read_text().splitlines()))
         lines += [f"### `{group}={name}`", "", head, "", *table(node, notes, f"{group}."), ""]
     return lines
 
@@ -164,7 +195,8 @@ def render() -> str:
                            "extend `rpg` (only the keys they change differ).")
     lines += group_section("model", "Models (`model=...`)",
                            "Each algorithm file chooses one (`rpg`: direct, `robust_ac`: mlp, "
-                           "`srac`: direct); the MLP sizes come from the env.")
+                           "`srac`: direct, `robust_ppo`: ppo); `direct`, `softmax` and "
+                           "`mlp_tabular` extend `mlp`, whose network sizes are per env family.")
     return "\n".join(lines).rstrip() + "\n"
 
 

@@ -7,7 +7,7 @@
     python scripts/study_classic.py --quick          # a smoke run for CI, < 1 min
 
 This is what produced the classic-control runs of ``docs/notes/probe_history.md``. It runs,
-with the defaults only (``configs/env/{cartpole,acrobot}.yaml``, 500 iterations):
+with the defaults only (the discrete family of ``configs/algo/robust_ac.yaml``, 500 iterations):
 
 * CartPole-v1 (``env=cartpole``): robust_ac at R = 0.05 and ``algo=ac R=0.05``, seeds 0, 1, 2;
 * Acrobot-v1 (``env=acrobot``): robust_ac at R = 0.0 and R = 0.1, seeds 0, 1;

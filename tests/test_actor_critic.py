@@ -271,19 +271,18 @@ def test_value_scale_takes_the_robust_horizon_where_the_worst_outcome_is_termina
 
 
 def test_gym_box_takes_the_continuous_familys_values() -> None:
-    """``env=gym_box`` is ``env=gym`` with pendulum.yaml's actor-critic values (the
-    continuous family's), and ``env=gym`` keeps the discrete family's (cartpole.yaml's)."""
-    box = compose_cfg("env=gym_box", "env.name=Pendulum-v1").env
-    gym_env = compose_cfg("env=gym", "env.name=CartPole-v1").env
-    pendulum, cartpole = compose_cfg("env=pendulum").env, compose_cfg("env=cartpole").env
-    for family, env in ((pendulum, box), (cartpole, gym_env)):
-        for key in ("gamma", "policy_hidden", "critic_hidden", "actor_lr", "critic_lr",
-                    "pairs", "critic_steps", "td_restart", "value_scale", "lr_schedule",
-                    "policy_head_scale", "net_dtype", "actor_step", "actor_steps",
-                    "td_explore", "td_replay", "vine_horizon", "ent_coef", "critic_lr_schedule",
-                    "ac_iterations"):
-            assert env[key] == family[key], (key, env[key], family[key])
-    assert box.kind == gym_env.kind == "gym"
+    """``env=gym_box`` is ``env=gym`` in the box family: robust_ac and its model take
+    pendulum's values, and ``env=gym`` keeps the discrete family's (cartpole's)."""
+    def of(*overrides: str) -> dict:
+        return OmegaConf.to_container(compose_cfg("algo=robust_ac", *overrides), resolve=True)
+
+    box, gym_env = of("env=gym_box", "env.name=Pendulum-v1"), of("env=gym", "env.name=CartPole-v1")
+    for family, cfg in ((of("env=pendulum"), box), (of("env=cartpole"), gym_env)):
+        assert cfg["gamma"] == family["gamma"]
+        for group in ("algo", "model"):
+            assert cfg[group] == family[group], group
+    assert box["env"]["kind"] == gym_env["env"]["kind"] == "gym"
+    assert box["algo"]["critic_steps"] != gym_env["algo"]["critic_steps"]  # families differ
 
 
 def test_gated_fit_reads_the_critic_as_it_was_before_the_iterations_td_updates(

@@ -87,8 +87,8 @@ def test_a_single_array_says_it_is_no_archive(tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize(("override", "line"), [
-    ("env.policy_hidden=abc",
-     "invalid config: env.policy_hidden='abc'; allowed: a list of ints, e.g. [64, 64]"),
+    ("model.policy_hidden=abc",
+     "invalid config: model.policy_hidden='abc'; allowed: a list of ints, e.g. [64, 64]"),
     ("model.critic_hidden=5",
      "invalid config: model.critic_hidden=5; allowed: a list of ints, e.g. [64, 64]"),
 ])
@@ -185,12 +185,14 @@ def cli(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
         "sigint": lambda: _signalled(base / "sigint", [signal.SIGINT]),
         "npz_text": lambda: _train("algo=rpg", "env=npz", f"env.path={text}",
                                    f"hydra.run.dir={base / 'npz'}", cwd=base),
-        "hidden": lambda: _train("algo=rpg", "env.policy_hidden=abc",
+        "hidden": lambda: _train("algo=rpg", "model.policy_hidden=abc",
                                  f"hydra.run.dir={base / 'hidden'}", cwd=base),
         # the warning comes before the run is built (rpg then refuses Pendulum: no model)
         "gym_box_id": lambda: _train("algo=rpg", "env=gym", "env.name=Pendulum-v1",
                                      f"hydra.run.dir={base / 'gym'}", cwd=base),
         "busy": lambda: _train(f"resume={busy}", cwd=base),
+        "moved": lambda: _train("env=cartpole", "env.critic_lr=0.1",
+                                f"hydra.run.dir={base / 'moved'}", cwd=base),
     }
     with ThreadPoolExecutor(max_workers=len(jobs)) as pool:
         futures = {k: pool.submit(f) for k, f in jobs.items()}
@@ -213,8 +215,27 @@ def test_the_cli_says_a_text_file_is_no_npz_archive(cli: dict[str, Any]) -> None
 
 
 def test_the_cli_says_a_list_of_ints(cli: dict[str, Any]) -> None:
-    assert _one_line(cli["hidden"]) == ("error: invalid config: env.policy_hidden='abc'; "
+    assert _one_line(cli["hidden"]) == ("error: invalid config: model.policy_hidden='abc'; "
                                        "allowed: a list of ints, e.g. [64, 64]")
+
+
+def test_the_cli_names_the_new_home_of_a_key_that_left_the_env_files(
+        cli: dict[str, Any]) -> None:
+    line = _one_line(cli["moved"])
+    assert line.startswith("error: invalid config: env.critic_lr is no longer an env key")
+    assert "allowed: algo.critic_lr=..." in line and "algo.families.<family>.critic_lr" in line
+    assert not (cli["base"] / "moved").exists()
+
+
+@pytest.mark.parametrize(("override", "new"), [
+    ("+env.actor_lr=0.1", "algo.actor_lr"), ("+env.ac_iterations=5", "algo.iterations"),
+    ("+env.policy_hidden=[8]", "model.policy_hidden"), ("+env.net_dtype=float32", "model.dtype")])
+def test_a_moved_key_is_refused_with_its_new_name(override: str, new: str) -> None:
+    with pytest.raises(ConfigError) as info:
+        validate(compose_cfg(override))
+    key = override[1:].split("=")[0]
+    assert str(info.value).startswith(f"invalid config: {key} is no longer an env key")
+    assert f"allowed: {new}=..." in str(info.value)
 
 
 def test_the_cli_warns_when_the_family_does_not_fit(cli: dict[str, Any]) -> None:

@@ -113,7 +113,7 @@ def test_cartpole_state_dict_round_trip(trained: Callable[..., Path]) -> None:
     ids=["cartpole", "taxi", "pendulum-float32", "cartpole-float32"])
 def test_the_networks_dtype_is_the_configs_and_survives_saving(
         trained: Callable[..., Path], overrides: list[str], dtype: torch.dtype) -> None:
-    """``model.dtype`` (``env.net_dtype``, float64 by default on every env): the policy's
+    """``model.dtype`` (float64 by default in the actor-critic's model files): the policy's
     parameters have it, and a loaded policy keeps it."""
     run = trained(*overrides)
     payload = torch.load(run / "policy.pt", weights_only=False)

@@ -4,4 +4,4 @@ defaults:
   - robust_ac
   - _self_
 name: ac
-train_R: 0.0         # vanilla: trains against the nominal model (evaluated at the run R)
+train_R: 0.0             # vanilla: trains against the nominal model (evaluated at the run R)

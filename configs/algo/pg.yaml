@@ -1,6 +1,6 @@
-# Vanilla policy gradient: the rpg code with training robustness 0.
+# Vanilla policy gradient: the rpg code with training robustness 0 (still evaluated at R).
 defaults:
   - rpg
   - _self_
 name: pg
-train_R: 0.0        # vanilla: trains against the nominal model only; still evaluated at R
+train_R: 0.0             # vanilla: trains against the nominal model only

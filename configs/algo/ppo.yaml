@@ -3,4 +3,4 @@ defaults:
   - robust_ppo
   - _self_
 name: ppo
-train_R: 0.0         # vanilla: trains against the nominal model (evaluated at the run R)
+train_R: 0.0             # vanilla: trains against the nominal model (evaluated at the run R)

@@ -7,8 +7,8 @@ defaults:
   - robust_ac
   - _self_
 name: rarl
-train_R: ${R}         # the adversary's jump probability during training
-agent_steps: 1        # agent AC iterations per alternation (adversary held fixed)
-adversary_steps: 1    # adversary AC iterations per alternation (agent held fixed)
-adversary_actor_lr: null   # null: actor_lr
-adversary_critic_lr: null  # null: critic_lr
+train_R: ${R}            # the probability that the adversary picks the next state during training
+agent_steps: 1           # the agent's actor-critic iterations per alternation, the adversary held fixed
+adversary_steps: 1       # the adversary's actor-critic iterations per alternation, the agent held fixed
+adversary_actor_lr: null # the adversary's actor step size (null: actor_lr)
+adversary_critic_lr: null  # the adversary's critic step size (null: critic_lr)

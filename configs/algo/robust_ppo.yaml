@@ -1,15 +1,16 @@
 # Robust PPO (robust_ac.algos.ppo; docs/method.md §6): robust GAE on the R-contaminated TD
 # errors (reward r + γR·m, discount γ(1-R)), PPO's clipped surrogate, and the D term from
 # copies restarted at nature's worst state. ppo.yaml extends this file at train_R = 0.
-# The values per env family (env.family) live in `families`, as RL Zoo keeps ppo.yml per env;
-# every key below reads its family's value. How they were chosen: docs/results.md.
+# The values per env family (env.family) live in `families`, as RL Zoo keeps a file per env;
+# the keys below that read `${.families.${env.family}.<key>}` take their family's value, and
+# algo.<key>=... on the command line sets one for a run. How they were chosen: docs/results.md.
 defaults:
   - /model@_global_.model: ppo
   - _self_
-name: robust_ppo
-train_R: ${R}         # ppo: 0.0
-train_sigma: inf      # the worst value m as the hard min; finite: the σ soft-min (as srac)
-families:
+name: robust_ppo         # the algorithm (choose it with algo=<name>)
+train_R: ${R}            # the radius the method trains against (ppo: 0, the nominal model)
+train_sigma: inf         # the soft-min temperature of the worst value m (inf: the hard min; finite: the σ soft-min, as srac)
+families:                # the values per env family that the keys below read
   discrete:           # classic control with Discrete actions (CartPole, Acrobot, MountainCar, env=gym)
     iterations: 200
     n_envs: 32
@@ -49,26 +50,26 @@ families:
     mu: uniform       # exploring starts: every state's value is learned (nature's worst may be unreachable from ρ)
     state_weighting: discounted
     d_term: true
-iterations: ${.families.${env.family}.iterations}  # the budget: iterations x n_envs x n_steps env steps
-n_envs: ${.families.${env.family}.n_envs}          # copies stepped together (B)
-n_steps: ${.families.${env.family}.n_steps}        # steps per copy per rollout (T)
-batch_size: ${.families.${env.family}.batch_size}  # minibatch size
-n_epochs: ${.families.${env.family}.n_epochs}      # passes over each rollout
-learning_rate: ${.families.${env.family}.learning_rate}  # Adam's step (eps 1e-5, one optimiser for both networks)
-lr_schedule: linear   # constant | linear: the step decays linearly to 0 over the budget (RL Zoo's lin_)
-clip_range: 0.2       # PPO's ε
-clip_schedule: constant  # constant | linear
-gae_lambda: ${.families.${env.family}.gae_lambda}  # robust GAE(λ): factor γ(1-R)λ
-ent_coef: ${.families.${env.family}.ent_coef}      # entropy bonus
-vf_coef: 0.5          # the value loss's weight
-max_grad_norm: 0.5    # gradient-norm clipping
-normalize_advantage: true   # per minibatch (SB3, CleanRL)
-normalize_obs: true   # running observation normalisation (feature observations; saved with the policy)
-normalize_reward: ${.families.${env.family}.normalize_reward}  # SB3 VecNormalize's reward scaling
-log_std_init: 0.0     # Box actions: the Gaussian's initial log-std (SB3, CleanRL)
-d_term: ${.families.${env.family}.d_term}  # false: no copies restart at the worst state (only B; shows what D does)
-d_share: 0.25         # share of the copies that estimate D while nature's worst is a state
-state_weighting: ${.families.${env.family}.state_weighting}  # visited: PPO's on-policy states | discounted: restarts w.p. 1-γ(1-R) per step (Theorem 3.2's d_μ)
-mu: ${.families.${env.family}.mu}  # rho | uniform (tabular envs): where the B copies start and restart (the paper's optimisation measure, §3)
-worst_over: auto      # auto: every state of a tabular env, else the worst-state memory | all | memory
-memory_size: 1024     # capacity of the worst-state memory (an optimistic adversary: W is a subset of S)
+iterations: ${.families.${env.family}.iterations}  # the default budget in iterations (iterations × n_envs × n_steps env steps), when the top-level iterations is null
+n_envs: ${.families.${env.family}.n_envs}  # B, the env copies stepped together
+n_steps: ${.families.${env.family}.n_steps}  # T, the steps per copy in one rollout
+batch_size: ${.families.${env.family}.batch_size}  # the minibatch size of the PPO epochs
+n_epochs: ${.families.${env.family}.n_epochs}  # the passes over each rollout
+learning_rate: ${.families.${env.family}.learning_rate}  # Adam's step size (eps 1e-5, one optimiser for both networks)
+lr_schedule: linear      # the step over the budget: constant, or linear (decays to 0, RL Zoo's lin_)
+clip_range: 0.2          # PPO's ε, the ratio's trust region
+clip_schedule: constant  # ε over the budget: constant, or linear (decays to 0)
+gae_lambda: ${.families.${env.family}.gae_lambda}  # λ of robust GAE, whose per-step factor is γ(1-R)λ
+ent_coef: ${.families.${env.family}.ent_coef}  # the weight of the entropy bonus in the loss
+vf_coef: 0.5             # the weight of the value loss in the loss
+max_grad_norm: 0.5       # the gradient norm at which gradients are clipped
+normalize_advantage: true  # whether advantages are normalised per minibatch (SB3, CleanRL)
+normalize_obs: true      # whether feature observations are normalised by running statistics, which are saved with the policy
+normalize_reward: ${.families.${env.family}.normalize_reward}  # whether rewards are scaled as SB3's VecNormalize scales them
+log_std_init: 0.0        # the Gaussian policy's initial log-std on Box actions (SB3, CleanRL)
+d_term: ${.families.${env.family}.d_term}  # whether copies restart at nature's worst state to estimate the D term (false: B only, which shows what D does)
+d_share: 0.25            # the share of the copies that estimate D while nature's worst is a state
+state_weighting: ${.families.${env.family}.state_weighting}  # which states the gradient averages over: visited (PPO's on-policy states) or discounted (restarts w.p. 1-γ(1-R) per step, Theorem 3.2's d_μ)
+mu: ${.families.${env.family}.mu}  # where the B copies start and restart: rho, or uniform over states on tabular envs (the paper's optimisation measure, §3)
+worst_over: auto         # where m and the worst state are taken: auto (every state of a tabular env, else the worst-state memory), all or memory
+memory_size: 1024        # the capacity of the worst-state memory, an optimistic adversary since it is a subset of S

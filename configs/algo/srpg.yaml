@@ -3,4 +3,4 @@ defaults:
   - rpg
   - _self_
 name: srpg
-train_sigma: ${sigma} # the soft-min temperature (Theorem 5.1)
+train_sigma: ${sigma}    # Theorem 5.1's soft-min temperature, the run's sigma

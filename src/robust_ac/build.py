@@ -32,6 +32,7 @@ from robust_ac.config import (
     ConfigError,
     EvalConfig,
     ModelConfig,
+    moved,
 )
 from robust_ac.envs import ALIASES, BatchedEnv, make
 from robust_ac.evaluation import Evaluator
@@ -69,13 +70,9 @@ def _unknown(node: Any, cls: type, prefix: str) -> list[str]:
     return sorted(f"{prefix}{k}" for k in keys - set(_fields(cls)))
 
 
-def validate(cfg: Any) -> DictConfig:
-    """``cfg`` merged into its schemas, every range checked; raises ``ConfigError`` (one
-    line naming the key, the value and what is allowed) on the first problem."""
-    if not isinstance(cfg, DictConfig):
-        cfg = OmegaConf.structured(cfg)
-    schema = _schema(cfg)
-    name = cfg.algo.name
+def _check_keys(cfg: DictConfig, name: str) -> None:
+    """Every key of ``cfg`` is one of its schemas' (a key that left the env files is told
+    its new name)."""
     spec = ALGORITHMS[name]
     unknown = _unknown(cfg.algo, spec.config, "algo.")
     if unknown:
@@ -90,6 +87,9 @@ def validate(cfg: Any) -> DictConfig:
                      ("eval", EvalConfig), ("", Config)):
         node = cfg if key == "" else cfg.get(key)
         unknown = _unknown(node, cls, f"{key}." if key else "")
+        refusal = next((m for m in map(moved, unknown) if m is not None), None)
+        if refusal is not None:
+            raise ConfigError(refusal)
         if unknown:
             where = f"env={cfg.env.name} ({cfg.env.kind})" if key == "env" else \
                 (key or "the top level")
@@ -98,6 +98,16 @@ def validate(cfg: Any) -> DictConfig:
                               f"allowed: {', '.join(_fields(cls))}"
                               + ("; new keys go only under env.kwargs (toy-text, gym) or "
                                  "env.params (classic control)" if key == "env" else ""))
+
+
+def validate(cfg: Any) -> DictConfig:
+    """``cfg`` merged into its schemas, every range checked; raises ``ConfigError`` (one
+    line naming the key, the value and what is allowed) on the first problem."""
+    if not isinstance(cfg, DictConfig):
+        cfg = OmegaConf.structured(cfg)
+    schema = _schema(cfg)
+    name = cfg.algo.name
+    _check_keys(cfg, name)
     try:
         typed = OmegaConf.merge(schema, cfg)
         obj = OmegaConf.to_object(typed)

@@ -695,7 +695,8 @@ def _plan(args: list[str]) -> tuple[Path, list[str]]:
 
 def shown_overrides(args: list[str]) -> list[str] | None:
     """The overrides of a ``--cfg job`` (or ``--cfg all``) command line, which is validated
-    as the run would be; ``None`` for any other command line."""
+    as the run would be and printed resolved (``--resolve`` added); ``None`` for any other
+    command line."""
     rest: list[str] = []
     show = False
     i = 0
@@ -745,6 +746,8 @@ def main() -> None:
         shown = shown_overrides(args)
         if shown is not None:
             _check_shown(shown)
+            if "--resolve" not in args:  # the values per env family are interpolations:
+                sys.argv.append("--resolve")  # print what they resolve to
         elif not _verbose() and not any(a.startswith("-") for a in args):
             try:
                 out_dir, extra = _plan(args)

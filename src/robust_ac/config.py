@@ -11,14 +11,14 @@ allowed.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 from omegaconf import MISSING, OmegaConf
 
 from robust_ac.errors import ConfigError
 
-NET_DTYPES = ("float32", "float64")  # model.dtype / env.net_dtype: torch dtypes by name
+NET_DTYPES = ("float32", "float64")  # model.dtype: torch dtypes by name
 ENV_FAMILIES = ("tabular", "discrete", "box")  # env.family: the algorithms' defaults per family
 
 
@@ -60,59 +60,51 @@ def check_choice(key: str, v: object, choices: tuple[Any, ...]) -> None:
 # ----------------------------------------------------------------------------- environments
 @dataclass
 class EnvConfig:
-    """Fields every env has. ``kind`` picks the schema: garnet | toy_text | classic | gym."""
+    """Fields every env has: what the env is. ``kind`` picks the schema: garnet | toy_text |
+    classic | gym | npz. The learners' values live with the algorithm and model files, per
+    ``family`` (their ``families`` tables)."""
 
     kind: str = MISSING
-    family: str = MISSING  # discrete | box | tabular: which learner defaults apply (algo files)
+    family: str = MISSING  # tabular | discrete | box: which per-family values apply
     name: str = MISSING
     gamma: float = MISSING  # the env's discount (the top-level ``gamma`` defaults to it)
-    policy_hidden: list[int] = MISSING  # network sizes for this env (model/mlp.yaml reads them)
-    critic_hidden: list[int] = MISSING
-    actor_lr: float = MISSING  # the actor-critic's step sizes and actor batch for this env
-    critic_lr: float = MISSING  # family (algo/robust_ac.yaml reads them)
-    pairs: int = MISSING
-    critic_steps: int = MISSING
-    td_restart: float = MISSING  # exploring starts of the TD chains (tabular envs: from mu)
-    value_scale: str = MISSING  # the critic's units for this env family (fixed | auto)
-    lr_schedule: str = MISSING  # the actor step over the budget (constant | linear)
-    policy_head_scale: float = MISSING  # the MLP policy's output layer at init (1: PyTorch's)
-    net_dtype: str = MISSING  # the networks' dtype for this family (float32 | float64)
-    actor_step: str = MISSING  # the actor step rule for this family (gradient | mirror | ...)
-    actor_steps: int = MISSING  # optimiser steps per iteration on one sample
-    td_explore: float = MISSING  # chance a TD chain's action is uniform (0: Alg. 3)
-    td_replay: int = MISSING  # replay buffer of the last N TD transitions (0: none)
-    vine_horizon: int = MISSING  # H > 0: the clipped step's draws scored by H-step rollouts
-    ent_coef: float = MISSING  # the clipped step's entropy bonus β for this family (0: none)
-    critic_lr_schedule: str = MISSING  # the critic step over the budget (constant | linear)
-    ac_iterations: int = MISSING  # the actor-critic methods' default budget for this family
 
     def check(self) -> None:
         check_unit("env.gamma", self.gamma)
         check_choice("env.family", self.family, ENV_FAMILIES)
-        check_positive("env.ac_iterations", self.ac_iterations)
-        check_choice("env.actor_step", self.actor_step,
-                     ("gradient", "natural", "mirror", "pathwise", "clipped"))
-        check_positive("env.actor_steps", self.actor_steps)
-        check(_number(self.td_explore) and 0.0 <= self.td_explore <= 1.0, "env.td_explore",
-              self.td_explore, "a probability in [0, 1]")
-        check(isinstance(self.td_replay, int) and self.td_replay >= 0, "env.td_replay",
-              self.td_replay, "an integer >= 0")
-        check(isinstance(self.vine_horizon, int) and self.vine_horizon >= 0,
-              "env.vine_horizon", self.vine_horizon, "an integer >= 0")
-        check(_number(self.ent_coef) and self.ent_coef >= 0.0, "env.ent_coef",
-              self.ent_coef, "a number >= 0")
-        check_choice("env.critic_lr_schedule", self.critic_lr_schedule, ("constant", "linear"))
-        check_choice("env.net_dtype", self.net_dtype, NET_DTYPES)
-        check_choice("env.value_scale", self.value_scale, ("fixed", "auto"))
-        check_choice("env.lr_schedule", self.lr_schedule, ("constant", "linear"))
-        for key in ("actor_lr", "critic_lr", "pairs", "critic_steps"):
-            check_positive(f"env.{key}", getattr(self, key))
-        check(_number(self.td_restart) and 0.0 <= self.td_restart <= 1.0, "env.td_restart",
-              self.td_restart, "a probability in [0, 1]")
-        for key in ("policy_hidden", "critic_hidden"):
-            sizes = list(getattr(self, key))
-            check(all(isinstance(h, int) and h > 0 for h in sizes), f"env.{key}", sizes,
-                  "a list of positive layer sizes")
+
+
+# keys that left the env files for the algorithm and model files: ``env.<key>=...`` on the
+# command line (or in a saved run config) is told its new name
+MOVED_KEYS: dict[str, str] = {
+    **{f"env.{key}": f"algo.{key}" for key in (
+        "actor_lr", "critic_lr", "pairs", "critic_steps", "td_restart", "value_scale",
+        "lr_schedule", "critic_lr_schedule", "actor_step", "actor_steps", "td_explore",
+        "td_replay", "vine_horizon", "ent_coef")},
+    "env.ac_iterations": "algo.iterations",
+    "env.policy_hidden": "model.policy_hidden", "env.critic_hidden": "model.critic_hidden",
+    "env.policy_head_scale": "model.policy_head_scale", "env.net_dtype": "model.dtype"}
+
+
+def moved(key: str) -> str | None:
+    """The one-line refusal of a key that moved out of the env files, or ``None``."""
+    new = MOVED_KEYS.get(key)
+    if new is None:
+        return None
+    group, _, name = new.partition(".")
+    return (f"invalid config: {key} is no longer an env key (env files say only what the env "
+            f"is); allowed: {new}=... (the defaults per env family: {group}.families.<family>."
+            f"{name} in configs/{group}/)")
+
+
+def check_families(prefix: str, families: dict[str, Any], cls: type) -> None:
+    """A ``families`` table names env families only, and in each the keys of ``cls``."""
+    keys = {f.name for f in fields(cls)} - {"families", "name"}
+    for family, values in families.items():
+        check_choice(f"{prefix}families", family, ENV_FAMILIES)
+        for key in values:
+            check(key in keys, f"{prefix}families.{family}.{key}", values[key],
+                  f"a key of {prefix.rstrip('.')} ({', '.join(sorted(keys))})")
 
 
 @dataclass
@@ -215,8 +207,10 @@ OmegaConf.register_new_resolver("npz_gamma", _npz_gamma, replace=True)
 # ----------------------------------------------------------------------------------- models
 @dataclass
 class ModelConfig:
-    """Policy and critic classes and sizes."""
+    """Policy and critic classes and sizes; ``families`` holds the values per env family
+    (``env.family``) that the other keys read."""
 
+    families: dict[str, Any] = field(default_factory=dict)
     policy: str = MISSING  # direct | softmax | mlp
     critic: str = MISSING  # tabular | mlp
     policy_hidden: list[int] = MISSING
@@ -227,6 +221,7 @@ class ModelConfig:
     dtype: str = MISSING  # the policy's and critic's parameters: float32 | float64
 
     def check(self) -> None:
+        check_families("model.", self.families, ModelConfig)
         check_choice("model.policy", self.policy, ("direct", "softmax", "mlp"))
         check_choice("model.gaussian_mean", self.gaussian_mean, ("linear", "tanh"))
         check_choice("model.dtype", self.dtype, NET_DTYPES)
@@ -244,14 +239,17 @@ class ModelConfig:
 @dataclass
 class AlgoConfig:
     """Fields every algorithm has. ``train_R``/``train_sigma`` say what it trains against;
-    the run's top-level ``R`` is always the radius it is *evaluated* at."""
+    the run's top-level ``R`` is always the radius it is *evaluated* at. ``families`` holds
+    the values per env family (``env.family``) that the other keys read (empty: none)."""
 
+    families: dict[str, Any] = field(default_factory=dict)
     name: str = MISSING
     train_R: float = MISSING
     train_sigma: float = MISSING
     iterations: int = MISSING  # the default budget when the top-level ``iterations`` is null
 
     def check(self) -> None:
+        check_families("algo.", self.families, type(self))
         check_unit("algo.train_R", self.train_R)
         check_sigma("algo.train_sigma", self.train_sigma)
         check_positive("algo.iterations", self.iterations)
@@ -408,10 +406,8 @@ def parse_stop_at(text: object, exact: bool | None) -> tuple[str, float]:
 
 @dataclass
 class PPOConfig(AlgoConfig):
-    """Robust PPO (``algo=robust_ppo``) and PPO (``algo=ppo``): ``robust_ac.algos.ppo``.
-    ``families`` holds the values per env family (``env.family``) that the other keys read."""
+    """Robust PPO (``algo=robust_ppo``) and PPO (``algo=ppo``): ``robust_ac.algos.ppo``."""
 
-    families: dict[str, Any] = field(default_factory=dict)
     n_envs: int = MISSING  # copies stepped together (B)
     n_steps: int = MISSING  # steps per copy per rollout (T)
     batch_size: int = MISSING  # minibatch size

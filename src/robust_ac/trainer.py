@@ -43,7 +43,7 @@ from robust_ac.checkpoint import (
     save_checkpoint,
     set_rng_state,
 )
-from robust_ac.config import ConfigError, parse_stop_at
+from robust_ac.config import MOVED_KEYS, ConfigError, parse_stop_at
 from robust_ac.logging import RunLogger
 from robust_ac.paper_eval import PolicyLog
 from robust_ac.policy_io import POLICY_FILE, save_policy
@@ -148,6 +148,9 @@ def load_run_config(run_dir: Path) -> DictConfig:
         saved = OmegaConf.load(path)
         if isinstance(saved, DictConfig) and "stop_at" not in saved:  # saved before the key
             saved.stop_at = None
+        if isinstance(saved, DictConfig) and isinstance(saved.get("env"), DictConfig):
+            for key in MOVED_KEYS:  # saved while the env files held learner values (the
+                saved.env.pop(key.split(".", 1)[1], None)  # resolved algo/model keep them)
         assert isinstance(saved, DictConfig)
         return validate(saved)
     except (ConfigError, OmegaConfBaseException, AssertionError) as err:
