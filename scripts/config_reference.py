@@ -21,6 +21,8 @@ from typing import Any
 from hydra import compose, initialize_config_dir
 from omegaconf import DictConfig, OmegaConf
 
+from robust_ac.config import ENV_FAMILIES
+
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = ROOT / "configs"
 DOC = ROOT / "docs" / "configuration.md"
@@ -115,10 +117,11 @@ def table(node: dict[str, Any], notes: dict[str, str], prefix: str) -> list[str]
     rows = ["| key | value | meaning |", "|-|-|-|"]
     families: dict[str, dict[str, Any]] = node.get("families") or {}
     per_family = [k for k, v in node.items() if families and by_family(v, k)]
+    names = sorted(families, key=lambda n: (*ENV_FAMILIES, n).index(n))  # the schema's order
     for key, value in node.items():
         note = notes.get(key, "").replace("|", "\\|")
         if key == "families" and families:
-            value = "{" + ", ".join(families) + "}"
+            value = "{" + ", ".join(names) + "}"
         elif key in per_family:
             value = "per env family (below)"
         elif isinstance(value, dict) and value and key not in ("kwargs", "params"):
@@ -127,7 +130,6 @@ def table(node: dict[str, Any], notes: dict[str, str], prefix: str) -> list[str]
             value = f"`{fmt(value)}`"
         rows.append(f"| `{prefix}{key}` | {value} | {note} |")
     if per_family:
-        names = list(families)
         rows += ["", f"Per env family (`{prefix}families.<family>.<key>`, chosen by "
                  "`env.family`):", "",
                  "| key | " + " | ".join(f"`{n}`" for n in names) + " |",

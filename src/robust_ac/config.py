@@ -310,7 +310,7 @@ class ActorCriticConfig(AlgoConfig):
     def check(self) -> None:
         super().check()
         for key in ("actor_lr", "critic_lr", "critic_steps", "td_batch", "pairs",
-                    "max_horizon", "memory_size"):
+                    "max_horizon"):
             check_positive(f"algo.{key}", getattr(self, key))
         check(self.memory_size >= 2, "algo.memory_size", self.memory_size, "an integer >= 2")
         check_choice("algo.optimizer", self.optimizer, ("sgd", "adam"))
