@@ -12,11 +12,12 @@ import pytest
 import torch
 from torch import Tensor
 
-from robust_ac.actions import FrozenPolicy, state_values
+from robust_ac.actions import FrozenPolicy
 from robust_ac.critics import ContinuousCritic
 from robust_ac.envs import BatchedSimulator, Transition
 from robust_ac.policies import GaussianPolicy, SoftmaxPolicy, make_policy
 from robust_ac.sampler import _clipped_surrogate, policy_entropy, sample_robust_gradient
+from robust_ac.targets import state_values
 
 
 class OneStep:

@@ -132,21 +132,6 @@ def explore(actions: Tensor, env: BatchedEnv, epsilon: float,
     return torch.where(swap.unsqueeze(-1), low + u * (high - low), actions)
 
 
-def state_values(policy: Policy, critic: Critic, obs: Tensor, generator: torch.Generator,
-                 samples: int = 16) -> Tensor:
-    """``V(s) = Σ_a π(a|s) Q(s,a)`` (B,); for continuous actions a Monte-Carlo average over
-    ``samples`` clipped draws ``a ~ π(.|s)`` (no gradient)."""
-    with torch.no_grad():
-        if not policy.continuous:
-            return (policy.probs(obs) * critic.q(obs)).sum(-1)
-        assert isinstance(policy, GaussianPolicy)
-        raw = policy.sample_raw(obs, generator, samples)  # (K, B, d)
-        k, b = raw.shape[0], raw.shape[1]
-        rep = obs.unsqueeze(0).expand(k, *obs.shape).reshape(k * b, *obs.shape[1:])
-        q = critic.q_sa(rep, policy.clip(raw).reshape(k * b, -1))
-        return q.view(k, b).mean(0)
-
-
 _GAIN_FLOOR = 1e-10  # relative to max |Q|: states already greedy up to round-off stay put
 
 

@@ -20,7 +20,8 @@ from torch import Tensor
 
 from robust_ac.mdp import TabularMDP, check_policy, evaluate_policy, visitation
 from robust_ac.policies import Policy
-from robust_ac.uncertainty import d_term_coefficient, min_weights
+from robust_ac.targets import d_term_coefficient, visitation_rate
+from robust_ac.uncertainty import min_weights
 
 
 def robust_gradient_table(mdp: TabularMDP, policy: Tensor, R: float, sigma: float = math.inf,
@@ -38,7 +39,7 @@ def robust_gradient_table(mdp: TabularMDP, policy: Tensor, R: float, sigma: floa
     d = visitation(mdp, policy, R, torch.stack([start, w]), resolvent=ev.resolvent)
     d_rho, d_w, Q = d[0], d[1], ev.Q
     kappa = d_term_coefficient(mdp.gamma, R, d_rho.sum(), d_w.sum())
-    c = 1.0 - mdp.gamma + mdp.gamma * R
+    c = visitation_rate(mdp.gamma, R)
     return (d_rho + kappa * d_w)[:, None] * Q / c
 
 

@@ -39,6 +39,7 @@ from torch import Tensor
 
 from robust_ac.envs.simulator import BatchedSimulator
 from robust_ac.mdp import TabularMDP
+from robust_ac.targets import td_target
 from robust_ac.uncertainty import RContamination, check_sigma, soft_min
 
 PAPER_SAMPLES = 200  # Alg. 5 time steps per estimate (paper §7.1)
@@ -66,8 +67,7 @@ def _estimate_chunk(mdp: TabularMDP, policies: Tensor, R: float, sigma: float, s
         s_next, r, terminated, *_ = sim.step(s, a)
         V = (pol * Q).sum(-1).view(B, n)  # V_t(s) for every state of every chain
         worst = soft_min(V, sigma, term)
-        v_next = V[chain, s_next].masked_fill(terminated, 0.0)
-        target = r + gamma * (1.0 - R) * v_next + gamma * R * worst
+        target = td_target(r, V[chain, s_next], terminated, gamma, R, worst)
         idx = s * A + a
         counts[chain, idx] += 1.0
         q = flatQ[chain, idx]

@@ -15,6 +15,11 @@ probability ε, a uniform draw instead of π's (the target still bootstraps with
 ``a' ~ π(.|s')``, so the fixed point is still ``Q^π``; only which pairs are fitted
 changes): without it a nearly deterministic π leaves the critic's other actions unfitted,
 and the all-actions actor step trusts them (docs/method.md §4).
+
+The chains are a ``robust_ac.collector.Collector`` (``Collector.chains``: the env steps, the
+bootstrap at time limits, restarts, episode statistics, the worst-state memory fed); this
+module is the TD learner on its transitions, with ``V*`` from ``robust_ac.targets``'s
+``WorstValue`` and the target from ``targets.td_target``.
 """
 
 from __future__ import annotations
@@ -25,29 +30,27 @@ from typing import Any
 import torch
 from torch import Tensor
 
-from robust_ac.actions import FrozenPolicy, critic_table, explore, is_tabular, state_values
+from robust_ac.actions import FrozenPolicy, explore, is_tabular
+from robust_ac.collector import ChainStep, Collector
 from robust_ac.critics import Critic
-from robust_ac.envs.protocol import BatchedEnv, Enumerable, Transition
+from robust_ac.envs.protocol import BatchedEnv, Enumerable
 from robust_ac.optim import make_optimizer
-from robust_ac.policies import GaussianPolicy
 from robust_ac.replay import ReplayBuffer
-from robust_ac.uncertainty import RContamination, check_sigma, soft_min
+from robust_ac.targets import WORST_OVER, WorstValue, td_target
+from robust_ac.uncertainty import RContamination, check_sigma
 from robust_ac.worst_states import WorstStateMemory
-
-WORST_OVER = ("all", "batch", "memory")
-WORST_CANDIDATES = 64  # memory mode: each update's V* is over W's 64 lowest at the last refresh
 
 
 class RobustTD:
     """Batched (smoothed) robust TD on persistent chains of a ``BatchedEnv``.
 
-    Where ``V*`` is taken (``worst_over``): ``"all"`` every state (a tabular env: exact
-    Alg. 3); ``"batch"`` only the states ``s`` and ``s'`` of the current batch (tabular, an
-    approximation that over-estimates the worst value); ``"memory"`` the states of a
-    ``WorstStateMemory`` (any env; an optimistic adversary, docs/method.md §5): each update takes
-    the min over the ``WORST_CANDIDATES`` members lowest at the memory's last refresh (the
-    argmin of a critic that moves little within one run), not over all of W. The chains'
-    visited states are offered to the memory.
+    Where ``V*`` is taken (``worst_over``, ``targets.WorstValue``): ``"all"`` every state (a
+    tabular env: exact Alg. 3); ``"batch"`` only the states ``s`` and ``s'`` of the current
+    batch (tabular, an approximation that over-estimates the worst value); ``"memory"`` the
+    states of a ``WorstStateMemory`` (any env; an optimistic adversary, docs/method.md §5): each
+    update takes the min over the ``targets.WORST_CANDIDATES`` members lowest at the memory's last
+    refresh (the argmin of a critic that moves little within one run), not over all of W.
+    The chains' visited states are offered to the memory.
 
     With ``replay = N > 0`` each update still advances the chains by one transition, stores
     it in a ``ReplayBuffer`` of the last N, and fits a batch drawn uniformly from the
@@ -84,76 +87,54 @@ class RobustTD:
         self.worst_over, self.batch = worst_over, int(batch)
         self.memory = memory
         self.can_terminate = env.can_terminate if can_terminate is None else bool(can_terminate)
+        self.worst = WorstValue(critic, env, self.sigma, self.can_terminate, worst_over, memory)
         self.optimizer = make_optimizer(optimizer, critic.parameters(), lr)
         self.generator = env.generator
         self.restart = float(restart)
         self.restart_measure = restart_measure
-        self.states = env.reset(self.batch)  # the chains' current states s_t
-        self._return = torch.zeros(self.batch, dtype=torch.float64, device=self.states.device)
-        self._length = torch.zeros(self.batch, dtype=torch.long, device=self.states.device)
+        self.chains = Collector(env, self.batch, self.generator)  # the chains' states s_t
+        self._last_batch: Tensor | None = None  # batch mode: the states of the last V*
         if memory is not None:
-            memory.add(self.states)
+            memory.add(self.chains.states)
 
-    def _q(self, states: Tensor) -> Tensor:
-        return self.critic.q(self.env.observe(states))
-
-    def _q_sa(self, states: Tensor, actions: Tensor) -> Tensor:
-        return self.critic.q_sa(self.env.observe(states), actions)
+    @property
+    def states(self) -> Tensor:
+        """The chains' current states."""
+        return self.chains.states
 
     def v_star(self, policy: Tensor | FrozenPolicy,
-                    visited: Tensor | None = None) -> Tensor:
-        """``V* = smin_σ(Σ_a π(a|s) Q(s,a))`` over all states, the ``visited`` ones, or W
-        (``policy``: a ``FrozenPolicy``, or its table on a tabular env)."""
+               visited: Tensor | None = None) -> Tensor:
+        """``V*`` of the critic now for ``policy`` (a ``FrozenPolicy``, or its table on a
+        tabular env) over the ``visited`` states, else over every state (batch mode) or as
+        the targets take it (the other modes)."""
+        policy = self._frozen(policy)
+        if visited is None and self.worst_over != "batch":
+            self.worst.hold(policy, self.generator)
+            return self.worst()
+        worst = WorstValue(self.critic, self.env, self.sigma, self.can_terminate,
+                           "all" if visited is None else "batch")
+        worst.hold(policy, self.generator)
+        return worst(visited)
+
+    def _frozen(self, policy: Tensor | FrozenPolicy) -> FrozenPolicy:
         if isinstance(policy, Tensor):
-            policy = FrozenPolicy(None, self.env, table=policy.detach())
-        with torch.no_grad():
-            if visited is not None:
-                states = torch.unique(visited)
-                V = (policy.probs(states) * self._q(states)).sum(-1)
-            elif self.worst_over == "memory":
-                assert self.memory is not None and policy.policy is not None
-                W = self.memory.states
-                V = state_values(policy.policy, self.critic, self.env.observe(W),
-                                 self.generator)
-            else:
-                assert policy.table is not None
-                V = (policy.table * critic_table(self.critic, self.env)).sum(-1)
-            return soft_min(V, self.sigma, self.can_terminate)
-
-    def _table(self) -> Tensor | None:
-        """The critic's (n, A) table where V* is over all states, else ``None``."""
-        return critic_table(self.critic, self.env) if self.worst_over == "all" else None
-
-    def _v_star_now(self, policy: FrozenPolicy, states: Tensor, next_states: Tensor,
-                    pi_worst: Tensor | None, obs_worst: Tensor | None,
-                    table: Tensor | None) -> Tensor:
-        """``V*`` of the critic for one update (``table``: its ``_table()``)."""
-        if table is not None:
-            assert policy.table is not None
-            V = (policy.table * table).sum(-1)
-        elif self.worst_over == "batch":
-            return self.v_star(policy, torch.cat([states, next_states]))
-        else:
-            assert pi_worst is not None and obs_worst is not None
-            V = _worst_values(self.critic, pi_worst, obs_worst)
-        return soft_min(V, self.sigma, self.can_terminate)
-
-    def _q_boot(self, states: Tensor, actions: Tensor, table: Tensor | None) -> Tensor:
-        """``Q(s, a)`` of the critic (``table``: its ``_table()``)."""
-        if table is not None:
-            return table[states, actions]
-        return self._q_sa(states, actions)
+            return FrozenPolicy(None, self.env, table=policy.detach())
+        return policy
 
     def targets(self, policy: FrozenPolicy, rewards: Tensor, next_states: Tensor,
-                next_actions: Tensor, terminated: Tensor, states: Tensor,
-                pi_worst: Tensor | None = None, obs_worst: Tensor | None = None) -> Tensor:
-        """``r + γ(1-R) Q(s',a') (1-terminated) + γR V*`` (no gradient)."""
+                next_actions: Tensor, terminated: Tensor, states: Tensor) -> Tensor:
+        """``r + γ(1-R) Q(s',a') (1-terminated) + γR V*`` (no gradient; ``V*`` from
+        ``self.worst``, held for ``policy``)."""
         with torch.no_grad():
-            table = self._table()
-            v_star = self._v_star_now(policy, states, next_states, pi_worst, obs_worst, table)
-            q_next = self._q_boot(next_states, next_actions, table)
-            q_next = torch.where(terminated, torch.zeros_like(q_next), q_next)
-            return rewards + self.gamma * (1.0 - self.R) * q_next + self.gamma * self.R * v_star
+            table = self.worst.table()
+            batch = torch.cat([states, next_states]) if self.worst_over == "batch" else None
+            self._last_batch = batch
+            v_star = self.worst(batch, table)
+            if table is not None:
+                q_next = table[next_states, next_actions]
+            else:
+                q_next = self.critic.q_sa(self.env.observe(next_states), next_actions)
+            return td_target(rewards, q_next, terminated, self.gamma, self.R, v_star)
 
     def run(self, policy: Tensor | FrozenPolicy, steps: int) -> dict[str, float]:
         """``steps`` robust TD updates (``T_c`` of Alg. 4) for the fixed ``policy`` (a
@@ -162,151 +143,85 @@ class RobustTD:
         Like Alg. 3, each call draws ``a_0 ~ π(.|s_0)`` at the chains' current states. A
         truncated transition (time limit) bootstraps from the state before the reset.
         Returns ``losses/value_loss`` (mean squared TD error over the updates),
-        ``transitions`` (simulated transitions) and, where episodes ended, their mean
+        ``transitions`` (simulated transitions), ``robust/V_star`` (the ``V*`` of the
+        targets, for the critic the run ends with) and, where episodes ended, their mean
         undiscounted return and length (``charts/episodic_return``, ``.../episodic_length``;
         episodes cut by a TD restart are not counted).
         """
-        if isinstance(policy, Tensor):
-            policy = FrozenPolicy(None, self.env, table=policy.detach())
-        pi_worst = obs_worst = None
-        if self.worst_over == "memory":
-            assert self.memory is not None
-            candidates = self.memory.lowest(WORST_CANDIDATES)
-            pi_worst, obs_worst = _worst_inputs(policy, candidates, self.generator)
-        s = self.states
-        a = self._behave(policy.sample(s, self.generator))
-        total = torch.zeros((), dtype=torch.float64, device=s.device)
+        policy = self._frozen(policy)
+        self.worst.hold(policy, self.generator)  # memory mode: the candidates, their draws
+        total = torch.zeros((), dtype=torch.float64, device=self.states.device)
         updates = 0
-        returns: list[Tensor] = []
-        lengths: list[Tensor] = []
-        for _ in range(steps):
-            # ENV STEP: one nominal transition per chain, a' ~ π(.|s')
-            step = self.env.step(s, a)
-            s_next = step.next_states
-            a_next = policy.sample(s_next, self.generator)
-            boot_s, boot_a = s_next, a_next
-            if bool(step.truncated.any()):  # bootstrap from the pre-reset successor
-                cut = step.truncated
-                boot_s = torch.where(_rows(cut, s_next), step.final_states, s_next)
-                fresh_a = policy.sample(boot_s, self.generator)
-                boot_a = torch.where(_rows(cut, a_next), fresh_a, a_next)
-            fit_s, fit_a, fit_r, fit_next, fit_term = (s, a, step.rewards, boot_s,
-                                                       step.terminated)
-            if self.replay is not None:  # fit a batch of the last N transitions instead
-                self.replay.add(s, a, step.rewards, boot_s, step.terminated)
-                fit_s, fit_a, fit_r, fit_next, fit_term = self.replay.sample(
-                    self.batch, self.generator)
-                boot_a = policy.sample(fit_next, self.generator)
-            target = self.targets(policy, fit_r, fit_next, boot_a, fit_term, fit_s,
-                                  pi_worst, obs_worst)
-            # ALGO LOGIC: ζ ← ζ - β mean δ ∇Q(s,a) (semi-gradient)
-            delta = self._q_sa(fit_s, fit_a) - target
-            self.optimizer.zero_grad(set_to_none=True)
-            squared = (delta * delta).mean()
-            (0.5 * squared).backward()
-            self.optimizer.step()
+        sample = lambda s: policy.sample(s, self.generator)  # noqa: E731
+        for step in self.chains.chains(sample, steps, self._behave, self.restart,
+                                       self._restart_states,
+                                       None if self.memory is None else self.memory.add):
+            squared = self.update(policy, step)
             total += squared.detach()
             updates += 1
-            s, a = self._advance(policy, step, s_next, a_next, returns, lengths)
-        self.states = s
         out = {"losses/value_loss": float(total) / max(updates, 1),
                "transitions": float(steps * self.batch)}
-        if returns:
-            out["charts/episodic_return"] = float(torch.cat(returns).mean())
-            out["charts/episodic_length"] = float(torch.cat(lengths).double().mean())
+        if updates:  # V* of the targets (the last batch's), for the critic the run ends with
+            out["robust/V_star"] = float(self.worst(self._last_batch, self.worst.table()))
+        returns, lengths = self.chains.take_episodes()
+        if returns.numel():
+            out["charts/episodic_return"] = float(returns.mean())
+            out["charts/episodic_length"] = float(lengths.double().mean())
         return out
 
-    def _advance(self, policy: FrozenPolicy, step: Transition, s_next: Tensor, a_next: Tensor,
-                 returns: list[Tensor], lengths: list[Tensor]) -> tuple[Tensor, Tensor]:
-        """After an update: episode statistics, restarts, the memory; the chains' next
-        ``(s, a)``."""
-        # EPISODE STATISTICS: undiscounted return and length of the episodes that ended
-        self._return += step.rewards
-        self._length += 1
-        done = step.terminated | step.truncated
-        if bool(done.any()):
-            returns.append(self._return[done])
-            lengths.append(self._length[done])
-            self._return = self._return.masked_fill(done, 0.0)
-            self._length = self._length.masked_fill(done, 0)
-        if self.restart > 0.0:
-            s_next, a_next = self._restart(policy, s_next, a_next)
-        if self.memory is not None:
-            self.memory.add(s_next)
-        return s_next, self._behave(a_next)
+    def update(self, policy: FrozenPolicy, step: ChainStep) -> Tensor:
+        """One semi-gradient step on a chain transition (or, with replay, on a batch of the
+        last N); returns the mean squared TD error."""
+        fit_s, fit_a, fit_r, fit_next, fit_term = (step.states, step.actions, step.rewards,
+                                                   step.next_states, step.terminated)
+        boot_a = step.next_actions
+        if self.replay is not None:  # fit a batch of the last N transitions instead
+            self.replay.add(fit_s, fit_a, fit_r, fit_next, fit_term)
+            fit_s, fit_a, fit_r, fit_next, fit_term = self.replay.sample(
+                self.batch, self.generator)
+            boot_a = policy.sample(fit_next, self.generator)
+        target = self.targets(policy, fit_r, fit_next, boot_a, fit_term, fit_s)
+        # ALGO LOGIC: ζ ← ζ - β mean δ ∇Q(s,a) (semi-gradient)
+        delta = self.critic.q_sa(self.env.observe(fit_s), fit_a) - target
+        self.optimizer.zero_grad(set_to_none=True)
+        squared = (delta * delta).mean()
+        (0.5 * squared).backward()
+        self.optimizer.step()
+        return squared
 
     def _behave(self, actions: Tensor) -> Tensor:
         """The chains' behaviour: π's actions, each uniform with probability ``explore``."""
         return explore(actions, self.env, self.explore, self.generator)
 
-    def _restart(self, policy: FrozenPolicy, s: Tensor, a: Tensor) -> tuple[Tensor, Tensor]:
-        """Move each chain, with probability ``restart``, to a fresh state: ``s ~ μ``
-        (``restart_measure``, ρ when ``None``) on a tabular env, a uniform draw from the
-        worst-state memory W elsewhere.
-
-        Truncation, not termination: the transition just learned from bootstrapped as
-        usual; only the next one starts elsewhere (exploring starts for the critic).
-        """
-        u = torch.rand(s.shape[0], generator=self.generator, device=s.device,
-                       dtype=torch.float64)
-        jump = u < self.restart
+    def _restart_states(self, n: int) -> Tensor:
+        """Where a restarting chain goes (``restart``, exploring starts for the critic):
+        ``s ~ μ`` (``restart_measure``, ρ when ``None``) on a tabular env, a uniform draw
+        from the worst-state memory W elsewhere."""
         if isinstance(self.env, Enumerable):
             measure = self.env.rho if self.restart_measure is None else self.restart_measure
-            fresh = self.env.sample_states(measure, s.shape[0])
-        else:
-            assert self.memory is not None
-            W = self.memory.states
-            fresh = W[torch.randint(W.shape[0], (s.shape[0],), generator=self.generator,
-                                    device=s.device)]
-        fresh_a = policy.sample(fresh, self.generator)
-        self._return = self._return.masked_fill(jump, 0.0)
-        self._length = self._length.masked_fill(jump, 0)
-        return torch.where(_rows(jump, s), fresh, s), torch.where(_rows(jump, a), fresh_a, a)
+            return self.env.sample_states(measure, n)
+        assert self.memory is not None
+        W = self.memory.states
+        return W[torch.randint(W.shape[0], (n,), generator=self.generator, device=W.device)]
 
     def state_dict(self) -> dict[str, Any]:
         """The chains' states and the critic optimiser (the critic is saved by its owner)."""
-        state = {"states": self.states.clone(), "optimizer": self.optimizer.state_dict(),
-                 "episode": (self._return.clone(), self._length.clone())}
+        chains = self.chains
+        state = {"states": chains.states.clone(), "optimizer": self.optimizer.state_dict(),
+                 "episode": (chains._return.clone(), chains._length.clone())}
         if self.replay is not None:
             state["replay"] = self.replay.state_dict()
         return state
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        states = state["states"].to(self.states.device)
-        if states.shape != self.states.shape:
+        chains = self.chains
+        states = state["states"].to(chains.states.device)
+        if states.shape != chains.states.shape:
             raise ValueError(f"saved TD chains have shape {tuple(states.shape)}, "
-                             f"expected {tuple(self.states.shape)}")
-        self.states = states
+                             f"expected {tuple(chains.states.shape)}")
+        chains.states = states
         self.optimizer.load_state_dict(state["optimizer"])
         if "episode" in state:
-            self._return, self._length = (t.to(states.device) for t in state["episode"])
+            chains._return, chains._length = (t.to(states.device) for t in state["episode"])
         if self.replay is not None and "replay" in state:
             self.replay.load_state_dict(state["replay"])
-
-
-def _worst_inputs(policy: FrozenPolicy, states: Tensor,
-                  generator: torch.Generator, samples: int = 4) -> tuple[Tensor, Tensor]:
-    """What ``V`` over W needs during one TD run (π fixed): ``(π(.|s) (|W|, A), obs)`` for
-    discrete actions; for continuous ones ``samples`` clipped draws per state and the
-    observations repeated to match ((K, |W|, d), (K |W|, ...))."""
-    obs = policy.env.observe(states)
-    if not policy.continuous:
-        return policy.probs(states), obs
-    gauss = policy.policy
-    assert isinstance(gauss, GaussianPolicy)
-    raw = gauss.sample_raw(obs, generator, samples)
-    rep = obs.unsqueeze(0).expand(samples, *obs.shape).reshape(-1, *obs.shape[1:])
-    return gauss.clip(raw), rep
-
-
-def _worst_values(critic: Critic, pi_worst: Tensor, obs_worst: Tensor) -> Tensor:
-    """``V(s) = E_{a~π} Q(s, a)`` over W from ``_worst_inputs``."""
-    if not critic.continuous:
-        return (pi_worst * critic.q(obs_worst)).sum(-1)
-    k, w = pi_worst.shape[0], pi_worst.shape[1]
-    return critic.q_sa(obs_worst, pi_worst.reshape(k * w, -1)).view(k, w).mean(0)
-
-
-def _rows(mask: Tensor, like: Tensor) -> Tensor:
-    """``mask`` (B,) broadcast over the trailing dimensions of a state batch ``like``."""
-    return mask.view(-1, *([1] * (like.ndim - 1)))

@@ -10,7 +10,7 @@ critic's ``Q`` the sampler estimates (reward form, ascent)
 
 with ``c = 1-γ+γR``, ``w`` the worst-state indicator (hard) or the soft-min weights
 (smoothed, Alg. 6) of ``V(s) = Σ_a π(a|s) Q(s,a)`` and ``κ = γR |d_ρ| / (c - γR |d_w|)``
-(``robust_ac.gradients.d_term_coefficient``). Without termination ``|w| = |d| = 1`` and
+(``robust_ac.targets.d_term_coefficient``). Without termination ``|w| = |d| = 1`` and
 ``κ = γR/(1-γ)``, the paper's constant; with termination the masses ``|d|`` are estimated by
 the fractions of trajectories still alive at ``T``. All M trajectory pairs advance together.
 """
@@ -26,9 +26,11 @@ import torch
 from torch import Tensor
 
 from robust_ac.actions import FrozenPolicy, cdf_table, normalized_advantage, sample_from_cdf
-from robust_ac.envs.protocol import BatchedEnv, Enumerable
+from robust_ac.collector import horizon_rollout
+from robust_ac.envs.protocol import BatchedEnv, Enumerable, Transition
 from robust_ac.policies import GaussianPolicy, Policy
-from robust_ac.uncertainty import check_sigma, d_term_coefficient, min_weights, soft_min
+from robust_ac.targets import contaminate, d_term_coefficient, split_discount, visitation_rate
+from robust_ac.uncertainty import check_sigma, min_weights, soft_min
 
 MIRROR_FITS = ("cross_entropy", "logits", "gated")  # how π_θ is fitted to the mirror target
 MIRROR_FLOOR = 1e-9  # the logits fit floors the target's probabilities here (bounds the logits)
@@ -52,28 +54,17 @@ def geometric_horizons(size: int, p: float, generator: torch.Generator,
 
 def rollout(env: BatchedEnv, policy: FrozenPolicy, starts: Tensor, horizons: Tensor,
             generator: torch.Generator) -> tuple[Tensor, Tensor, int]:
-    """Run trajectory ``i`` from ``starts[i]`` for ``horizons[i]`` nominal steps under π.
+    """Run trajectory ``i`` from ``starts[i]`` for ``horizons[i]`` nominal steps under π
+    (``robust_ac.collector.horizon_rollout``).
 
     Returns ``(S_T, alive, transitions)``: the final states, whether each trajectory is still
-    alive at its T (not terminated), and the number of simulated transitions. One loop over
-    time steps up to ``max T``; the live trajectories of a step advance as one batch. A time
-    limit does not stop a trajectory (its horizon is the discount's): it goes on from the
-    successor (``Transition.final_states``).
+    alive at its T (not terminated), and the number of simulated transitions. The live
+    trajectories of a step advance as one batch. A time limit does not stop a trajectory
+    (its horizon is the discount's): it goes on from the successor
+    (``Transition.final_states``).
     """
-    state = starts.clone()
-    alive = torch.ones(starts.shape[0], dtype=torch.bool, device=starts.device)
-    transitions = 0
-    t_max = int(horizons.max()) if horizons.numel() else 0
-    for t in range(t_max):
-        idx = torch.nonzero(alive & (horizons > t)).squeeze(1)
-        if idx.numel() == 0:
-            break
-        s = state[idx]
-        step = env.step(s, policy.sample(s, generator))
-        state[idx] = step.final_states
-        alive[idx] = ~step.terminated
-        transitions += idx.numel()
-    return state, alive, transitions
+    return horizon_rollout(env, lambda t, s, rows: policy.sample(s, generator), starts,
+                           horizons)
 
 
 @dataclass
@@ -153,7 +144,7 @@ def sample_robust_gradient(policy: Policy, Q: Tensor | QFunction, env: BatchedEn
     if frozen is None:
         frozen = FrozenPolicy(policy, env)
     q_of = _reader(Q)
-    c = 1.0 - gamma + gamma * R
+    c = visitation_rate(gamma, R)
     with torch.no_grad():
         W, V = worst if worst is not None else _all_states(env, Q, frozen)
         w = min_weights(V, sigma, can_terminate) if R > 0 else torch.zeros_like(V)
@@ -485,40 +476,43 @@ def vine_rollouts(env: BatchedEnv, frozen: FrozenPolicy, q_of: Callable[..., Ten
         owner, first = drawn.nonzero(as_tuple=True)
         a = first
     rows = owner.shape[0]
-    g = gamma * (1.0 - R)
+    _, g = split_discount(gamma, R)
     ret = torch.zeros(rows, dtype=torch.float64, device=states.device)
-    live = torch.arange(rows, device=states.device)  # the rows not terminated
-    s = states[owner]
-    disc, transitions = 1.0, 0
-    for t in range(horizon):
-        step = env.step(s, a)
-        transitions += live.numel()
-        ret[live] += disc * (step.rewards.to(torch.float64) + gamma * R * v_star)
-        disc *= g
-        keep = ~step.terminated
-        live, s = live[keep], step.final_states[keep]
-        if t == horizon - 1 or live.numel() == 0:
-            break
+    disc = [1.0]
+
+    def act(t: int, s: Tensor, live: Tensor) -> Tensor:
+        """The first actions, then π's with one noise draw per state shared by its copies."""
+        if t == 0:
+            return a
         own = owner[live]
-        if frozen.continuous:  # one ε per state, shared by its K copies
+        if frozen.continuous:
             assert isinstance(policy, GaussianPolicy)
             mean = policy.mean(env.observe(s))
             eps = torch.randn((b, mean.shape[-1]), generator=generator, dtype=mean.dtype,
                               device=mean.device)
-            a = policy.clip(mean + policy.log_std.exp() * eps[own])
-        else:  # one uniform per state, shared by its copies
-            cum = cdf_table(frozen.probs(s))
-            u = torch.rand(b, 1, generator=generator, device=cum.device, dtype=cum.dtype)
-            a = torch.searchsorted(cum, u[own], right=True).squeeze(1)
-            a = a.clamp_(max=cum.shape[1] - 1)
-    if live.numel() > 0:  # the critic bootstraps the rollouts alive at H
+            return policy.clip(mean + policy.log_std.exp() * eps[own])
+        cum = cdf_table(frozen.probs(s))
+        u = torch.rand(b, 1, generator=generator, device=cum.device, dtype=cum.dtype)
+        return torch.searchsorted(cum, u[own], right=True).squeeze(1).clamp_(
+            max=cum.shape[1] - 1)
+
+    def score(live: Tensor, step: Transition) -> None:
+        """``γ'^t (r_t + γR V*)`` of the rows that took step t (the robust reward)."""
+        reward, _ = contaminate(step.rewards.to(torch.float64), gamma, R, v_star)
+        ret[live] += disc[0] * reward
+        disc[0] *= g
+
+    horizons = torch.full((rows,), horizon, dtype=torch.long, device=states.device)
+    end, alive, transitions = horizon_rollout(env, act, states[owner], horizons, score)
+    if bool(alive.any()):  # the critic bootstraps the rollouts alive at H
+        live, s = torch.nonzero(alive).squeeze(1), end[alive]
         if frozen.continuous:
             assert isinstance(policy, GaussianPolicy)
             draws = policy.clip(policy.sample_raw(env.observe(s), generator, LR_SAMPLES))
             v_end = _q_at_draws(q_of, s, draws).mean(0)
         else:
             v_end = (frozen.probs(s) * q_of(s)).sum(-1)
-        ret[live] += disc * v_end.to(torch.float64)
+        ret[live] += disc[0] * v_end.to(torch.float64)
     if frozen.continuous:
         return ret.view(k, b), transitions
     table = torch.zeros(b, n_actions, dtype=torch.float64, device=states.device)

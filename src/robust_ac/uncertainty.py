@@ -56,10 +56,17 @@ def min_weights(V: Tensor, sigma: float, can_terminate: bool = False) -> Tensor:
     return w[..., : V.shape[-1]]
 
 
-def d_term_coefficient(gamma: float, R: float, mass_rho: Tensor | float,
-                       mass_worst: Tensor | float) -> Tensor | float:
-    """``κ = γR |d_ρ| / (1-γ+γR - γR |d_w|)``; ``γR/(1-γ)`` when neither visitation leaks."""
-    return gamma * R * mass_rho / (1.0 - gamma + gamma * R - gamma * R * mass_worst)
+def worst_choice(V: Tensor, can_terminate: bool = False) -> tuple[Tensor, int | None]:
+    """Nature's hard choice over the entries of ``V`` (1-d) and, where the env can terminate,
+    ⊥ with value 0: ``(m, s)`` with ``m = min(0 if terminable, min V)`` and ``s = argmin V``,
+    or ``s = None`` where ⊥ is strictly the worst (or ``V`` is empty). ``soft_min`` at
+    σ = inf gives the same ``m``; ``min_weights`` puts its mass on the same ``s``."""
+    if V.numel() == 0:
+        return V.new_zeros(()), None
+    s = int(V.argmin())
+    if can_terminate and float(V[s]) > 0.0:
+        return V.new_zeros(()), None
+    return V[s], s
 
 
 @dataclass(frozen=True)
@@ -81,10 +88,7 @@ class RContamination:
 
     def worst_state(self, V: Tensor, can_terminate: bool = False) -> int | None:
         """``argmin_s V(s)``, or ``None`` when the terminal outcome (value 0) is the worst."""
-        s = int(V.argmin())
-        if can_terminate and float(V[s]) > 0.0:
-            return None
-        return s
+        return worst_choice(V, can_terminate)[1]
 
     def support(
         self, P: Tensor, V: Tensor, sigma: float = math.inf, can_terminate: bool | None = None

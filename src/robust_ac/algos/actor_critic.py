@@ -19,20 +19,16 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from robust_ac.actions import (
-    FrozenPolicy,
-    critic_table,
-    is_tabular,
-    policy_table,
-    state_values,
-)
+from robust_ac.actions import FrozenPolicy, critic_table, is_tabular, policy_table
 from robust_ac.algos.base import Algorithm
+from robust_ac.collector import Collector
 from robust_ac.critics import Critic, make_critic
 from robust_ac.envs.protocol import BatchedEnv, Enumerable, obs_dim
 from robust_ac.optim import make_optimizer
 from robust_ac.policies import Policy, make_policy
 from robust_ac.robust_td import RobustTD
 from robust_ac.sampler import GradientSample, policy_entropy, sample_robust_gradient
+from robust_ac.targets import split_discount, state_values
 from robust_ac.worst_states import WorstStateMemory
 
 
@@ -130,18 +126,19 @@ def set_value_scale(critic: Critic, env: BatchedEnv, policy: Policy, states: Ten
     γ(1-R) (docs/method.md §5), and the horizon ``1/(1-γ)`` becomes ``1/(1-γ(1-R))``.
     Returns ``(shift, scale)``."""
     frozen = FrozenPolicy(policy, env)
-    rewards = []
-    s = states.clone()
+
+    def act(s: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+        a = frozen.sample(s, env.generator)
+        return a, a, torch.zeros(a.shape[0], dtype=torch.float64, device=a.device)
+
     with torch.no_grad():
-        for _ in range(steps):
-            step = env.step(s, frozen.sample(s, env.generator))
-            rewards.append(step.rewards.to(torch.float64))
-            s = step.next_states
-    r = torch.cat(rewards)
+        rollout = Collector(env, states.shape[0], env.generator, states.clone()).rollout(
+            act, steps)
+    r = rollout.rewards.to(torch.float64).reshape(-1)
     mean, rms = float(r.mean()), float(r.square().mean().sqrt())
     discount = env.gamma
     if R > 0.0 and env.can_terminate and float(r.min()) >= 0.0:
-        discount = env.gamma * (1.0 - R)
+        discount = split_discount(env.gamma, R)[1]
     horizon = 1.0 / (1.0 - discount)
     shift, scale = mean * horizon, max(rms, 1e-8) * horizon
     output = getattr(critic, "output", None)
@@ -327,7 +324,7 @@ class RobustActorCritic(Algorithm):
         worst = self.learner.worst_state()
         if worst is not None:  # the worst-state memory (envs without a state table)
             assert self.learner.memory is not None
-            metrics["robust/V_star"] = worst[1]
+            metrics["robust/V_star"] = td["robust/V_star"]  # the targets' (⊥ included)
             metrics["robust/memory_size"] = float(len(self.learner.memory))
             obs = self.env.observe(worst[0][None])[0].reshape(-1)
             metrics.update({f"robust/worst_obs_{i}": float(x) for i, x in enumerate(obs)})

@@ -38,7 +38,7 @@ from robust_ac.policies import (
     Policy,
     make_policy,
 )
-from robust_ac.targets import gae, td_errors
+from robust_ac.targets import d_term_coefficient, gae, split_discount, td_errors
 from robust_ac.uncertainty import min_weights, soft_min
 from robust_ac.worst_states import WorstStateMemory
 
@@ -102,9 +102,10 @@ class RewardScaler:
 
 def d_weight_ratio(gamma: float, R: float, mass_worst: float) -> float:
     """The D copies' total weight over the B copies': ``κ |d_w| / |d_ρ| =
-    γR|d_w| / (1-γ+γR - γR|d_w|)`` (``κ`` of ``uncertainty.d_term_coefficient``), since each
-    group's sample average estimates its visitation normalised to mass 1."""
-    return gamma * R * mass_worst / (1.0 - gamma + gamma * R - gamma * R * mass_worst)
+    γR|d_w| / (1-γ+γR - γR|d_w|)`` (``κ`` of ``targets.d_term_coefficient`` at
+    ``|d_ρ| = |d_w|``), since each group's sample average estimates its visitation
+    normalised to mass 1."""
+    return float(d_term_coefficient(gamma, R, mass_worst, mass_worst))
 
 
 class RobustPPO(Algorithm):
@@ -248,7 +249,8 @@ class RobustPPO(Algorithm):
             V_next = self.values(env.observe(flat(rollout.final_states))).view(T, B)
             deltas = td_errors(rewards.to(torch.float64), V, V_next.to(torch.float64),
                                rollout.terminated, self.gamma, self.R, self.worst)
-        adv = gae(deltas, rollout.ends, self.gamma * (1.0 - self.R), float(self.cfg.gae_lambda))
+        discount = split_discount(self.gamma, self.R)[1]
+        adv = gae(deltas, rollout.ends, discount, float(self.cfg.gae_lambda))
         return adv, adv + V
 
     def sample_weights(self, rollout: Rollout) -> tuple[Tensor, float]:
@@ -278,7 +280,7 @@ class RobustPPO(Algorithm):
         episode end and w.p. ``1 - γ(1-R)`` per step (so their states follow ``d_{s*}``
         once they have run a few horizons; they are put there when D becomes active)."""
         col, steps = self.collector, int(self.cfg.n_steps)
-        gamma_r = self.gamma * (1.0 - self.R)
+        gamma_r = split_discount(self.gamma, self.R)[1]
         discounted = self.cfg.state_weighting == "discounted"
         prob = torch.full((col.size,), (1.0 - gamma_r) if discounted else 0.0,
                           dtype=torch.float64, device=self.device)

@@ -35,7 +35,8 @@ from torch import Tensor, nn
 
 from robust_ac.actions import FrozenPolicy
 from robust_ac.envs.protocol import BatchedEnv, Transition
-from robust_ac.uncertainty import RContamination
+from robust_ac.targets import split_discount
+from robust_ac.uncertainty import RContamination, worst_choice
 
 Act = Callable[[Tensor], Tensor]  # states (B, ...) -> actions (B, ...)
 
@@ -75,7 +76,7 @@ def _check(name: str, value: int, low: int = 1) -> int:
 
 def _discount(env: BatchedEnv, R: float) -> float:
     """The contaminated discount ``γ(1-R)`` (R checked by ``RContamination``)."""
-    return env.gamma * (1.0 - RContamination(R).R)
+    return split_discount(env.gamma, RContamination(R).R)[1]
 
 
 def _horizon(c: float, max_steps: int, tail: float) -> int:
@@ -90,7 +91,7 @@ def _horizon(c: float, max_steps: int, tail: float) -> int:
 def _rollout_parts(env: BatchedEnv, act: Act, starts: Tensor, R: float, rollouts: int,
                    max_steps: int, tail: float) -> tuple[Tensor, Tensor, int]:
     """``(a, b, transitions)`` of ``discounted_parts`` (the env's generator already set)."""
-    c, gR = _discount(env, R), env.gamma * RContamination(R).R
+    gR, c = split_discount(env.gamma, RContamination(R).R)
     max_steps = _horizon(c, max_steps, tail)
     k = starts.shape[0]
     states = starts.repeat_interleave(rollouts, dim=0)
@@ -179,18 +180,6 @@ class MCResult:
     n_candidates: int
     worst_state: Tensor | None
     transitions: int
-
-
-def _worst_value(ratio: Tensor, can_terminate: bool) -> tuple[Tensor, int | None]:
-    """``m = min(0 if terminable, min ratio)`` over the candidates' ``a/(1-b)`` and the
-    arg-min candidate, ``None`` where ⊥ is the worst (``uncertainty``'s rule: ⊥ wins where
-    every candidate is > 0) or there is no candidate."""
-    if ratio.numel() == 0:
-        return ratio.new_zeros(()), None
-    m, arg = ratio.min(0)
-    if can_terminate and float(m) > 0.0:
-        return m.new_zeros(()), None
-    return m, int(arg)
 
 
 def _replicates(a0: Tensor, b0: Tensor, a_c: Tensor, b_c: Tensor, replicates: int,
@@ -303,7 +292,7 @@ def mc_worst_case(env: BatchedEnv, act: Act, R: float, *, starts: int, rollouts:
                                      tail)
         a0, b0, a_c, b_c = a[:starts], b[:starts], a[starts:], b[starts:]
         ratio = a_c.mean(1) / (1.0 - b_c.mean(1))
-        m, arg = _worst_value(ratio, env.can_terminate)
+        m, arg = worst_choice(ratio, env.can_terminate)  # ⊥ wins where every candidate is > 0
         Ea, Eb = a0.mean(), b0.mean()
         J = Ea + Eb * m
         Ea_s, Eb_s, ratio_s = _replicates(a0, b0, a_c, b_c, bootstrap, generator)
