@@ -78,11 +78,54 @@ def test_update_metrics(garnet: TabularMDP) -> None:
     metrics = algo.update(0)
     assert METRICS <= set(metrics)
     assert all(math.isfinite(v) for v in metrics.values())
-    assert metrics["charts/SPS"] > 0 and metrics["robust/D_norm"] > 0
     assert abs(metrics["robust/kappa"] - 0.9 * 0.15 / 0.1) < 1e-12  # no termination
     pi = algo.policy_matrix()
     assert pi.shape == (8, 3) and pi.dtype == torch.float64
     assert torch.allclose(pi.sum(-1), torch.ones(8, dtype=torch.float64))
+
+
+class CountingEnv(BatchedSimulator):
+    """A simulator that counts the transitions it simulates (every row of every step)."""
+
+    transitions = 0
+
+    def step(self, states, actions, *args, **kwargs):  # type: ignore[no-untyped-def]
+        self.transitions += int(states.shape[0])
+        return super().step(states, actions, *args, **kwargs)
+
+
+def test_B_and_D_norms_and_the_step_rate_have_independent_answers() -> None:
+    """On a one-state MDP every trajectory end is that state and nothing terminates, so
+    ``B = D = ∇_θ Σ_a π_θ(a|s) Q(s,a) / (1-γ+γR)`` exactly (autograd of the fitted critic
+    here) and ``g = (1 + κ) B``; ``charts/env_steps`` is the count of simulated transitions
+    and ``charts/SPS`` at least that count over the wall time of the whole call."""
+    import time
+
+    r = torch.tensor([[1.0, 0.2, -0.5]], dtype=torch.float64)
+    mdp = TabularMDP(torch.ones(1, 3, 1, dtype=torch.float64), r, 0.9,
+                     torch.ones(1, dtype=torch.float64))
+    cfg = validate(compose_cfg("algo=robust_ac", "algo.actor_step=gradient",
+                               "algo.actor_steps=1", *SMALL))
+    env = CountingEnv(mdp, torch.Generator().manual_seed(0))
+    algo = RobustActorCritic(env, cfg.algo, cfg.model, 0)
+    before = copy.deepcopy(algo.policy)
+    env.transitions = 0
+    start = time.perf_counter()
+    metrics = algo.update(0)
+    elapsed = time.perf_counter() - start
+    Q = algo.learner.fitted["critic"]  # the critic the sampler read (after the TD updates)
+    params = [p for p in before.parameters() if p.requires_grad]
+    surrogate = (before.probs(env.observe(torch.zeros(1, dtype=torch.long)))[0] * Q[0]).sum()
+    grads = torch.autograd.grad(surrogate, params)
+    c = 1 - 0.9 + 0.9 * 0.15
+    expected = math.sqrt(sum(float((g * g).sum()) for g in grads)) / c
+    assert expected > 1e-6
+    for key in ("robust/B_norm", "robust/D_norm"):
+        assert abs(metrics[key] - expected) <= 1e-9 * expected, key
+    kappa = metrics["robust/kappa"]
+    assert abs(metrics["losses/grad_norm"] - (1 + kappa) * expected) <= 1e-9 * expected
+    assert metrics["charts/env_steps"] == env.transitions > 5 * 32  # T_c x td_batch and more
+    assert metrics["charts/SPS"] >= env.transitions / elapsed
 
 
 def test_entropy_metric_is_the_policys_mean_entropy_at_the_chains_states(
@@ -320,3 +363,30 @@ def test_gated_fit_reads_the_critic_as_it_was_before_the_iterations_td_updates(
     with torch.no_grad():
         assert torch.equal(q_previous(states), before)
         assert not torch.equal(cart.critic.q(env.observe(states)), before)
+
+
+def test_logged_V_star_is_the_targets_worst_value_over_the_memory() -> None:
+    """``robust/V_star`` (memory mode) is the V* of the TD targets: ``min(0, min_c Σ_a π(a|c)
+    Q(c,a))`` over the memory's candidates at the start of the iteration, for the policy of
+    the TD run and the critic it ends with (Acrobot: negative values, so ⊥ is not the
+    worst), recomputed here."""
+    from robust_ac.envs.classic import CLASSIC
+    from robust_ac.targets import WORST_CANDIDATES
+
+    cfg = validate(compose_cfg("env=acrobot", "algo=robust_ac", "algo.vine_horizon=0",
+                               "algo.actor_step=gradient", "algo.actor_steps=1",
+                               "algo.memory_size=16", "algo.ent_coef=0", *SMALL))
+    env = CLASSIC["Acrobot-v1"](0.99, generator=torch.Generator().manual_seed(0))
+    algo = RobustActorCritic(env, cfg.algo, cfg.model, 0)
+    for t in range(2):
+        memory = algo.learner.memory
+        assert memory is not None
+        candidates = memory.lowest(WORST_CANDIDATES).clone()
+        policy = copy.deepcopy(algo.policy)
+        metrics = algo.update(t)
+    with torch.no_grad():
+        obs = env.observe(candidates)
+        V = (policy.probs(obs) * algo.critic.q(obs)).sum(-1)
+    expected = min(0.0, float(V.min()))
+    assert expected < -1.0
+    assert abs(metrics["robust/V_star"] - expected) <= 1e-9 * abs(expected)

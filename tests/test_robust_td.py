@@ -14,7 +14,7 @@ import pytest
 import torch
 from conftest import random_mdp, random_policy
 
-from robust_ac.actions import cdf_table, sample_actions
+from robust_ac.actions import FrozenPolicy, cdf_table, sample_actions
 from robust_ac.critics import MLPCritic, TabularCritic, make_critic
 from robust_ac.envs import BatchedSimulator, make_tabular
 from robust_ac.mdp import TabularMDP, robust_q
@@ -323,3 +323,58 @@ def test_replay_converges_to_the_current_policys_robust_q(terminate: bool) -> No
     assert float((robust_q(mdp, pi1, R) - robust_q(mdp, pi2, R)).abs().max()) > 10 * err
     with pytest.raises(ValueError, match="replay must be"):
         RobustTD(TabularCritic(6, 3), td.env, R, replay=-1)
+
+
+# ------------------------------------------------------------------ V* over the memory
+def test_v_star_over_the_memory_is_the_min_over_its_lowest_candidates_not_the_first() -> None:
+    """Memory mode: V* is the min of ``Σ_a π(a|s) Q(s,a)`` over the memory's candidates (up
+    to ``WORST_CANDIDATES`` of them), here every member, not over the first alone."""
+    from robust_ac.targets import WORST_CANDIDATES
+    from robust_ac.worst_states import WorstStateMemory
+
+    mdp = random_mdp(n=6, A=2, seed=0)  # no termination: no ⊥
+    env = BatchedSimulator(mdp, torch.Generator().manual_seed(0))
+    members = torch.tensor([3, 0, 5, 1])
+    memory = WorstStateMemory(env, 4, env.generator, initial=members)
+    pi = random_policy(6, 2, seed=0)
+    critic = TabularCritic(6, 2)
+    with torch.no_grad():
+        critic.values.copy_(torch.tensor([[2.0, 1.0], [-3.0, -2.0], [0.5, 0.0],
+                                          [4.0, 5.0], [9.0, 9.0], [1.0, -1.0]],
+                                         dtype=torch.float64))
+    td = RobustTD(critic, env, 0.2, worst_over="memory", memory=memory)
+    V = (pi * critic.values.detach()).sum(-1)
+    assert WORST_CANDIDATES >= len(members)
+    assert float(td.v_star(pi)) == float(V[members].min()) == float(V[1])
+    assert float(V[1]) < float(V[3])  # the first member is not the worst
+
+
+def test_v_star_over_the_memory_with_continuous_actions_is_the_mean_over_the_draws() -> None:
+    """``V(s) = E_{a~π} Q(s, a)`` over W for a Gaussian policy: the mean of ``Q`` over the
+    draws robust TD holds for the run (4 per state, from the training generator), here with
+    ``Q(s, a) = -a²``."""
+    from robust_ac.critics import ContinuousCritic
+    from robust_ac.envs.classic import BatchedPendulum
+    from robust_ac.policies import GaussianPolicy
+    from robust_ac.targets import TD_VALUE_SAMPLES
+    from robust_ac.worst_states import WorstStateMemory
+
+    env = BatchedPendulum(0.99, torch.Generator().manual_seed(0), "cpu", None, {})
+    memory = WorstStateMemory(env, 6, env.generator)
+    policy = GaussianPolicy(3, 1, hidden=(), low=[-2.0], high=[2.0])
+    with torch.no_grad():
+        policy.net[0].weight.fill_(0.3)
+        policy.log_std.fill_(0.0)
+    critic = ContinuousCritic(3, 1, hidden=())
+    critic.q_sa = lambda obs, a: -(a ** 2).sum(-1)  # type: ignore[method-assign]
+    td = RobustTD(critic, env, 0.1, worst_over="memory", memory=memory)
+    state = env.generator.get_state()
+    v_star = float(td.v_star(FrozenPolicy(policy, env)))
+    replay = torch.Generator().manual_seed(0)
+    replay.set_state(state)
+    with torch.no_grad():
+        obs = env.observe(memory.lowest(64))
+        draws = policy.clip(policy.sample_raw(obs, replay, TD_VALUE_SAMPLES))  # (K, |W|, 1)
+    q = -(draws ** 2).sum(-1)  # (K, |W|)
+    assert abs(v_star - float(q.mean(0).min())) < 1e-12
+    assert abs(v_star - float(q.max(0).values.min())) > 1e-3  # the test can fail
