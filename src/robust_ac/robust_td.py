@@ -92,15 +92,15 @@ class RobustTD:
         self.generator = env.generator
         self.restart = float(restart)
         self.restart_measure = restart_measure
-        self.chains = Collector(env, self.batch, self.generator)  # the chains' states s_t
+        self.collector = Collector(env, self.batch, self.generator)  # the chains' states s_t
         self._last_batch: Tensor | None = None  # batch mode: the states of the last V*
         if memory is not None:
-            memory.add(self.chains.states)
+            memory.add(self.collector.states)
 
     @property
     def states(self) -> Tensor:
         """The chains' current states."""
-        return self.chains.states
+        return self.collector.states
 
     def v_star(self, policy: Tensor | FrozenPolicy,
                visited: Tensor | None = None) -> Tensor:
@@ -153,7 +153,7 @@ class RobustTD:
         total = torch.zeros((), dtype=torch.float64, device=self.states.device)
         updates = 0
         sample = lambda s: policy.sample(s, self.generator)  # noqa: E731
-        for step in self.chains.chains(sample, steps, self._behave, self.restart,
+        for step in self.collector.chains(sample, steps, self._behave, self.restart,
                                        self._restart_states,
                                        None if self.memory is None else self.memory.add):
             squared = self.update(policy, step)
@@ -163,7 +163,7 @@ class RobustTD:
                "transitions": float(steps * self.batch)}
         if updates:  # V* of the targets (the last batch's), for the critic the run ends with
             out["robust/V_star"] = float(self.worst(self._last_batch, self.worst.table()))
-        returns, lengths = self.chains.take_episodes()
+        returns, lengths = self.collector.take_episodes()
         if returns.numel():
             out["charts/episodic_return"] = float(returns.mean())
             out["charts/episodic_length"] = float(lengths.double().mean())
@@ -206,7 +206,7 @@ class RobustTD:
 
     def state_dict(self) -> dict[str, Any]:
         """The chains' states and the critic optimiser (the critic is saved by its owner)."""
-        chains = self.chains
+        chains = self.collector
         state = {"states": chains.states.clone(), "optimizer": self.optimizer.state_dict(),
                  "episode": (chains._return.clone(), chains._length.clone())}
         if self.replay is not None:
@@ -214,7 +214,7 @@ class RobustTD:
         return state
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        chains = self.chains
+        chains = self.collector
         states = state["states"].to(chains.states.device)
         if states.shape != chains.states.shape:
             raise ValueError(f"saved TD chains have shape {tuple(states.shape)}, "
