@@ -140,19 +140,27 @@ def _train(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
 
 def _signalled(run_dir: Path, signals: list[int], *extra: str) -> dict[str, Any]:
     """Start an ENDLESS run, send ``signals`` once its loop runs; what it left."""
-    proc = subprocess.Popen([sys.executable, TRAIN, *ENDLESS, *extra,
-                             f"hydra.run.dir={run_dir}"],
-                            cwd=run_dir.parent, env=_child_env(), stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 300
-    while not (run_dir / "metrics.csv").exists() and proc.poll() is None \
-            and time.monotonic() < deadline:
-        time.sleep(0.05)
-    time.sleep(1.0)  # iteration 0's evaluation is logged just before the loop starts
-    for signum in signals:
-        proc.send_signal(signum)
-        time.sleep(0.02)
-    out, err = proc.communicate(timeout=300)
+    err_path = run_dir.parent / f"{run_dir.name}.stderr"
+    with err_path.open("w") as err_file:
+        proc = subprocess.Popen([sys.executable, TRAIN, *ENDLESS, *extra,
+                                 f"hydra.run.dir={run_dir}"],
+                                cwd=run_dir.parent, env=_child_env(), stdout=subprocess.PIPE,
+                                stderr=err_file, text=True)
+        deadline = time.monotonic() + 300
+        while not (run_dir / "metrics.csv").exists() and proc.poll() is None \
+                and time.monotonic() < deadline:
+            time.sleep(0.05)
+        time.sleep(1.0)  # iteration 0's evaluation is logged just before the loop starts
+        for signum in signals:
+            proc.send_signal(signum)
+            # the next signal once this one is handled (its message written), not by a clock:
+            # under load a fixed pause can fall after the iteration has ended
+            heard = time.monotonic() + 30
+            while "stopping after this iteration" not in err_path.read_text() \
+                    and proc.poll() is None and time.monotonic() < heard:
+                time.sleep(0.002)
+        out, _ = proc.communicate(timeout=300)
+    err = err_path.read_text()
     log = run_dir / "train.log"
     return {"rc": proc.returncode, "out": out, "err": err,
             "log": log.read_text() if log.exists() else ""}
