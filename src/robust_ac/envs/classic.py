@@ -98,14 +98,19 @@ class _ClassicEnv:
             raise ValueError(f"{self.name}: max_episode_steps = {max_episode_steps} is not "
                              "allowed: must be an int >= 1 or None (never truncate)")
         self.max_episode_steps = max_episode_steps
-        spaces_of = self.gym_class()
-        self.observation_space: gym.Space = spaces_of.observation_space
-        self.action_space: gym.Space = spaces_of.action_space
+        self.observation_space: gym.Space
+        self.action_space: gym.Space
+        self.observation_space, self.action_space = self._spaces()
         self.params: dict[str, float] = dict(self.DEFAULTS)
         self._p: dict[str, float] = self._derived(dict(self.params))
         # whether ``reset`` makes rows that carry the env's parameters (else plain rows)
         self.carry_physics = bool(carry_physics)
         self.set_params(**params)
+
+    def _spaces(self) -> tuple[gym.Space, gym.Space]:
+        """One copy's observation and action spaces (gymnasium's env's)."""
+        spaces_of = self.gym_class()
+        return spaces_of.observation_space, spaces_of.action_space
 
     # ------------------------------------------------------------------ parameters
     def set_params(self, **kw: float) -> None:
