@@ -193,8 +193,14 @@ class MonteCarloRunEvaluator:
 
     exact = False
 
-    def __init__(self, env: BatchedEnv, R: float, eval_cfg: Any, seed: int) -> None:
+    def __init__(self, env: BatchedEnv, R: float, eval_cfg: Any, seed: int,
+                 own_physics: bool = False) -> None:
         from robust_ac.evaluation.monte_carlo import MonteCarloEvaluator
+
+        self.env = env
+        # the candidates from the memory are scored at the env's physics (where training
+        # randomised it, their rows carry drawn values)
+        self.own_physics = own_physics
 
         self.evaluator = MonteCarloEvaluator(env, R, episodes=eval_cfg.episodes,
                                              rollouts=eval_cfg.rollouts,
@@ -205,7 +211,11 @@ class MonteCarloRunEvaluator:
                                              tail=eval_cfg.tail)
 
     def __call__(self, algorithm: Algorithm) -> dict[str, float]:
-        return self.evaluator(algorithm.policy, algorithm.worst_states())
+        states = algorithm.worst_states()
+        if self.own_physics and states is not None:
+            env: Any = self.env
+            states = env.with_physics(states, **env.params)
+        return self.evaluator(algorithm.policy, states)
 
     def summary(self, metrics: dict[str, float]) -> dict[str, Any]:
         out: dict[str, Any] = {
@@ -259,5 +269,8 @@ def build(cfg: Any) -> Run:
         evaluator: Any = ExactRunEvaluator(mdp, float(cfg.R), float(cfg.algo.train_R),
                                            float(cfg.algo.train_sigma))
     else:
-        evaluator = MonteCarloRunEvaluator(env, float(cfg.R), cfg.eval, seed + 7_919)
+        randomized = bool(getattr(env, "randomize", None))  # domain randomisation: scored
+        scored: Any = env.perturbed() if randomized else env  # at the nominal physics
+        evaluator = MonteCarloRunEvaluator(scored, float(cfg.R), cfg.eval, seed + 7_919,
+                                           own_physics=randomized)
     return Run(env, mdp, algorithm, evaluator, generator)

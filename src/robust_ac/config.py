@@ -192,9 +192,28 @@ class NpzConfig(EnvConfig):
               "the path of an .npz file (e.g. a run's mdp.npz)")
 
 
+@dataclass
+class MujocoConfig(EnvConfig):
+    """A gymnasium v5 MuJoCo env batched on ``mujoco.batch`` (Hopper, Walker2d, HalfCheetah,
+    InvertedPendulum: ``robust_ac.envs.mujoco_batch``)."""
+
+    max_episode_steps: int | None = MISSING  # null: gymnasium's time limit (1000)
+    kwargs: dict[str, Any] = field(default_factory=dict)  # gymnasium's keyword arguments
+    params: dict[str, float] = field(default_factory=dict)  # physical parameters (nominal: {})
+    randomize: Any = None  # null | {name: [low, high]} | a configs/perturb grid's box
+    threads: int | None = None  # the batch's simulation threads (null: the CPUs, at most 8)
+
+    def check(self) -> None:
+        super().check()
+        check(self.max_episode_steps is None or self.max_episode_steps > 0,
+              "env.max_episode_steps", self.max_episode_steps, "a positive integer or null")
+        check(self.threads is None or (isinstance(self.threads, int) and self.threads >= 1),
+              "env.threads", self.threads, "a positive integer or null (the CPUs, at most 8)")
+
+
 ENV_SCHEMAS: dict[str, type[EnvConfig]] = {"garnet": GarnetConfig, "toy_text": ToyTextConfig,
                                            "classic": ClassicConfig, "gym": GymConfig,
-                                           "npz": NpzConfig}
+                                           "npz": NpzConfig, "mujoco": MujocoConfig}
 
 
 def _npz_gamma(default: float, _parent_: Any) -> float:

@@ -83,7 +83,7 @@ Act = Callable[[Tensor], Tensor]  # states (B, ...) -> actions (B, ...)
 PROG = "robust-ac perturb"
 KEYS = ("run", "param", "values", "linspace", "grid", "scale", "episodes", "seed",
         "deterministic", "max_steps", "worst_case", "R", "out", "plot", "threads")
-GRID_KEYS = ("env", "param", "values", "linspace", "scale")
+GRID_KEYS = ("env", "param", "values", "linspace", "scale", "params")
 PERCENTILES = (5.0, 50.0, 95.0)
 
 
@@ -601,6 +601,7 @@ class Options:
     env: str | None = None  # the grid's env id
     worst_case: bool = True
     R: float | None = None  # the worst-case J's radius (None: each run's R)
+    axes: dict[str, list[float]] | None = None  # a 2-D grid's absolute values per name
 
 
 def grid_dir() -> Path:
@@ -626,6 +627,19 @@ def load_grid(name: str) -> dict[str, Any]:
         raise ConfigError(f"invalid config: grid={name!r} has unknown keys {extra}; "
                           f"allowed: {', '.join(GRID_KEYS)}")
     return dict(data)
+
+
+def grid_axes(spec: dict[str, Any], name: str) -> dict[str, list[float]]:
+    """The absolute values of each axis of a grid file: ``params: {name: [start, stop,
+    num], ...}`` (one or two axes, ``linspace``: both ends) or ``param`` with ``values`` /
+    ``linspace`` (one axis)."""
+    if spec.get("params") is None:
+        return {str(spec.get("param")): _values(spec)}
+    params = spec["params"]
+    if not isinstance(params, dict) or not 1 <= len(params) <= 2:
+        raise ConfigError(f"invalid config: grid={name!r}: params={params!r}; allowed: one or "
+                          "two {name: [start, stop, num]}")
+    return {str(k): _values({"linspace": v}) for k, v in params.items()}
 
 
 def parse_overrides(argv: Sequence[str]) -> dict[str, Any]:
@@ -701,6 +715,12 @@ def parse(argv: Sequence[str]) -> Options:
         if "linspace" in cli:
             spec.pop("values", None)
     spec.update({k: v for k, v in cli.items() if k != "grid"})
+    axes = None
+    if spec.get("params") is not None:  # a 2-D grid file
+        axes = grid_axes(spec, str(cli.get("grid")))
+        spec["param"] = next(iter(axes))
+        spec["values"] = axes[spec["param"]]
+        spec.pop("linspace", None)
     runs = spec.get("run")
     runs = runs if isinstance(runs, list) else [runs]
     if not runs or any(r is None or r == "" for r in runs):
@@ -723,7 +743,7 @@ def parse(argv: Sequence[str]) -> Options:
         out=Path(str(spec.get("out", "."))), plot=_bool("plot", spec.get("plot", True)),
         threads=_int("threads", spec.get("threads", 1), 1), env=spec.get("env"),
         worst_case=_bool("worst_case", spec.get("worst_case", True)),
-        R=None if R is None else float(R))
+        R=None if R is None else float(R), axes=axes)
 
 
 def _check_runs(opts: Options) -> list[Prepared]:
@@ -763,10 +783,12 @@ def _report(result: Sweep) -> str:
     return "\n".join([head, *rows])
 
 
-def run(opts: Options) -> list[Sweep]:
+def run(opts: Options) -> list[Any]:
     """Simulate and write every output of a checked command line."""
     torch.set_num_threads(opts.threads)
     prepared = _check_runs(opts)
+    if opts.axes is not None and len(opts.axes) == 2:
+        return [run_grid(p, opts) for p in prepared]
     results = [sweep(p, opts.param, opts.scale, opts.episodes, opts.seed, opts.deterministic)
                for p in prepared]
     name = f"perturb_{opts.param}"
@@ -793,6 +815,93 @@ def run(opts: Options) -> list[Sweep]:
     return results
 
 
+# ---------------------------------------------------------------------------- 2-D grids
+def run_grid(prepared: Prepared, opts: Options) -> perturbed.GridResult:
+    """A run's returns (and worst-case J) at every point of a 2-D grid, written to
+    ``perturb_<a>_<b>.csv`` (one row per point), ``.json`` (the points, the grid's average
+    and worst case) and ``.png`` (heat maps), and printed."""
+    assert opts.axes is not None
+    env, run_dir = prepared.env, prepared.run
+    for name, values in opts.axes.items():
+        if name not in env.param_names:
+            raise ConfigError(f"invalid config: param={name!r} is not a parameter of "
+                              f"{getattr(env, 'name', '?')}; allowed: "
+                              f"{', '.join(env.param_names)}")
+        try:
+            check_values(env, name, values)
+        except ValueError as err:
+            raise ConfigError(f"invalid config: values of {name}: {err}") from None
+    mode = "greedy" if opts.deterministic else "sampled"
+    rc = prepared.config
+    settings = rc.worst_case if rc is not None else perturbed.WorstCaseSettings()
+    res = perturbed.evaluate_grid(
+        env, prepared.policy, perturbed.Grid.of(**opts.axes), episodes=opts.episodes,
+        max_steps=prepared.max_steps, modes=(mode,), R=prepared.R,
+        worst_case=settings if prepared.R is not None else None, seed=opts.seed)
+    stem = run_dir / ("perturb_" + "_".join(opts.axes))
+    rows = res.rows()
+    with stem.with_suffix(".csv").open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    summary = res.summary(mode)
+    record = {"run": str(run_dir), "env": str(getattr(env, "name", "?")),
+              "axes": opts.axes, "nominal": {k: env.params[k] for k in opts.axes},
+              "episodes": opts.episodes, "R": prepared.R,
+              "algo": rc.algo if rc is not None else "?", "summary": summary,
+              "points": [{k: _json_number(v) for k, v in r.items()} for r in rows]}
+    stem.with_suffix(".json").write_text(json.dumps(record, indent=1) + "\n")
+    written = [stem.with_suffix(".csv"), stem.with_suffix(".json")]
+    if opts.plot:
+        plot_grid(res, mode, stem.with_suffix(".png"), f"{record['env']}: {run_dir.name}")
+        written.append(stem.with_suffix(".png"))
+    print(_grid_report(res, mode, record))
+    print(f"  wrote {', '.join(map(str, written))}")
+    return res
+
+
+def _grid_report(res: perturbed.GridResult, mode: str, record: dict[str, Any]) -> str:
+    """The grid's table of mean returns, its average and its worst case."""
+    a, b = res.grid.names
+    table = res.table(mode)
+    head = f"{record['run']}  ({record['env']}, {record['algo']}; {mode} return, rows {a}, " \
+           f"columns {b})"
+    lines = [head, "  " + " " * 10 + "".join(f"{v:>9.3g}" for v in res.grid.axes[b])]
+    for v, row in zip(res.grid.axes[a], table, strict=True):
+        lines.append(f"  {v:<10.4g}" + "".join(f"{x:>9.4g}" for x in row))
+    s = record["summary"]
+    lines.append(f"  average {s['average']:.6g}, worst {s['worst']:.6g} at {s['worst_point']}")
+    if "worst_case_J_average" in s:
+        lines.append(f"  worst-case J (R = {res.R:g}): average {s['worst_case_J_average']:.6g},"
+                     f" lowest {s['worst_case_J_worst']:.6g}")
+    return "\n".join(lines)
+
+
+def plot_grid(res: perturbed.GridResult, mode: str, path: str | Path, title: str) -> None:
+    """Heat maps of the mean return (and, where computed, the worst-case J) over the grid."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    a, b = res.grid.names
+    maps = [(res.table(mode), f"{mode} return")]
+    if res.worst_case is not None:
+        maps.append((res.J.reshape(res.grid.shape), f"worst-case J at R = {res.R:g}"))
+    fig, axes = plt.subplots(1, len(maps), figsize=(4.6 * len(maps), 3.8), squeeze=False)
+    ya, xb = res.grid.axes[a], res.grid.axes[b]
+    for ax, (values, label) in zip(axes[0], maps, strict=True):
+        im = ax.imshow(values, origin="lower", aspect="auto", cmap="viridis",
+                       extent=(xb[0], xb[-1], ya[0], ya[-1]))
+        fig.colorbar(im, ax=ax, label=label)
+        ax.set_xlabel(b)
+        ax.set_ylabel(a)
+    axes[0][0].set_title(title, fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
 def main(argv: Sequence[str] | None = None) -> None:
     """Console entry point; a failure is one line on stderr and exit status 2."""
     args = list(sys.argv[1:] if argv is None else argv)
@@ -814,10 +923,10 @@ def main(argv: Sequence[str] | None = None) -> None:
         sys.exit(2)
 
 
-__all__ = ["Options", "Prepared", "RunConfig", "Sweep", "band", "check_values",
+__all__ = ["Options", "Prepared", "RunConfig", "Sweep", "band", "check_values", "grid_axes",
            "group_by_method", "linspace", "load_grid", "main", "method_label", "parameters",
            "parse", "perturb_run", "perturbed_returns", "plot_run", "plot_runs", "policy_actor",
-           "prepare", "run", "sweep", "sweep_record", "write_band_csv", "write_band_json",
+           "plot_grid", "prepare", "run", "run_grid", "sweep", "sweep_record", "write_band_csv", "write_band_json",
            "write_csv", "write_json"]
 
 if __name__ == "__main__":

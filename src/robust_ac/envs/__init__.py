@@ -2,7 +2,8 @@
 
 Tabular models (Garnet, gymnasium toy-text envs through ``unwrapped.P``) run on the batched
 ``BatchedSimulator``; gymnasium's classic-control envs on their torch ports
-(``robust_ac.envs.classic``); any other gymnasium id whose state can be restored on a batch
+(``robust_ac.envs.classic``); gymnasium's v5 Hopper, Walker2d, HalfCheetah and
+InvertedPendulum on MuJoCo's batched stepping (``robust_ac.envs.mujoco_batch``); any other gymnasium id whose state can be restored on a batch
 of single envs (``robust_ac.envs.gym_adapter``, the slow path).
 """
 
@@ -24,7 +25,8 @@ from robust_ac.mdp import TabularMDP
 
 ALIASES = {"taxi": "Taxi-v4", "frozenlake": "FrozenLake-v1", "cliffwalking": "CliffWalking-v1",
            "cartpole": "CartPole-v1", "acrobot": "Acrobot-v1", "mountaincar": "MountainCar-v0",
-           "pendulum": "Pendulum-v1"}
+           "pendulum": "Pendulum-v1", "hopper": "Hopper-v5", "halfcheetah": "HalfCheetah-v5",
+           "walker2d": "Walker2d-v5", "inverted_pendulum": "InvertedPendulum-v5"}
 
 
 def make_tabular(name: str, gamma: float = 0.9, **kwargs: Any) -> TabularMDP:
@@ -85,6 +87,54 @@ def _tabular(env_cfg: Any, gamma: float, generator: torch.Generator,
     return Built(BatchedSimulator(mdp, generator, device, features=feats), mdp)
 
 
+def randomize_box(spec: Any) -> dict[str, Any]:
+    """``env.randomize`` as a box ``{name: [low, high]}``: null (none), a mapping, or the
+    name of a ``configs/perturb`` grid (each of its axes from its first to its last value)."""
+    from omegaconf import DictConfig, OmegaConf
+
+    if spec is None:
+        return {}
+    if isinstance(spec, DictConfig):
+        spec = OmegaConf.to_container(spec, resolve=True)
+    if isinstance(spec, dict):
+        return dict(spec)
+    if isinstance(spec, str):
+        from robust_ac.perturb import grid_axes, grids, load_grid
+
+        if spec not in grids():
+            raise ConfigError(f"invalid config: env.randomize={spec!r}; allowed: null, "
+                              "{name: [low, high], ...} or a configs/perturb grid: "
+                              f"{', '.join(grids())}")
+        axes = grid_axes(load_grid(spec), spec)
+        return {k: [min(v), max(v)] for k, v in axes.items()}
+    raise ConfigError(f"invalid config: env.randomize={spec!r}; allowed: null, "
+                      "{name: [low, high], ...} or the name of a configs/perturb grid")
+
+
+def _mujoco(env_cfg: Any, env_id: str, gamma: float, generator: torch.Generator,
+            device: torch.device) -> BatchedEnv:
+    """The batched MuJoCo env of an ``env.kind=mujoco`` config."""
+    from omegaconf import OmegaConf
+
+    from robust_ac.envs.mujoco_batch import MUJOCO
+
+    if env_id not in MUJOCO:
+        raise ConfigError(f"invalid config: env.name={env_cfg.name!r}; allowed with env kind "
+                          f"mujoco: {', '.join(sorted(MUJOCO))}")
+    box = randomize_box(env_cfg.get("randomize"))
+    kwargs = env_cfg.get("kwargs") or {}
+    if OmegaConf.is_config(kwargs):
+        kwargs = OmegaConf.to_container(kwargs, resolve=True)
+    limit = env_cfg.get("max_episode_steps")
+    try:
+        return MUJOCO[env_id](gamma=gamma, generator=generator, device=device,
+                              max_episode_steps=1000 if limit is None else int(limit),
+                              randomize=box, threads=env_cfg.get("threads"),
+                              kwargs=dict(kwargs), **dict(env_cfg.get("params") or {}))
+    except (TypeError, ValueError) as err:
+        raise ConfigError(f"invalid config: {' '.join(str(err).split())}") from err
+
+
 def make(env_cfg: Any, gamma: float, generator: torch.Generator,
          device: torch.device | str = "cpu") -> Built:
     """The batched env of an env config (``configs/env/*.yaml``) at discount ``gamma``."""
@@ -108,6 +158,8 @@ def make(env_cfg: Any, gamma: float, generator: torch.Generator,
             raise ConfigError(f"invalid config: env.params={dict(env_cfg.params)!r}; {err}") \
                 from err
         return Built(env, None)
+    if kind == "mujoco":
+        return Built(_mujoco(env_cfg, env_id, gamma, generator, device), None)
     if kind == "gym":
         kwargs = dict(env_cfg.kwargs)
         if _has_model(env_id, kwargs):
@@ -121,7 +173,7 @@ def make(env_cfg: Any, gamma: float, generator: torch.Generator,
         except RestoreError as err:
             raise ConfigError(f"invalid config: env.name={env_cfg.name!r}; {err}") from err
     raise ConfigError(f"invalid config: env.kind={kind!r}; allowed: garnet | toy_text | "
-                      "classic | gym | npz")
+                      "classic | mujoco | gym | npz")
 
 
 __all__ = ["ALIASES", "BatchedEnv", "BatchedSimulator", "Built", "Enumerable", "Transition",

@@ -230,6 +230,25 @@ class GridResult:
         return out
 
 
+    def summary(self, mode: str = "greedy") -> dict[str, Any]:
+        """The grid's average and worst case (M2TD3's protocol): the mean over points of each
+        point's mean return, the lowest point's mean return and that point; with the
+        worst-case J, its average and lowest value over the points too."""
+        means = self.mean(mode)
+        worst = int(np.argmin(means))
+        out: dict[str, Any] = {"mode": mode, "points": len(self.points),
+                               "average": float(means.mean()), "worst": float(means[worst]),
+                               "worst_point": dict(self.points[worst])}
+        if self.worst_case is not None:
+            out["worst_case_J_average"] = float(self.J.mean())
+            out["worst_case_J_worst"] = float(self.J.min())
+        return out
+
+    def table(self, mode: str = "greedy") -> np.ndarray:
+        """The mean returns as an array of ``grid.shape`` (first name: rows)."""
+        return self.mean(mode).reshape(self.grid.shape)
+
+
 def evaluate_grid(env: Perturbable, policy: nn.Module, grid: Grid, *, episodes: int = 100,
                   max_steps: int | None = None, modes: Sequence[str] = ("greedy",),
                   R: float | None = None, worst_case: WorstCaseSettings | None = None,

@@ -1,0 +1,3 @@
+# env=inverted_pendulum without algo=: robust PPO (the sample-efficient estimator of the robust gradient)
+defaults:
+  - /algo/robust_ppo@_here_
