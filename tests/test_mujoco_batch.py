@@ -13,13 +13,11 @@ from __future__ import annotations
 import math
 from collections.abc import Iterator
 
+import gymnasium as gym
+import gymnasium.envs.mujoco
 import numpy as np
 import pytest
 import torch
-
-pytest.importorskip("gymnasium.envs.mujoco")  # the oracle: gymnasium's envs (imageio)
-
-import gymnasium as gym
 
 from robust_ac.envs.mujoco_batch import (
     MUJOCO,
@@ -345,7 +343,7 @@ def test_bad_boxes_raise_one_line(box: dict[str, object], match: str) -> None:
 
 
 def test_bad_parameters_and_kwargs_raise() -> None:
-    with pytest.raises(ValueError, match="'torsomass' = -1.0 is not allowed"):
+    with pytest.raises(ValueError, match=r"'torsomass' = -1\.0 is not allowed"):
         make("Hopper-v5", torsomass=-1.0)
     with pytest.raises(ValueError, match="unknown parameter 'worldfriction'"):
         BatchedInvertedPendulum(worldfriction=1.0)
@@ -370,3 +368,64 @@ def test_gymnasium_kwargs_are_followed() -> None:
     for i in range(16):
         _, r, _ = gym_step(g, rows[i].numpy(), actions[i].numpy(), env.nq, env.STATE_DIM)
         assert abs(float(tr.rewards[i]) - r) <= REWARD_TOL
+
+
+def test_grid_evaluation_reports_each_point_the_average_and_the_worst_case() -> None:
+    """A 2-D friction x mass grid on Hopper: one batch of copies gives each point the
+    returns of a separate env with that physics (episode for episode, greedy), and the
+    summary is the mean of the points' means and the lowest one, where it is."""
+    from robust_ac.evaluation.monte_carlo import nominal_returns
+    from robust_ac.evaluation.perturbed import Grid, evaluate_grid
+    from robust_ac.policies import GaussianPolicy
+
+    env = make("Hopper-v5", max_episode_steps=40)
+    torch.manual_seed(0)
+    policy = GaussianPolicy(11, 3, hidden=(8,), low=[-1.0] * 3, high=[1.0] * 3)
+    grid = Grid.of(friction_scale=[0.1, 3.0], torsomass=[0.1, 1.5, 3.0])
+    res = evaluate_grid(env, policy, grid, episodes=3, seed=2)
+    assert res.table().shape == (2, 3) and len(res.rows()) == 6
+    from robust_ac.actions import FrozenPolicy
+
+    for i, point in enumerate(grid.points):
+        alone = env.perturbed(**point)
+        greedy = FrozenPolicy(policy, alone).greedy  # type: ignore[arg-type]
+        ret = nominal_returns(alone, greedy, 3, 40, torch.Generator().manual_seed(2))
+        np.testing.assert_allclose(res.returns["greedy"][i], ret.numpy(), rtol=1e-12)
+    summary = res.summary()
+    means = res.returns["greedy"].mean(1)
+    assert summary["average"] == pytest.approx(means.mean())
+    assert summary["worst"] == means.min()
+    assert summary["worst_point"] == grid.points[int(means.argmin())]
+    assert len(set(means.round(9))) > 1  # the physics moved the returns
+
+
+def test_env_configs_build_the_batched_envs() -> None:
+    """env=<name> composes, validates and builds the batched env; env.randomize takes a box
+    or a grid's; bad input is one line."""
+    from hydra import compose, initialize_config_dir
+
+    from robust_ac.cli import CONFIG_DIR
+    from robust_ac.config import ConfigError
+    from robust_ac.envs import make as make_env
+
+    names = {"hopper": BatchedHopper, "inverted_pendulum": BatchedInvertedPendulum,
+             "halfcheetah": MUJOCO["HalfCheetah-v5"], "walker2d": MUJOCO["Walker2d-v5"]}
+    with initialize_config_dir(config_dir=CONFIG_DIR, version_base="1.3"):
+        for name, cls in names.items():
+            cfg = compose("config", overrides=[f"env={name}"])
+            assert cfg.algo.name == "robust_ppo" and cfg.env.family == "box"
+            env = make_env(cfg.env, float(cfg.gamma), torch.Generator()).env
+            assert type(env) is cls and env.gamma == 0.99 and env.max_episode_steps == 1000
+        cfg = compose("config", overrides=["env=hopper", "env.randomize=hopper_friction_mass",
+                                           "+env.params.thighmass=2.0"])
+        env = make_env(cfg.env, 0.99, torch.Generator()).env
+        assert env.randomize == {"worldfriction": (0.1, 3.0), "torsomass": (0.1, 3.0)}
+        assert env.params["thighmass"] == 2.0
+        for bad, match in [("env.randomize={mass:[1,2]}", "unknown parameter 'mass'"),
+                           ("env.randomize=nosuch", "allowed: null"),
+                           ("env.randomize=pendulum_m", "grid of factors"),
+                           ("+env.kwargs.xml_file=a.xml", "unknown keyword argument")]:
+            cfg = compose("config", overrides=["env=hopper", bad])
+            with pytest.raises(ConfigError, match=match) as err:
+                make_env(cfg.env, 0.99, torch.Generator())
+            assert "\n" not in str(err.value)

@@ -29,12 +29,14 @@ from robust_ac.evaluation.monte_carlo import MonteCarloEvaluator, nominal_return
 from robust_ac.perturb import (
     Sweep,
     band,
+    grid_axes,
     grids,
     group_by_method,
     linspace,
     load_grid,
     main,
     method_label,
+    parameters,
     parse,
     perturb_run,
     perturbed_returns,
@@ -187,6 +189,14 @@ def test_grids_include_both_ends_and_fit_their_env() -> None:
     assert "cartpole_length" in names and len(names) >= 14
     for name in names:
         grid = load_grid(name)
+        if grid["env"] not in CLASSIC:  # MuJoCo: the literature's boxes, absolute values
+            axes = grid_axes(grid, name)
+            spec = grid.get("params") or {grid["param"]: grid["linspace"]}
+            for key, values in axes.items():
+                assert key in parameters(grid["env"]), name
+                assert values[0] == spec[key][0] and values[-1] == spec[key][1], name
+            assert not grid["scale"]
+            continue
         assert grid["param"] in CLASSIC[grid["env"]].PARAMS, name
         values = parse(["run=x", f"grid={name}"]).values
         assert values[0] == 0.5 and values[-1] == 2.0 and 1.0 in values, name

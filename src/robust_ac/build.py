@@ -269,8 +269,9 @@ def build(cfg: Any) -> Run:
         evaluator: Any = ExactRunEvaluator(mdp, float(cfg.R), float(cfg.algo.train_R),
                                            float(cfg.algo.train_sigma))
     else:
-        randomized = bool(getattr(env, "randomize", None))  # domain randomisation: scored
-        scored: Any = env.perturbed() if randomized else env  # at the nominal physics
+        # domain randomisation: the policy is scored at the nominal physics
+        randomized = bool(getattr(env, "randomize", None))
+        scored: Any = env.perturbed() if randomized else env  # type: ignore[attr-defined]
         evaluator = MonteCarloRunEvaluator(scored, float(cfg.R), cfg.eval, seed + 7_919,
                                            own_physics=randomized)
     return Run(env, mdp, algorithm, evaluator, generator)

@@ -27,7 +27,8 @@ Keys (Hydra override syntax, as ``train.py``)::
     run=<dir> | run=[dirA,dirB,...]   run dirs holding config.yaml and policy.pt (required)
     param=<name>                      one of the env's parameters (e.g. length for CartPole)
     values=[v1,v2,...]                the values; or linspace=[start,stop,num] (both ends)
-    grid=<name>                       a file of configs/perturb/ (param, scale, linspace)
+    grid=<name>                       a file of configs/perturb/ (param, scale, linspace; or
+                                      params: {a: [start,stop,num], b: [...]}, a 2-D grid)
     scale=false                       false: values are absolute (the default without grid=);
                                       true: factors of the run's own value (the grids' choice)
     episodes=100  seed=0  deterministic=true
@@ -36,6 +37,13 @@ Keys (Hydra override syntax, as ``train.py``)::
     R=null                            the radius of the worst-case J; null: each run's R
     out=.                             where the combined outputs of several runs go
     plot=true  threads=1
+
+A 2-D grid (``params:`` in the grid file, e.g. ``hopper_friction_mass``: M2TD3's world
+friction × torso mass) writes into each run dir ``perturb_<a>_<b>.csv`` (one row per point:
+both values, the mean and std of the return, the worst-case J where computed),
+``perturb_<a>_<b>.json`` (the points, and the grid's average and worst case: the mean over
+points of each point's mean return, the lowest one and where) and ``perturb_<a>_<b>.png``
+(heat maps), and prints the table.
 
 Writes into each run dir ``perturb_<param>.csv`` (columns value, mean, std, episodes, factor:
 the absolute value, the mean and standard deviation of the return over the episodes, their
@@ -89,9 +97,13 @@ PERCENTILES = (5.0, 50.0, 95.0)
 
 # ---------------------------------------------------------------------------- core
 def parameters(env_id: str) -> tuple[str, ...]:
-    """The physical parameters of the batched classic-control env of gymnasium id
+    """The physical parameters of the batched classic-control or MuJoCo env of gymnasium id
     ``env_id`` (any other ``Perturbable`` env: its ``param_names``)."""
-    return CLASSIC[env_id].PARAMS
+    if env_id in CLASSIC:
+        return CLASSIC[env_id].PARAMS
+    from robust_ac.envs.mujoco_batch import MUJOCO
+
+    return MUJOCO[env_id].param_list()
 
 
 def linspace(start: float, stop: float, num: int) -> list[float]:
@@ -283,7 +295,8 @@ def prepare(run_dir: str | Path, param: str, values: Sequence[float], scale: boo
     if not isinstance(env, Perturbable):
         raise ConfigError(f"invalid config: run={str(run)!r} trained on env {name}, which has "
                           "no physical parameters; allowed: a run on an env with physical "
-                          "parameters (env=cartpole, acrobot, mountaincar, pendulum)")
+                          "parameters (env=cartpole, acrobot, mountaincar, pendulum, hopper, "
+                          "walker2d, halfcheetah, inverted_pendulum)")
     if env_id is not None and name != env_id:
         raise ConfigError(f"invalid config: the grid is for {env_id}; run={str(run)!r} "
                           f"trained on {name}")
@@ -923,11 +936,37 @@ def main(argv: Sequence[str] | None = None) -> None:
         sys.exit(2)
 
 
-__all__ = ["Options", "Prepared", "RunConfig", "Sweep", "band", "check_values", "grid_axes",
-           "group_by_method", "linspace", "load_grid", "main", "method_label", "parameters",
-           "parse", "perturb_run", "perturbed_returns", "plot_run", "plot_runs", "policy_actor",
-           "plot_grid", "prepare", "run", "run_grid", "sweep", "sweep_record", "write_band_csv", "write_band_json",
-           "write_csv", "write_json"]
+__all__ = [
+    "Options",
+    "Prepared",
+    "RunConfig",
+    "Sweep",
+    "band",
+    "check_values",
+    "grid_axes",
+    "group_by_method",
+    "linspace",
+    "load_grid",
+    "main",
+    "method_label",
+    "parameters",
+    "parse",
+    "perturb_run",
+    "perturbed_returns",
+    "plot_grid",
+    "plot_run",
+    "plot_runs",
+    "policy_actor",
+    "prepare",
+    "run",
+    "run_grid",
+    "sweep",
+    "sweep_record",
+    "write_band_csv",
+    "write_band_json",
+    "write_csv",
+    "write_json",
+]
 
 if __name__ == "__main__":
     main()

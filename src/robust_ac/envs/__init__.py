@@ -3,13 +3,15 @@
 Tabular models (Garnet, gymnasium toy-text envs through ``unwrapped.P``) run on the batched
 ``BatchedSimulator``; gymnasium's classic-control envs on their torch ports
 (``robust_ac.envs.classic``); gymnasium's v5 Hopper, Walker2d, HalfCheetah and
-InvertedPendulum on MuJoCo's batched stepping (``robust_ac.envs.mujoco_batch``); any other gymnasium id whose state can be restored on a batch
-of single envs (``robust_ac.envs.gym_adapter``, the slow path).
+InvertedPendulum on MuJoCo's batched stepping (``robust_ac.envs.mujoco_batch``); any other
+gymnasium id whose state can be restored on a batch of single envs
+(``robust_ac.envs.gym_adapter``, the slow path).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -87,6 +89,28 @@ def _tabular(env_cfg: Any, gamma: float, generator: torch.Generator,
     return Built(BatchedSimulator(mdp, generator, device, features=feats), mdp)
 
 
+def grid_box(name: str) -> dict[str, Any]:
+    """The box of a ``configs/perturb`` grid: each axis from its lowest to its highest value
+    (``params: {a: [start, stop, num]}``, or ``param`` with ``linspace`` / ``values``)."""
+    import yaml
+
+    from robust_ac.paths import CONFIG_DIR
+
+    folder = Path(CONFIG_DIR) / "perturb"
+    names = sorted(p.stem for p in folder.glob("*.yaml"))
+    if name not in names:
+        raise ConfigError(f"invalid config: env.randomize={name!r}; allowed: null, "
+                          "{name: [low, high], ...} or a configs/perturb grid: "
+                          f"{', '.join(names)}")
+    data = yaml.safe_load((folder / f"{name}.yaml").read_text()) or {}
+    if data.get("scale"):
+        raise ConfigError(f"invalid config: env.randomize={name!r} is a grid of factors "
+                          "(scale: true); allowed: a grid of absolute values")
+    axes = data.get("params") or {data.get("param"): data.get("linspace") or [
+        min(data.get("values") or [0]), max(data.get("values") or [0])]}
+    return {str(k): [min(v[:2]), max(v[:2])] for k, v in axes.items()}
+
+
 def randomize_box(spec: Any) -> dict[str, Any]:
     """``env.randomize`` as a box ``{name: [low, high]}``: null (none), a mapping, or the
     name of a ``configs/perturb`` grid (each of its axes from its first to its last value)."""
@@ -99,14 +123,7 @@ def randomize_box(spec: Any) -> dict[str, Any]:
     if isinstance(spec, dict):
         return dict(spec)
     if isinstance(spec, str):
-        from robust_ac.perturb import grid_axes, grids, load_grid
-
-        if spec not in grids():
-            raise ConfigError(f"invalid config: env.randomize={spec!r}; allowed: null, "
-                              "{name: [low, high], ...} or a configs/perturb grid: "
-                              f"{', '.join(grids())}")
-        axes = grid_axes(load_grid(spec), spec)
-        return {k: [min(v), max(v)] for k, v in axes.items()}
+        return grid_box(spec)
     raise ConfigError(f"invalid config: env.randomize={spec!r}; allowed: null, "
                       "{name: [low, high], ...} or the name of a configs/perturb grid")
 

@@ -3,7 +3,7 @@
 Each class steps many copies of one of gymnasium's v5 MuJoCo envs at once through MuJoCo's own
 batched stepping (``mujoco.batch.Batch``: the simulations run on a thread pool with the GIL
 released, bit-identical to a loop over one ``MjData`` each), on the model file gymnasium ships.
-What is reproduced from gymnasium's ``*_v5.py`` (docs/method.md §11): the observation
+What is reproduced from gymnasium's ``*_v5.py`` (docs/method.md §7): the observation
 (``qpos`` without the x position, ``qvel``, clipped to ±10 for Hopper and Walker2d), the reward
 (the forward reward from the x displacement over ``frame_skip · timestep``, the healthy reward,
 the control cost of the unclipped action), the termination (the healthy bounds), the time limit
@@ -126,7 +126,7 @@ class MujocoBatchedEnv(ClassicEnv):
         self.model = mujoco.MjModel.from_xml_path(str(path))
         m = self.model
         self.nq, self.nv, self.nu = int(m.nq), int(m.nv), int(m.nu)
-        self.STATE_DIM = self.nq + self.nv  # per instance: the physical part of a row
+        self.STATE_DIM = self.nq + self.nv  # type: ignore[misc]  # per model: a row's physical part
         self.dt = float(m.opt.timestep) * self.frame_skip  # gymnasium's env.dt
         self._body_ids = [m.body(body).id for body in self.MASSES.values()]
         self._friction0 = m.geom_friction[:, 0].copy()
