@@ -10,8 +10,11 @@ it); rows carry their physics; domain randomisation draws from its box.
 
 from __future__ import annotations
 
+import csv
+import json
 import math
 from collections.abc import Iterator
+from pathlib import Path
 
 import gymnasium as gym
 import gymnasium.envs.mujoco
@@ -429,3 +432,34 @@ def test_env_configs_build_the_batched_envs() -> None:
             with pytest.raises(ConfigError, match=match) as err:
                 make_env(cfg.env, 0.99, torch.Generator())
             assert "\n" not in str(err.value)
+
+
+@pytest.mark.slow
+def test_train_then_perturb_over_a_2d_grid(tmp_path: Path) -> None:
+    """A tiny robust PPO run on env=hopper, then ``python -m robust_ac.perturb`` over M2TD3's
+    friction x mass grid: the CSV has one row per point, the JSON the grid's average and
+    worst case of those rows, and the heat map is a PNG."""
+    from hydra import compose, initialize_config_dir
+
+    from robust_ac.cli import CONFIG_DIR
+    from robust_ac.perturb import main as perturb_main
+    from robust_ac.plotting import is_png
+    from robust_ac.trainer import train
+
+    with initialize_config_dir(config_dir=CONFIG_DIR, version_base="1.3"):
+        cfg = compose("config", overrides=[
+            "env=hopper", "iterations=1", "algo.n_envs=4", "algo.n_steps=16",
+            "algo.batch_size=32", "algo.n_epochs=1", "eval.episodes=2", "eval.starts=4",
+            "eval.rollouts=2", "eval.candidates=4", "eval.max_steps=30", "progress=false"])
+    train(cfg, tmp_path)
+    perturb_main([f"run={tmp_path}", "grid=hopper_friction_mass", "episodes=2",
+                  "worst_case=false", "max_steps=30"])
+    stem = tmp_path / "perturb_worldfriction_torsomass"
+    rows = list(csv.DictReader(stem.with_suffix(".csv").open()))
+    record = json.loads(stem.with_suffix(".json").read_text())
+    assert len(rows) == 121 and float(rows[0]["worldfriction"]) == 0.1
+    assert float(rows[-1]["worldfriction"]) == 3.0 and float(rows[-1]["torsomass"]) == 3.0
+    means = np.array([float(r["greedy_mean"]) for r in rows])
+    assert record["summary"]["average"] == pytest.approx(means.mean())
+    assert record["summary"]["worst"] == pytest.approx(means.min())
+    assert is_png(stem.with_suffix(".png"))
