@@ -36,6 +36,12 @@ MOVED = {
     "env.policy_head_scale": "model.policy_head_scale", "env.net_dtype": "model.dtype",
 }
 NEW_TABLES = ("algo.families.", "model.families.")  # the only keys that may be new
+# env files added after the snapshot: the box family's values, as env=pendulum gets them
+NEW_BOX_ENVS = ("halfcheetah", "hopper", "inverted_pendulum", "walker2d")
+
+
+def _env_of(label: str) -> str:
+    return label.split()[0].removeprefix("env=")
 
 
 def _script() -> Any:
@@ -71,9 +77,24 @@ def differences(before: dict[str, Any], now: dict[str, Any]) -> list[str]:
 
 def test_every_key_resolves_to_its_old_value(configs) -> None:
     before, now = configs
-    assert sorted(now) == sorted(before), "the cases that validate changed"
+    old_cases = sorted(label for label in now if _env_of(label) not in NEW_BOX_ENVS)
+    assert old_cases == sorted(before), "the cases that validate changed"
     problems = {label: d for label in before if (d := differences(before[label], now[label]))}
     assert not problems, problems
+
+
+def test_the_new_box_envs_get_the_box_familys_values(configs) -> None:
+    """Every algo and model key of a MuJoCo case is the one env=pendulum resolves to (the
+    seed and the run's own keys aside), and every algorithm that runs on Pendulum runs there."""
+    _, now = configs
+    for env in NEW_BOX_ENVS:
+        cases = {label.replace(f"env={env}", "env=pendulum") for label in now
+                 if _env_of(label) == env}
+        assert {label for label in now if _env_of(label) == "pendulum"} <= cases, env
+        for label in cases & set(now):
+            twin, label = now[label], label.replace("env=pendulum", f"env={env}")
+            keys = [k for k in twin if k.startswith(("algo.", "model."))]
+            assert {k: now[label].get(k) for k in keys} == {k: twin[k] for k in keys}, label
 
 
 def test_no_env_file_holds_a_learner_key(configs) -> None:

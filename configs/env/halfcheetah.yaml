@@ -9,23 +9,3 @@ kwargs: {}          # gymnasium's keyword arguments (e.g. reset_noise_scale, ctr
 params: {}          # physical parameters that differ from the model file's (nominal: {}); see robust_ac.envs.mujoco_batch
 randomize: null     # domain randomisation: {name: [low, high], ...} or a configs/perturb grid's box, drawn per copy at every reset
 threads: null       # the batch's simulation threads (null: the CPUs, at most 8)
-# the learner keys the env schema still requires: the box family's values (pendulum.yaml's)
-policy_hidden: [64, 64]
-critic_hidden: [64, 64]
-actor_lr: 0.001
-critic_lr: 0.0003
-pairs: 2048
-critic_steps: 300
-td_restart: 0.0
-value_scale: auto
-lr_schedule: linear
-policy_head_scale: 0.01
-net_dtype: float64
-actor_step: clipped
-actor_steps: 10
-td_explore: 0.0
-td_replay: 100000
-vine_horizon: 50
-ent_coef: 0.0
-critic_lr_schedule: constant
-ac_iterations: 500
