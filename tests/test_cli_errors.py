@@ -118,7 +118,8 @@ def _group_files(group: str) -> list[str]:
 
 @pytest.mark.parametrize("algo", _group_files("algo"))
 def test_every_algo_file_is_valid(algo: str) -> None:
-    validate(compose_cfg(f"algo={algo}"))
+    box_only = algo in ("sac", "robust_sac")  # Box actions: not on the default env (garnet)
+    validate(compose_cfg(f"algo={algo}", *(["env=pendulum"] if box_only else [])))
 
 
 @pytest.mark.parametrize("env", [e for e in _group_files("env") if e not in ("gym", "gym_box")])
@@ -232,7 +233,8 @@ SHORT: dict[str, list[str]] = {
     "plus_top_key": ["foo is not a key of the top level", "allowed: env, algo"],
     "plus_env_key": ["env.foo is not a key of env=garnet", "only under env.kwargs"],
     "garnet_key_on_taxi": ["env.n_states is not a key of env=", "only under env.kwargs"],
-    "schema_name": ["invalid config: algo='rpg_schema'; allowed: ", "robust_ac, robust_ppo, rpg"],
+    "schema_name": ["invalid config: algo='rpg_schema'; allowed: ",
+                    "robust_ac, robust_ppo, robust_sac, rpg"],
 }
 
 

@@ -38,7 +38,9 @@ def test_every_config_composes_against_its_schema(group: str) -> None:
     assert options(group), f"no configs in configs/{group}"
     for name in options(group):
         extra = {("env", "gym"): ["env.name=CartPole-v1"],
-                 ("env", "gym_box"): ["env.name=Pendulum-v1"]}.get((group, name), [])
+                 ("env", "gym_box"): ["env.name=Pendulum-v1"],
+                 ("algo", "sac"): ["env=pendulum"],  # Box actions only
+                 ("algo", "robust_sac"): ["env=pendulum"]}.get((group, name), [])
         cfg = validate(compose_cfg(f"{group}={name}", *extra))
         node = OmegaConf.to_object(cfg[group])
         assert isinstance(node, schema), (group, name, type(node))

@@ -131,6 +131,9 @@ def validate(cfg: Any) -> DictConfig:
 def _check_needs(name: str, env: Any) -> None:
     """A tabular-only method on classic control is refused before its own range checks
     (whose messages would not say the real reason)."""
+    if ALGORITHMS[name].needs == "box" and env.family != "box":
+        raise ConfigError(f"invalid config: algo={name} on env={env.name}; allowed: {name} "
+                          "needs Box actions (env=pendulum, env=gym_box); use algo=robust_ppo")
     if ALGORITHMS[name].needs == "tabular" and env.kind == "classic":
         raise ConfigError(f"invalid config: algo={name} on env={env.name}; allowed: "
                           f"{name} needs a tabular env with index observations; use "

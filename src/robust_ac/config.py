@@ -223,12 +223,12 @@ class ModelConfig:
     critic_hidden: list[int] = MISSING
     activation: str = MISSING
     policy_head_scale: float = MISSING  # the MLP policy's output layer at init: x scale, bias 0
-    gaussian_mean: str = MISSING  # Box actions: the Gaussian's mean linear | tanh (inside the Box)
+    gaussian_mean: str = MISSING  # Box actions: linear | tanh (mean in the Box) | squashed (SAC)
     dtype: str = MISSING  # the policy's and critic's parameters: float32 | float64
 
     def check(self) -> None:
         check_choice("model.policy", self.policy, ("direct", "softmax", "mlp"))
-        check_choice("model.gaussian_mean", self.gaussian_mean, ("linear", "tanh"))
+        check_choice("model.gaussian_mean", self.gaussian_mean, ("linear", "tanh", "squashed"))
         check_choice("model.dtype", self.dtype, NET_DTYPES)
         check(_number(self.policy_head_scale) and 0.0 < self.policy_head_scale <= 1.0,
               "model.policy_head_scale", self.policy_head_scale, "a number in (0, 1]")
@@ -452,6 +452,38 @@ class PPOConfig(AlgoConfig):
             check_choice(f"algo.{key}", getattr(self, key), ("constant", "linear"))
         check_choice("algo.state_weighting", self.state_weighting, ("visited", "discounted"))
         check_choice("algo.mu", self.mu, ("rho", "uniform"))
+        check_choice("algo.worst_over", self.worst_over, ("auto", "all", "memory"))
+
+
+@dataclass
+class SACConfig(AlgoConfig):
+    """Robust SAC (``algo=robust_sac``) and SAC (``algo=sac``): ``robust_ac.algos.sac``
+    (Box actions only)."""
+
+    n_envs: int = MISSING  # copies stepped together (B)
+    n_steps: int = MISSING  # collector steps per iteration (each: B transitions)
+    buffer_size: int = MISSING  # replay buffer capacity (transitions)
+    learning_starts: int = MISSING  # transitions of uniform actions before the first update
+    batch_size: int = MISSING  # transitions per gradient step
+    gradient_steps: float = MISSING  # gradient steps per env transition (update-to-data ratio)
+    learning_rate: float = MISSING  # Adam's step for the actor, the critics and α
+    tau: float = MISSING  # Polyak step of the target critics
+    ent_coef_init: float = MISSING  # α at the start (tuned towards entropy -dim(A))
+    worst_over: str = MISSING  # auto | all | memory: where m is taken
+    memory_size: int = MISSING  # capacity of the worst-state memory
+    worst_every: int = MISSING  # gradient steps between re-computations of m
+    value_samples: int = MISSING  # draws of π per state in V̄(s) = E_a[min Q̄ - α log π]
+
+    def check(self) -> None:
+        super().check()
+        for key in ("n_envs", "n_steps", "buffer_size", "batch_size", "gradient_steps",
+                    "learning_rate", "ent_coef_init", "worst_every", "value_samples"):
+            check_positive(f"algo.{key}", getattr(self, key))
+        check(isinstance(self.learning_starts, int) and self.learning_starts >= 0,
+              "algo.learning_starts", self.learning_starts, "an integer >= 0")
+        check(_number(self.tau) and 0.0 < self.tau <= 1.0, "algo.tau", self.tau,
+              "a number in (0, 1]")
+        check(self.memory_size >= 2, "algo.memory_size", self.memory_size, "an integer >= 2")
         check_choice("algo.worst_over", self.worst_over, ("auto", "all", "memory"))
 
 

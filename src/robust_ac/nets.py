@@ -68,3 +68,48 @@ class ObsMLP(nn.Sequential):
         for layer in self:
             x = layer(x)
         return x
+
+
+class EnsembleMLP(nn.Module):
+    """``members`` independent MLPs ``n_in -> hidden... -> n_out`` evaluated as one: each
+    layer is a batched matrix product over the members (SAC's twin critics in one call).
+    ``forward(x)``: x (B, n_in), shared by every member, or (members, B, n_in) -> (members, B,
+    n_out). Each member is initialised as ``nn.Linear`` is (weights and biases uniform in
+    ``±1/sqrt(fan_in)``); ``member(i)`` is member i as a plain ``mlp``."""
+
+    def __init__(self, n_in: int, n_out: int, hidden: tuple[int, ...], activation: str,
+                 members: int, dtype: torch.dtype = torch.float32) -> None:
+        super().__init__()
+        if activation not in ACTIVATIONS:
+            raise ValueError(f"activation must be one of {sorted(ACTIVATIONS)}, got {activation!r}")
+        sizes = (n_in, *hidden, n_out)
+        self.weights = nn.ParameterList()
+        self.biases = nn.ParameterList()
+        for a, b in itertools.pairwise(sizes):
+            bound = 1.0 / a**0.5
+            self.weights.append(nn.Parameter(torch.empty(members, a, b, dtype=dtype)
+                                             .uniform_(-bound, bound)))
+            self.biases.append(nn.Parameter(torch.empty(members, 1, b, dtype=dtype)
+                                            .uniform_(-bound, bound)))
+        self.activation = ACTIVATIONS[activation]()
+        self.members, self.activation_name, self.dtype = members, activation, dtype
+
+    def forward(self, x: Tensor) -> Tensor:
+        x = x.to(self.dtype)
+        last = len(self.weights) - 1
+        for i, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
+            x = torch.baddbmm(b, x, w) if x.dim() == 3 else torch.matmul(x, w) + b
+            if i < last:
+                x = self.activation(x)
+        return x
+
+    def member(self, i: int) -> nn.Sequential:
+        """Member ``i`` as an ``mlp`` with a copy of its weights (the reference in tests)."""
+        sizes = [int(w.shape[1]) for w in self.weights] + [int(self.weights[-1].shape[2])]
+        net = mlp(sizes[0], sizes[-1], tuple(sizes[1:-1]), self.activation_name, self.dtype)
+        linears = [m for m in net if isinstance(m, nn.Linear)]
+        with torch.no_grad():
+            for layer, w, b in zip(linears, self.weights, self.biases, strict=True):
+                layer.weight.copy_(w[i].T)
+                layer.bias.copy_(b[i, 0])
+        return net

@@ -188,8 +188,8 @@ class GaussianPolicy(Policy):
                  high: list[float] | None = None, log_std_init: float = 0.0,
                  mean: str = "linear"):
         super().__init__(n_inputs, n_actions, dtype)
-        if mean not in GAUSSIAN_MEANS:
-            raise ValueError(f"the Gaussian mean must be one of {GAUSSIAN_MEANS}, got {mean!r}")
+        if mean not in ("linear", "tanh"):  # squashed: SquashedGaussianPolicy
+            raise ValueError(f"the Gaussian mean must be linear or tanh, got {mean!r}")
         self.index_input = index_input
         self.net = ObsMLP(n_inputs, n_actions, tuple(hidden), activation, dtype, index_input)
         self.log_std = nn.Parameter(torch.full((n_actions,), float(log_std_init), dtype=dtype))
@@ -231,8 +231,89 @@ class GaussianPolicy(Policy):
         raise ValueError("a Gaussian policy has no action probabilities (continuous actions)")
 
 
+class SquashedGaussianPolicy(GaussianPolicy):
+    """SAC's actor (Haarnoja et al. 2018, App. C): ``a = c + h tanh(u)``, ``u ~ N(μ(o),
+    diag σ(o)²)``, ``c``, ``h`` the Box's centre and half-width; ``μ`` and ``log σ`` are the two
+    halves of one MLP's output (two heads on a shared trunk), ``log σ`` clamped to ``[-20, 2]``
+    (SB3's). Every draw lies inside the Box (``clip`` is a no-op), the deterministic action
+    ``mean`` is ``c + h tanh(μ)`` (SB3's ``predict(deterministic=True)``), and ``log_prob`` is
+    the density of the *normalised* action ``tanh(u)`` in ``[-1, 1]^d`` with the change of
+    variables: ``log N(u; μ, σ) - Σ log(1 - tanh(u)²)`` (SB3's convention, so that a target
+    entropy ``-dim(A)`` means the same on every Box)."""
+
+    LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0
+
+    def __init__(self, n_inputs: int, n_actions: int, hidden: tuple[int, ...] = (256, 256),
+                 activation: str = "relu", dtype: torch.dtype = torch.float32,
+                 index_input: bool = False, low: list[float] | None = None,
+                 high: list[float] | None = None):
+        # Policy's constructor, not GaussianPolicy's: no state-independent log-std here
+        Policy.__init__(self, n_inputs, n_actions, dtype)
+        self.index_input = index_input
+        self.net = ObsMLP(n_inputs, 2 * n_actions, tuple(hidden), activation, dtype,
+                          index_input)
+        if low is None or high is None or not all(math.isfinite(x) for x in [*low, *high]):
+            raise ValueError("a tanh-squashed Gaussian needs a finite Box")
+        self.register_buffer("low", torch.tensor(low, dtype=dtype))
+        self.register_buffer("high", torch.tensor(high, dtype=dtype))
+        self.squash_mean = True
+
+    def gaussian(self, obs: Tensor) -> tuple[Tensor, Tensor]:
+        """``(μ, log σ)`` of the pre-squash Gaussian, each (B, n_actions)."""
+        out = self.net(self.inputs(obs))
+        mu, log_std = out.chunk(2, dim=-1)
+        return mu, log_std.clamp(self.LOG_STD_MIN, self.LOG_STD_MAX)
+
+    def to_box(self, y: Tensor) -> Tensor:
+        """A normalised action ``y`` in ``[-1, 1]^d`` in the Box's units: ``c + h y``."""
+        half = 0.5 * (self.high - self.low)
+        return self.low + half + half * y
+
+    def from_box(self, actions: Tensor) -> Tensor:
+        """The normalised action ``(a - c) / h`` of an action in the Box's units."""
+        half = 0.5 * (self.high - self.low)
+        return (actions - self.low - half) / half
+
+    def mean(self, obs: Tensor) -> Tensor:
+        """The deterministic action ``c + h tanh(μ(o))`` (B, n_actions)."""
+        return self.to_box(torch.tanh(self.gaussian(obs)[0]))
+
+    def rsample(self, obs: Tensor, generator: torch.Generator, size: int = 1
+                ) -> tuple[Tensor, Tensor]:
+        """``size`` reparameterised draws per observation: the normalised actions
+        ``tanh(u)`` (size, B, n_actions) and their ``log π`` (size, B), with gradient."""
+        mu, log_std = self.gaussian(obs)
+        eps = torch.randn((size, *mu.shape), generator=generator, dtype=mu.dtype,
+                          device=mu.device)
+        u = mu + log_std.exp() * eps
+        return torch.tanh(u), squashed_log_prob(u, mu, log_std)
+
+    def sample_raw(self, obs: Tensor, generator: torch.Generator, size: int = 1) -> Tensor:
+        """``size`` draws per observation in the Box's units (size, B, n_actions), no
+        gradient (inside the Box: nothing to clip)."""
+        with torch.no_grad():
+            return self.to_box(self.rsample(obs, generator, size)[0])
+
+    def log_prob(self, obs: Tensor, raw_actions: Tensor) -> Tensor:
+        """``log π`` (normalised units, see the class) of actions in the Box's units
+        (..., B, n_actions) -> (..., B), through ``u = atanh((a - c) / h)``."""
+        mu, log_std = self.gaussian(obs)
+        y = self.from_box(raw_actions).clamp(-1.0 + 1e-6, 1.0 - 1e-6)
+        return squashed_log_prob(torch.atanh(y), mu, log_std)
+
+
+def squashed_log_prob(u: Tensor, mu: Tensor, log_std: Tensor) -> Tensor:
+    """``log N(u; μ, σ) - Σ_i log(1 - tanh(u_i)²)`` summed over the last dim: the density of
+    ``tanh(u)``. ``log(1 - tanh²u) = 2 (log 2 - u - softplus(-2u))``, exact and stable for
+    large ``|u|`` (SB3 adds 1e-6 inside the log instead)."""
+    z = (u - mu) / log_std.exp()
+    gauss = (-0.5 * z * z - log_std - 0.5 * math.log(2 * math.pi)).sum(-1)
+    correction = 2.0 * (math.log(2.0) - u - nn.functional.softplus(-2.0 * u))
+    return gauss - correction.sum(-1)
+
+
 POLICIES = ("direct", "softmax", "mlp")
-GAUSSIAN_MEANS = ("linear", "tanh")
+GAUSSIAN_MEANS = ("linear", "tanh", "squashed")
 
 
 def make_policy(kind: str, n_inputs: int, n_actions: int, hidden: tuple[int, ...] = (15,),
@@ -241,13 +322,17 @@ def make_policy(kind: str, n_inputs: int, n_actions: int, hidden: tuple[int, ...
                 gaussian_mean: str = "linear") -> Policy:
     """A policy of class ``kind`` in ``POLICIES`` (direct and softmax: index input only).
     With ``box = (low, high)`` (a Box action space of ``n_actions`` dimensions) ``mlp`` is
-    the ``GaussianPolicy`` (its mean ``gaussian_mean``, one of ``GAUSSIAN_MEANS``)."""
+    the ``GaussianPolicy`` (its mean ``gaussian_mean``, one of ``GAUSSIAN_MEANS``;
+    ``squashed``: SAC's ``SquashedGaussianPolicy``)."""
     if box is not None:
         if kind != "mlp":
             raise ValueError(f"policy {kind!r} needs discrete actions; this env's actions are "
                              "continuous: use the mlp policy (Gaussian)")
-        gauss = GaussianPolicy(n_inputs, n_actions, tuple(hidden), activation, dtype,
-                               index_input, box[0], box[1], mean=gaussian_mean)
+        gauss = (SquashedGaussianPolicy(n_inputs, n_actions, tuple(hidden), activation,
+                                        dtype, index_input, box[0], box[1])
+                 if gaussian_mean == "squashed" else
+                 GaussianPolicy(n_inputs, n_actions, tuple(hidden), activation, dtype,
+                                index_input, box[0], box[1], mean=gaussian_mean))
         gauss.spec = {"kind": "gaussian", "n_inputs": n_inputs, "n_actions": n_actions,
                       "hidden": list(hidden), "activation": activation,
                       "index_input": index_input, "box": [list(box[0]), list(box[1])],

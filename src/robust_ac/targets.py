@@ -49,3 +49,19 @@ def gae(deltas: Tensor, episode_ends: Tensor, discount: float, lam: float) -> Te
         running = deltas[t] + carry[t] * running
         advantages[t] = running
     return advantages
+
+
+def soft_q_target(rewards: Tensor, next_q: Tensor, next_log_prob: Tensor,
+                  terminated: Tensor, alpha: Tensor | float, gamma: float, R: float,
+                  worst: Tensor | float) -> Tensor:
+    """The robust soft-Q target of SAC (docs/method.md §7):
+    ``y = r + γR m + γ(1-R)(1 - term)(min_i Q̄_i(s', a') - α log π(a'|s'))``.
+
+    ``next_q`` (members, B) are the target critics at ``(s', a')``, ``a' ~ π(.|s')`` with
+    ``next_log_prob`` (B,); ``s'`` is the successor before any reset (a time-limit end
+    bootstraps from its final state); ``m`` is nature's worst soft value. At R = 0 this is
+    SAC's target (Haarnoja et al. 2018, SB3's ``SAC.train``).
+    """
+    reward, discount = contaminate(rewards, gamma, R, worst)
+    soft = next_q.min(dim=0).values - alpha * next_log_prob
+    return reward + discount * (~terminated).to(soft.dtype) * soft

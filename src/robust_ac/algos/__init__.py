@@ -3,7 +3,8 @@
 ``needs`` says what a method gets from the trainer: ``"model"`` the ``TabularMDP`` itself
 (the exact-gradient methods, which are defined on the model), ``"tabular"`` a tabular
 ``BatchedEnv`` (the direct-policy srac and RARL's state-choosing adversary), ``"env"`` any
-``BatchedEnv`` (the model-free robust and vanilla actor-critic).
+``BatchedEnv`` (the model-free robust and vanilla actor-critic, PPO), ``"box"`` a
+``BatchedEnv`` with a Box action space (SAC).
 """
 
 from __future__ import annotations
@@ -15,7 +16,15 @@ from robust_ac.algos.base import Algorithm
 from robust_ac.algos.ppo import RobustPPO
 from robust_ac.algos.rarl import RARL
 from robust_ac.algos.rpg import RobustPolicyGradient
-from robust_ac.config import ActorCriticConfig, AlgoConfig, PPOConfig, RARLConfig, RPGConfig
+from robust_ac.algos.sac import RobustSAC
+from robust_ac.config import (
+    ActorCriticConfig,
+    AlgoConfig,
+    PPOConfig,
+    RARLConfig,
+    RPGConfig,
+    SACConfig,
+)
 
 
 @dataclass(frozen=True)
@@ -37,6 +46,8 @@ ALGORITHMS: dict[str, AlgorithmSpec] = {
     "rarl": AlgorithmSpec(RARLConfig, RARL, "tabular"),  # paper §7.4 baseline
     "robust_ppo": AlgorithmSpec(PPOConfig, RobustPPO, "env"),  # B + κD the PPO way
     "ppo": AlgorithmSpec(PPOConfig, RobustPPO, "env"),  # vanilla
+    "robust_sac": AlgorithmSpec(SACConfig, RobustSAC, "box"),  # the robust soft-Q target
+    "sac": AlgorithmSpec(SACConfig, RobustSAC, "box"),  # vanilla
 }
 
 __all__ = [
@@ -48,4 +59,5 @@ __all__ = [
     "RobustActorCritic",
     "RobustPPO",
     "RobustPolicyGradient",
+    "RobustSAC",
 ]

@@ -30,7 +30,7 @@ from robust_ac.algos.base import Algorithm
 from robust_ac.critics import Critic, make_critic
 from robust_ac.envs.protocol import BatchedEnv, Enumerable, obs_dim
 from robust_ac.optim import make_optimizer
-from robust_ac.policies import Policy, make_policy
+from robust_ac.policies import Policy, SquashedGaussianPolicy, make_policy
 from robust_ac.robust_td import RobustTD
 from robust_ac.sampler import GradientSample, policy_entropy, sample_robust_gradient
 from robust_ac.worst_states import WorstStateMemory
@@ -107,6 +107,9 @@ def build_modules(env: BatchedEnv, model: Any, seed: int,
                              tuple(model.policy_hidden), model.activation, dtype,
                              index_input=index_input, box=box,
                              gaussian_mean=model.gaussian_mean).to(env.device)
+        if isinstance(policy, SquashedGaussianPolicy):
+            raise ValueError("model.gaussian_mean=squashed is SAC's policy (algo=sac or "
+                             "robust_sac); the actor-critic's Gaussian mean is linear or tanh")
         scale_policy_head(policy, float(model.policy_head_scale))
         critic = make_critic(model.critic, n_in, n_actions,
                              tuple(model.critic_hidden), model.activation, dtype,

@@ -36,6 +36,7 @@ from robust_ac.policies import (
     MLPPolicy,
     ObservationNormalizer,
     Policy,
+    SquashedGaussianPolicy,
     make_policy,
 )
 from robust_ac.targets import gae, td_errors
@@ -171,6 +172,9 @@ class RobustPPO(Algorithm):
             critic = ValueNet(n_in, tuple(model.critic_hidden), model.activation, dtype,
                               self.index_input)
             orthogonal_init(critic, 1.0)
+        if isinstance(policy, SquashedGaussianPolicy):
+            raise ValueError("model.gaussian_mean=squashed is SAC's policy (algo=sac or "
+                             "robust_sac); robust_ppo's Gaussian mean is linear or tanh")
         if self.cfg.normalize_obs and not self.index_input:
             policy.normalize_observations(10.0)
         if isinstance(policy, GaussianPolicy):

@@ -1,0 +1,6 @@
+# SAC: robust SAC at train_R = 0, where the target is SAC's (Haarnoja et al. 2018; SB3's SAC).
+defaults:
+  - robust_sac
+  - _self_
+name: sac
+train_R: 0.0         # vanilla: trains against the nominal model (evaluated at the run R)

@@ -1,0 +1,10 @@
+# robust_sac / sac: SB3's SAC networks (net_arch [256, 256], ReLU, PyTorch's initialisation) for
+# the tanh-squashed Gaussian actor and each of the twin Q critics (batched in one module).
+policy: mlp
+critic: mlp               # twin Q(s, a) critics over the observation and the normalised action
+policy_hidden: [256, 256]
+critic_hidden: [256, 256]
+activation: relu
+policy_head_scale: 1.0    # PyTorch's initialisation of the actor's output layer (SB3's)
+gaussian_mean: squashed   # the draw itself is squashed: a = c + h tanh(u), u Gaussian (SAC's actor)
+dtype: float32            # SB3's and CleanRL's float32
