@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import statistics
 import sys
 import time
@@ -44,20 +45,30 @@ class Row:
     env_id: str
     algo: str
     R: float
-    target: float  # the median over seeds must reach it
+    target: float  # the median over seeds must reach it (-inf: reported only)
+    overrides: tuple[str, ...] = ()  # besides the defaults (e.g. gamma= of a comparison row)
 
     @property
     def label(self) -> str:
-        return f"{self.env_id} {self.algo} R={self.R}"
+        extra = f" {' '.join(self.overrides)}" if self.overrides else ""
+        return f"{self.env_id} {self.algo} R={self.R}{extra}"
 
 
+# the trainer's own Monte-Carlo scoring kept small (the rows are scored on gymnasium's env;
+# a worst-case J over 16 x 2 rollouts of a [128, 128] policy is minutes less per run)
+SAC_EVAL = ("eval.starts=16", "eval.rollouts=2", "eval.candidates=16", "eval.episodes=10")
 DEEP = (Row("cartpole", "CartPole-v1", "robust_ppo", 0.05, 475.0),
         Row("cartpole", "CartPole-v1", "robust_ppo", 0.1, 475.0),
         Row("cartpole", "CartPole-v1", "ppo", 0.0, 475.0),
         Row("acrobot", "Acrobot-v1", "robust_ppo", 0.05, -100.0),
         Row("acrobot", "Acrobot-v1", "ppo", 0.0, -100.0),
         Row("pendulum", "Pendulum-v1", "robust_ppo", 0.1, -250.0),
-        Row("pendulum", "Pendulum-v1", "ppo", 0.0, -200.0))
+        Row("pendulum", "Pendulum-v1", "ppo", 0.0, -200.0),
+        Row("pendulum", "Pendulum-v1", "sac", 0.0, -170.0, SAC_EVAL),
+        Row("pendulum", "Pendulum-v1", "robust_sac", 0.1, -200.0, SAC_EVAL),
+        Row("pendulum", "Pendulum-v1", "robust_sac", 0.2, -math.inf, SAC_EVAL),
+        # without termination robust_sac's optimum is sac's at discount γ(1-R) (docs/method.md)
+        Row("pendulum", "Pendulum-v1", "sac", 0.0, -math.inf, (*SAC_EVAL, "gamma=0.792")))
 TABULAR_INSTANCES = {"T-Garnet 1": lambda: signed_garnet(1), "T-Garnet 2": lambda: signed_garnet(2),
                      "T-Garnet 3": lambda: signed_garnet(3), "machine": machine_replacement}
 
@@ -77,17 +88,20 @@ def deep(rows: tuple[Row, ...], seeds: list[int], out: Path, episodes: int) -> l
              "|---|---|---|---|---|---|---|---|"]
     for row in rows:
         scores, walls, steps = [], [], []
+        tag = "".join(f"_{o}" for o in row.overrides if not o.startswith("eval."))
         for seed in seeds:
-            run_dir = out / f"{row.env}_{row.algo}_R{row.R}_s{seed}"
+            run_dir = out / f"{row.env}_{row.algo}_R{row.R}{tag}_s{seed}"
             summary = run([f"env={row.env}", f"algo={row.algo}", f"R={row.R}",
-                           f"seed={seed}"], run_dir)
+                           f"seed={seed}", *row.overrides], run_dir)
             scores.append(float(np.mean(episode_returns(run_dir, episodes, 10_000))))
             walls.append(float(summary["wall_s"]))
             steps.append(int(summary.get("env_steps", 0)))
             print(f"  {row.label} seed {seed}: {scores[-1]:.1f} ({walls[-1]:.0f} s)", flush=True)
         median = statistics.median(scores)
         mark = "" if median >= row.target else " (**missed**)"
-        lines.append(f"| {row.env_id} | {row.algo} | {row.R} | ≥ {row.target:g} | "
+        target = f"≥ {row.target:g}" if math.isfinite(row.target) else "report"
+        algo = " ".join([row.algo, *(o for o in row.overrides if not o.startswith("eval."))])
+        lines.append(f"| {row.env_id} | {algo} | {row.R} | {target} | "
                      f"{median:.1f}{mark} | {', '.join(f'{s:.1f}' for s in scores)} | "
                      f"{statistics.median(steps):.3g} | "
                      f"{min(walls):.0f}-{max(walls):.0f} s |")
@@ -122,13 +136,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--part", choices=("deep", "tabular", "all"), default="all")
     parser.add_argument("--seeds", default="0,1,2")
     parser.add_argument("--only", default=None, help="comma-separated gymnasium ids")
+    parser.add_argument("--algos", default=None, help="comma-separated algorithms")
     parser.add_argument("--episodes", type=int, default=100)
     args = parser.parse_args(argv)
     seeds = [int(s) for s in args.seeds.split(",")]
     start = time.perf_counter()
     lines: list[str] = []
     if args.part in ("deep", "all"):
-        rows = tuple(r for r in DEEP if args.only is None or r.env_id in args.only.split(","))
+        rows = tuple(r for r in DEEP if (args.only is None or r.env_id in args.only.split(","))
+                     and (args.algos is None or r.algo in args.algos.split(",")))
         lines += [*deep(rows, seeds, args.out, args.episodes), ""]
     if args.part in ("tabular", "all"):
         lines += tabular(args.out / "tabular")

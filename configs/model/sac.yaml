@@ -1,9 +1,11 @@
-# robust_sac / sac: SB3's SAC networks (net_arch [256, 256], ReLU, PyTorch's initialisation) for
-# the tanh-squashed Gaussian actor and each of the twin Q critics (batched in one module).
+# robust_sac / sac: SB3's SAC networks (ReLU, PyTorch's initialisation) for the tanh-squashed
+# Gaussian actor and each of the twin Q critics (batched in one module), at half SB3's width
+# (net_arch [256, 256]): on Pendulum-v1 (probe seed 10) [128, 128] matched [256, 256]'s greedy
+# return from 4000 env steps on at ~1.7x the gradient steps per second (docs/results.md).
 policy: mlp
 critic: mlp               # twin Q(s, a) critics over the observation and the normalised action
-policy_hidden: [256, 256]
-critic_hidden: [256, 256]
+policy_hidden: [128, 128]
+critic_hidden: [128, 128]
 activation: relu
 policy_head_scale: 1.0    # PyTorch's initialisation of the actor's output layer (SB3's)
 gaussian_mean: squashed   # the draw itself is squashed: a = c + h tanh(u), u Gaussian (SAC's actor)
