@@ -38,6 +38,12 @@ MOVED = {
 NEW_TABLES = ("algo.families.", "model.families.")  # the only keys that may be new
 # env files added after the snapshot: the box family's values, as env=pendulum gets them
 NEW_BOX_ENVS = ("halfcheetah", "hopper", "inverted_pendulum", "walker2d")
+NEW_ALGOS = ("robust_sac", "sac")  # algorithms added after the snapshot
+
+
+def _new(label: str) -> bool:
+    algo = label.split()[-1].removeprefix("algo=")
+    return _env_of(label) in NEW_BOX_ENVS or algo in NEW_ALGOS
 
 
 def _env_of(label: str) -> str:
@@ -77,7 +83,7 @@ def differences(before: dict[str, Any], now: dict[str, Any]) -> list[str]:
 
 def test_every_key_resolves_to_its_old_value(configs) -> None:
     before, now = configs
-    old_cases = sorted(label for label in now if _env_of(label) not in NEW_BOX_ENVS)
+    old_cases = sorted(label for label in now if not _new(label))
     assert old_cases == sorted(before), "the cases that validate changed"
     problems = {label: d for label in before if (d := differences(before[label], now[label]))}
     assert not problems, problems
