@@ -331,7 +331,8 @@ def test_every_env_config_has_a_default_algorithm() -> None:
 
     from robust_ac.paths import CONFIG_DIR
 
-    deep = {"cartpole", "acrobot", "pendulum", "gym", "gym_box"}
+    deep = {"cartpole", "acrobot", "pendulum", "gym", "gym_box", "hopper", "walker2d",
+            "halfcheetah", "inverted_pendulum"}
     envs = sorted(p.stem for p in (Path(CONFIG_DIR) / "env").glob("*.yaml"))
     assert deep < set(envs)
     with initialize_config_dir(config_dir=CONFIG_DIR, version_base="1.3"):
