@@ -68,7 +68,10 @@ DEEP = (Row("cartpole", "CartPole-v1", "robust_ppo", 0.05, 475.0),
         Row("pendulum", "Pendulum-v1", "robust_sac", 0.1, -200.0, SAC_EVAL),
         Row("pendulum", "Pendulum-v1", "robust_sac", 0.2, -math.inf, SAC_EVAL),
         # without termination robust_sac's optimum is sac's at discount γ(1-R) (docs/method.md)
-        Row("pendulum", "Pendulum-v1", "sac", 0.0, -math.inf, (*SAC_EVAL, "gamma=0.792")))
+        Row("pendulum", "Pendulum-v1", "sac", 0.0, -math.inf, (*SAC_EVAL, "gamma=0.792")),
+        # batched MuJoCo (robust_ac.envs.mujoco_batch), scored on gymnasium's own v5 env
+        Row("inverted_pendulum", "InvertedPendulum-v5", "sac", 0.0, 950.0, SAC_EVAL),
+        Row("inverted_pendulum", "InvertedPendulum-v5", "robust_sac", 0.05, 950.0, SAC_EVAL))
 TABULAR_INSTANCES = {"T-Garnet 1": lambda: signed_garnet(1), "T-Garnet 2": lambda: signed_garnet(2),
                      "T-Garnet 3": lambda: signed_garnet(3), "machine": machine_replacement}
 
