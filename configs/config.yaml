@@ -6,6 +6,7 @@ defaults:
   - env: garnet
   - algo: default/${env}   # each env's default algorithm (configs/algo/default/<env>.yaml); algo=<name> overrides
   - _self_
+  - optional eval: ${env}  # an env's own evaluation settings where it has them (configs/eval/<env>.yaml: the slow path's)
 
 seed: 0              # the run's seed for python, numpy, torch and the env's generator (same seed and config: bit-identical runs)
 R: 0.15              # the uncertainty radius the policy is evaluated at (its worst-case J)

@@ -186,7 +186,10 @@ def render() -> str:
     lines = [INTRO, "## Top level (`configs/config.yaml`)", "", *table(top_rows, notes, ""),
              "", "## Evaluation (`eval.*`)", "",
              "Exact where a tabular model exists; Monte Carlo elsewhere (`docs/method.md`, "
-             "evaluation without a model).", "",
+             "evaluation without a model). An env may have its own values "
+             "(`configs/eval/<env>.yaml`, composed after these): `env=gym` and `env=gym_box`, "
+             "the slow path, use 20 episodes and 64 starts and 64 candidates of 4 rollouts "
+             "each; an `eval.*` override still wins.", "",
              *table(node["eval"], eval_notes, "eval."), ""]
     lines += group_section("env", "Environments (`env=...`)",
                            "`env.kind` picks the schema: `garnet`, `toy_text` (a gymnasium "

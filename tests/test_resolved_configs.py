@@ -81,11 +81,24 @@ def differences(before: dict[str, Any], now: dict[str, Any]) -> list[str]:
     return out
 
 
+# values changed on purpose since the snapshot, per env: the slow path's own evaluation
+# (configs/eval/gym.yaml), a sixteenth of the rollouts and 20 nominal episodes
+CHANGED = {env: {"eval.episodes": 20, "eval.rollouts": 4, "eval.starts": 64,
+                 "eval.candidates": 64} for env in ("gym", "gym_box")}
+
+
 def test_every_key_resolves_to_its_old_value(configs) -> None:
     before, now = configs
     old_cases = sorted(label for label in now if not _new(label))
     assert old_cases == sorted(before), "the cases that validate changed"
-    problems = {label: d for label in before if (d := differences(before[label], now[label]))}
+    problems = {}
+    for label in before:
+        changed = CHANGED.get(_env_of(label), {})
+        for key, value in changed.items():
+            assert now[label][key] == value and before[label][key] != value, (label, key)
+        expected = {**before[label], **changed}
+        if d := differences(expected, now[label]):
+            problems[label] = d
     assert not problems, problems
 
 
