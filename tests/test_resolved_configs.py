@@ -87,6 +87,7 @@ CHANGED = {env: {"eval.episodes": 20, "eval.rollouts": 4, "eval.starts": 64,
                  "eval.candidates": 64} for env in ("gym", "gym_box")}
 
 
+@pytest.mark.slow  # composes all 150-odd (env, algo) pairs: 20-30 s
 def test_every_key_resolves_to_its_old_value(configs) -> None:
     before, now = configs
     old_cases = sorted(label for label in now if not _new(label))
@@ -102,6 +103,7 @@ def test_every_key_resolves_to_its_old_value(configs) -> None:
     assert not problems, problems
 
 
+@pytest.mark.slow  # composes all 150-odd (env, algo) pairs: 20-30 s
 def test_the_new_box_envs_get_the_box_familys_values(configs) -> None:
     """Every algo and model key of a MuJoCo case is the one env=pendulum resolves to (the
     seed and the run's own keys aside), and every algorithm that runs on Pendulum runs there."""
@@ -116,6 +118,7 @@ def test_the_new_box_envs_get_the_box_familys_values(configs) -> None:
             assert {k: now[label].get(k) for k in keys} == {k: twin[k] for k in keys}, label
 
 
+@pytest.mark.slow  # composes all 150-odd (env, algo) pairs: 20-30 s
 def test_no_env_file_holds_a_learner_key(configs) -> None:
     _, now = configs
     held = {label: [k for k in cfg if k in MOVED] for label, cfg in now.items()}
