@@ -62,6 +62,39 @@ def test_the_jobs_and_their_keys() -> None:
     assert m.parse_radii("0.1,0.2", envs) == {"cartpole": [0.1, 0.2], "pendulum": [0.1, 0.2]}
 
 
+def test_the_new_learners_jobs() -> None:
+    """--learner ppo / sac: the pair's algos, the discount check on every env of the pair."""
+    m = _module()
+    jobs = m.study_jobs({"cartpole": 1, "pendulum": 1},
+                        {"cartpole": [0.05], "pendulum": [0.2]}, ppo=True,
+                        discount_check=True, learner="ppo")
+    assert sorted(j.key for j in jobs) == sorted([
+        "pendulum/ppo_s0", "pendulum/robust_ppo_R0.2_s0", "pendulum/sb3_ppo_s0",
+        "pendulum/ppo_g0.792_s0", "cartpole/ppo_s0", "cartpole/robust_ppo_R0.05_s0",
+        "cartpole/sb3_ppo_s0", "cartpole/ppo_g0.9405_s0"])
+    check = next(j for j in jobs if j.key == "pendulum/ppo_g0.792_s0")
+    assert {"algo=ppo", "env.gamma=0.792", *m.LEARNER_EVAL} <= set(check.overrides(False))
+    assert next(j for j in jobs if j.robust).label == "robust_ppo R = 0.2"
+    sac = m.study_jobs({"pendulum": 1}, {"pendulum": [0.1]}, ppo=False, discount_check=True,
+                       learner="sac")
+    assert [j.label for j in sac] == ["sac", "robust_sac R = 0.1", "sac at γ = 0.891"]
+    alg4 = m.study_jobs({"pendulum": 1}, {"pendulum": [0.1]}, ppo=False,
+                        discount_check=True)
+    assert not any(set(m.LEARNER_EVAL) & set(j.overrides(False)) for j in alg4)
+
+
+@pytest.mark.slow
+def test_quick_sac_study(tmp_path: Path) -> None:
+    first, _ = _call(tmp_path / "sac", "--learner", "sac", "--no-ppo")
+    assert first.returncode == 0, first.stderr[-3000:]
+    runs = json.loads((tmp_path / "sac" / "results.json").read_text())["runs"]
+    assert {r["label"] for r in runs} == {"sac", "robust_sac R = 0.05", "robust_sac R = 0.1",
+                                          "robust_sac R = 0.2", "sac at γ = 0.9405",
+                                          "sac at γ = 0.891", "sac at γ = 0.792"}
+    text = (tmp_path / "sac" / "results.md").read_text()
+    assert "robust_sac at (0.99, R): return" in text
+
+
 @pytest.mark.slow
 def test_quick_study_runs_every_method_and_resumes(tmp_path: Path) -> None:
     out = tmp_path / "study"
@@ -89,7 +122,8 @@ def test_quick_study_runs_every_method_and_resumes(tmp_path: Path) -> None:
 
 
 def test_bad_arguments_exit_2(tmp_path: Path) -> None:
-    for extra in (("--envs", "hopper"), ("--radii", "0.1,2"), ("--seeds", "0"),
+    for extra in (("--envs", "hopper"), ("--learner", "sac", "--envs", "cartpole"),
+                  ("--learner", "td3"), ("--radii", "0.1,2"), ("--seeds", "0"),
                   ("--seeds", "hopper=3"), ("--seeds", "cartpole=x"),
                   ("--radii", "pendulum=0.1/1.5")):
         proc = subprocess.run([sys.executable, str(SCRIPT), "--out", str(tmp_path), *extra],
