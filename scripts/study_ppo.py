@@ -67,8 +67,8 @@ DEEP = (Row("cartpole", "CartPole-v1", "robust_ppo", 0.05, 475.0),
         Row("pendulum", "Pendulum-v1", "sac", 0.0, -170.0, SAC_EVAL),
         Row("pendulum", "Pendulum-v1", "robust_sac", 0.1, -200.0, SAC_EVAL),
         Row("pendulum", "Pendulum-v1", "robust_sac", 0.2, -math.inf, SAC_EVAL),
-        # without termination robust_sac's optimum is sac's at discount γ(1-R) (docs/method.md)
-        Row("pendulum", "Pendulum-v1", "sac", 0.0, -math.inf, (*SAC_EVAL, "gamma=0.792")),
+        # is R = 0.2's return the robust optimum's? sac at discount γ(1-R) answers it:
+        # scripts/study_robustness.py --learner sac (its discount check)
         # batched MuJoCo (robust_ac.envs.mujoco_batch), scored on gymnasium's own v5 env
         Row("inverted_pendulum", "InvertedPendulum-v5", "sac", 0.0, 950.0, SAC_EVAL),
         Row("inverted_pendulum", "InvertedPendulum-v5", "robust_sac", 0.05, 950.0, SAC_EVAL))
