@@ -1,0 +1,34 @@
+"""``scripts/sb3_mujoco.py``: the SB3 baseline on a MuJoCo env refuses a bad budget, and (with
+stable-baselines3 installed) trains and scores on gymnasium's own env."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "sb3_mujoco.py"
+HAS_SB3 = importlib.util.find_spec("stable_baselines3") is not None
+
+
+def test_a_bad_budget_exits_2() -> None:
+    for extra in (("--steps", "0"), ("--episodes", "0"), ("--algo", "td3")):
+        proc = subprocess.run([sys.executable, str(SCRIPT), *extra], capture_output=True,
+                              text=True, timeout=120)
+        assert proc.returncode == 2, (extra, proc.stderr)
+
+
+@pytest.mark.skipif(not HAS_SB3, reason="pip install -e '.[bench]' (stable-baselines3)")
+def test_ppo_trains_and_scores_on_gymnasium(tmp_path: Path) -> None:
+    out = tmp_path / "r.json"
+    proc = subprocess.run([sys.executable, str(SCRIPT), "--env", "InvertedPendulum-v5",
+                           "--steps", "256", "--episodes", "2", "--out", str(out)],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    result = json.loads(out.read_text())
+    assert result["env_steps"] >= 256 and result["episodes"] == 2
+    assert result["return_mean"] >= 1.0  # InvertedPendulum pays 1 a step before the end
