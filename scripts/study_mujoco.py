@@ -169,7 +169,8 @@ def plot(rows: dict[str, list[dict[str, Any]]], path: Path, title: str) -> None:
     for ax, k in zip(axes.flat, keys, strict=False):
         im = ax.imshow(maps[k], origin="lower", aspect="auto", cmap="viridis", vmin=0, vmax=top,
                        extent=(xb[0], xb[-1], ya[0], ya[-1]))
-        ax.set_title(f"{k} (avg {maps[k].mean():.0f})", fontsize=8)
+        avg = median([r["grid_average"] for r in rows[k]])  # the table's grid average
+        ax.set_title(f"{k} (grid average {avg:.0f})", fontsize=8)
         ax.set_xlabel(b, fontsize=8)
         ax.set_ylabel(a, fontsize=8)
     fig.colorbar(im, ax=axes, label="greedy return (median over seeds)")
