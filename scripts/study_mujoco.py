@@ -15,7 +15,7 @@ Runs, per seed (``--seeds``), each ``python train.py env=<env> ...`` with the de
 * ``robust_ppo_R<r>``: ``algo=robust_ppo R=r`` for each r of ``--radii`` (0.01, 0.05);
 * ``ppo_gamma<g>``: the discount check, ``algo=ppo env.gamma=γ(1-r)`` for each r: where
   nature's worst value is ⊥'s 0 (every value non-negative, as on Hopper) or the env cannot
-  terminate, the robust optimum at (γ, R) is the nominal optimum at γ(1-R) (docs/method.md §8);
+  terminate, the robust optimum at (γ, R) is the nominal optimum at γ(1-R) (docs/method.md §2);
 * ``ppo_dr``: ``algo=ppo env.randomize=<--grid>``, domain randomisation over the grid's box;
 * with ``--sac``: ``robust_sac_R<r>`` at the largest radius and ``sac``,
   ``iterations=<--sac-iterations>`` (1500 x 4 copies x 50 steps = 300k env steps);
