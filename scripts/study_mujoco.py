@@ -160,6 +160,7 @@ def plot(rows: dict[str, list[dict[str, Any]]], path: Path, title: str) -> None:
     maps = {k: np.median([r["grid"] for r in rows[k]], axis=0).reshape(len(ya), len(xb))
             for k in keys}
     top = max(float(m.max()) for m in maps.values())
+    low = min(0.0, *(float(m.min()) for m in maps.values()))
     cols = min(4, len(keys))
     nrows = -(-len(keys) // cols)
     fig, axes = plt.subplots(nrows, cols, figsize=(3.4 * cols + 1.2, 3.0 * nrows + 0.4),
@@ -167,7 +168,7 @@ def plot(rows: dict[str, list[dict[str, Any]]], path: Path, title: str) -> None:
     for ax in axes.flat[len(keys):]:
         ax.axis("off")
     for ax, k in zip(axes.flat, keys, strict=False):
-        im = ax.imshow(maps[k], origin="lower", aspect="auto", cmap="viridis", vmin=0, vmax=top,
+        im = ax.imshow(maps[k], origin="lower", aspect="auto", cmap="viridis", vmin=low, vmax=top,
                        extent=(xb[0], xb[-1], ya[0], ya[-1]))
         avg = median([r["grid_average"] for r in rows[k]])  # the table's grid average
         ax.set_title(f"{k} (grid average {avg:.0f})", fontsize=8)
