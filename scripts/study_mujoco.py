@@ -201,13 +201,20 @@ def main(argv: list[str] | None = None) -> int:
     if args.quick:
         args.seeds, args.radii, args.iterations, args.sac_iterations = [0], [0.05], 2, 20
         args.episodes, args.grid_episodes = 2, 2
+    import yaml  # the env's discount and gymnasium id, from its config file
+
+    env_file = ROOT / "configs" / "env" / f"{args.env}.yaml"
+    env_cfg = yaml.safe_load(env_file.read_text()) if env_file.exists() else {}
+    if env_cfg.get("kind") != "mujoco":
+        ap.error(f"--env {args.env}: not a batched MuJoCo env of configs/env "
+                 "(hopper, walker2d, halfcheetah, inverted_pendulum)")
+    if not (ROOT / "configs" / "perturb" / f"{args.grid}.yaml").exists():
+        ap.error(f"--grid {args.grid}: no configs/perturb/{args.grid}.yaml")
+    if not args.seeds or not args.radii or not all(0 < r < 1 for r in args.radii):
+        ap.error("--seeds needs one seed or more, --radii radii in (0, 1)")
     out = (args.out or ROOT / "runs" / f"study_{args.env}{'_quick' if args.quick else ''}")
     out = out.resolve()
     out.mkdir(parents=True, exist_ok=True)
-
-    import yaml  # the env's discount and gymnasium id, from its config file
-
-    env_cfg = yaml.safe_load((ROOT / "configs" / "env" / f"{args.env}.yaml").read_text())
     t0 = time.perf_counter()
     rows: dict[str, list[dict[str, Any]]] = {}
     for key, overrides in methods(args, float(env_cfg["gamma"])).items():

@@ -51,6 +51,14 @@ def test_the_table_takes_medians_over_seeds() -> None:
     assert lines[3] == "| sb3_ppo | 4.0 | 4.0 | 1,000 | 50 s | - | - |"
 
 
+def test_bad_arguments_exit_2(tmp_path: Path) -> None:
+    for extra in (("--env", "cartpole"), ("--grid", "nope"), ("--radii", "0")):
+        proc = subprocess.run([sys.executable, str(SCRIPT), "--out", str(tmp_path), *extra],
+                              capture_output=True, text=True, timeout=120, cwd=ROOT)
+        assert proc.returncode == 2 and "error:" in proc.stderr, (extra, proc.stderr)
+    assert not any(tmp_path.iterdir())  # nothing trained or written
+
+
 @pytest.mark.slow
 def test_the_quick_study_end_to_end_and_cached(tmp_path: Path) -> None:
     def call() -> tuple[subprocess.CompletedProcess[str], float]:
