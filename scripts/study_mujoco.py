@@ -96,11 +96,10 @@ def score(run_dir: Path, episodes: int, grid: str, grid_episodes: int) -> dict[s
     if not gym_json.exists():
         run([sys.executable, "scripts/eval_gym.py", str(run_dir), "--episodes", str(episodes),
              "--json", str(gym_json)])
-    if grid_stem(run_dir) is None:
+    stem = grid_stem(run_dir, grid)
+    if not stem.with_suffix(".json").exists():
         run([sys.executable, "-m", "robust_ac.perturb", f"run={run_dir}", f"grid={grid}",
              f"episodes={grid_episodes}", "worst_case=false"], run_dir / "study_grid.log")
-    stem = grid_stem(run_dir)
-    assert stem is not None, f"no grid written in {run_dir}"
     summary = json.loads((run_dir / "summary.json").read_text())
     record = json.loads(stem.with_suffix(".json").read_text())
     return {"return": json.loads(gym_json.read_text())["runs"][0]["mean"],
@@ -111,10 +110,11 @@ def score(run_dir: Path, episodes: int, grid: str, grid_episodes: int) -> dict[s
             "grid": [p["greedy_mean"] for p in record["points"]]}
 
 
-def grid_stem(run_dir: Path) -> Path | None:
-    """The stem of a run's 2-D grid outputs (``perturb_<a>_<b>``), None before it is written."""
-    found = sorted(run_dir.glob("perturb_*_*.json"))
-    return found[0].with_suffix("") if found else None
+def grid_stem(run_dir: Path, grid: str) -> Path:
+    """The stem of a run's outputs over ``grid`` (``perturb_<a>_<b>``, as perturb names them)."""
+    from robust_ac.perturb import grid_axes, load_grid
+
+    return run_dir / ("perturb_" + "_".join(grid_axes(load_grid(grid), grid)))
 
 
 def sb3(out: Path, env_id: str, seed: int, steps: int, episodes: int) -> dict[str, Any]:
@@ -129,6 +129,7 @@ def sb3(out: Path, env_id: str, seed: int, steps: int, episodes: int) -> dict[st
 
 
 def median(xs: list[float]) -> float:
+    """The median, as a float."""
     return float(statistics.median(xs))
 
 
