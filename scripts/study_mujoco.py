@@ -32,6 +32,14 @@ computed again: an interrupted study continues. Outputs under ``--out``: the run
 steps, training wall-clock, the grid's average and worst case, median over seeds),
 ``results.json`` and ``<grid>.png`` (the heat maps, per method the median over seeds of each
 point's mean return). The total wall-clock is printed at the end.
+
+With ``--worst-case``, also each run's Monte-Carlo worst-case J at the largest radius and
+γ, of its greedy policy, every run against ONE candidate set (8 visited states of each run's
+policy, pooled: ``robust_ac.evaluation.common_worst_case``), so that the methods face the
+same nature; a column of ``results.md`` (median over seeds), cached in
+``worst_case_R<r>.json``. Where the env can terminate and every value is non-negative (Hopper,
+Walker2d) nature's worst is ⊥ and the candidates do not matter; where it cannot
+(HalfCheetah) they do.
 """
 
 from __future__ import annotations
@@ -128,6 +136,41 @@ def sb3(out: Path, env_id: str, seed: int, steps: int, episodes: int) -> dict[st
     return {"return": r["return_mean"], "env_steps": r["env_steps"], "wall_s": r["wall_s"]}
 
 
+WORST_CASE = {"starts": 64, "rollouts": 16, "sampled_candidates": 8, "max_steps": 2000,
+              "level": 0.95, "tail": 1e-6, "seed": 0}  # --worst-case's Monte-Carlo settings
+
+
+def worst_case(out: Path, dirs: dict[str, list[Path]], R: float) -> dict[str, list[float]]:
+    """Every run's worst-case J at ``R`` against one candidate set (``common_worst_case``: 8
+    visited states of each run's greedy policy, pooled), on the nominal env at the first
+    ``ppo`` run's discount; per method the runs' J, cached in ``out``."""
+    path = out / f"worst_case_R{R:g}.json"
+    names = {k: [d.name for d in ds] for k, ds in dirs.items()}
+    if path.exists():
+        cached = json.loads(path.read_text())
+        if cached["runs"] == names:
+            return cached["J"]
+    import torch
+    from omegaconf import OmegaConf
+
+    from robust_ac.envs import make
+    from robust_ac.evaluation import common_worst_case
+    from robust_ac.evaluation.perturbed import policy_act
+    from robust_ac.policy_io import load_policy
+
+    torch.set_num_threads(1)
+    cfg = OmegaConf.load(dirs["ppo"][0] / "config.yaml")
+    env = make(cfg.env, float(cfg.gamma), torch.Generator()).env
+    flat = [d for ds in dirs.values() for d in ds]
+    policies = [load_policy(d).policy for d in flat]
+    makes = [lambda g, p=p: policy_act(p, env, "greedy", g) for p in policies]
+    print(f"+ worst-case J at R = {R:g} of {len(flat)} runs, one candidate set", flush=True)
+    res = iter(common_worst_case(env, makes, R, **WORST_CASE))
+    J = {k: [next(res).J for _ in ds] for k, ds in dirs.items()}
+    path.write_text(json.dumps({"runs": names, "settings": WORST_CASE, "J": J}, indent=1) + "\n")
+    return J
+
+
 def median(xs: list[float]) -> float:
     """The median, as a float."""
     return float(statistics.median(xs))
@@ -135,16 +178,20 @@ def median(xs: list[float]) -> float:
 
 def table(rows: dict[str, list[dict[str, Any]]]) -> str:
     """The markdown table: one row per method, medians over seeds."""
+    with_J = any("worst_case_J" in runs[0] for runs in rows.values())
     lines = ["| method | return per seed | median return | env steps | training wall | "
-             "grid average | grid worst |", "|-|-|-|-|-|-|-|"]
+             "grid average | grid worst |" + (" worst-case J |" if with_J else ""),
+             "|-|-|-|-|-|-|-|" + ("-|" if with_J else "")]
     for key, runs in rows.items():
         rets = ", ".join(f"{r['return']:.1f}" for r in runs)
         walls = [r["wall_s"] for r in runs]
         wall = f"{min(walls):.0f}-{max(walls):.0f} s" if len(walls) > 1 else f"{walls[0]:.0f} s"
         avg = f"{median([r['grid_average'] for r in runs]):.1f}" if "grid" in runs[0] else "-"
         worst = f"{median([r['grid_worst'] for r in runs]):.1f}" if "grid" in runs[0] else "-"
+        J = (f" {median([r['worst_case_J'] for r in runs]):.2f} |" if "worst_case_J" in runs[0]
+             else " - |") if with_J else ""
         lines.append(f"| {key} | {rets} | {median([r['return'] for r in runs]):.1f} | "
-                     f"{runs[0]['env_steps']:,} | {wall} | {avg} | {worst} |")
+                     f"{runs[0]['env_steps']:,} | {wall} | {avg} | {worst} |{J}")
     return "\n".join(lines)
 
 
@@ -192,6 +239,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--sac-iterations", type=int, default=1500)
     ap.add_argument("--sb3", action="store_true", help="also SB3 PPO (first seed only)")
     ap.add_argument("--no-discount-check", action="store_true")
+    ap.add_argument("--worst-case", action="store_true",
+                    help="also every run's worst-case J at the largest radius, one candidate set")
     ap.add_argument("--episodes", type=int, default=50, help="gymnasium episodes per run")
     ap.add_argument("--grid-episodes", type=int, default=10, help="episodes per grid point")
     ap.add_argument("--out", type=Path, default=None, help="default: runs/study_<env>")
@@ -218,12 +267,18 @@ def main(argv: list[str] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     rows: dict[str, list[dict[str, Any]]] = {}
+    dirs: dict[str, list[Path]] = {}
     for key, overrides in methods(args, float(env_cfg["gamma"])).items():
         for seed in args.seeds:
             d = out / f"{args.env}_{key}_s{seed}"
             train(d, args.env, seed, args.iterations, overrides)
+            dirs.setdefault(key, []).append(d)
             rows.setdefault(key, []).append(score(d, args.episodes, args.grid,
                                                   args.grid_episodes))
+    if args.worst_case:
+        for key, Js in worst_case(out, dirs, max(args.radii)).items():
+            for r, J in zip(rows[key], Js, strict=True):
+                r["worst_case_J"] = J
     if args.sb3:
         steps = rows["ppo"][0]["env_steps"]
         rows["sb3_ppo"] = [sb3(out, env_cfg["name"], args.seeds[0], steps, args.episodes)]

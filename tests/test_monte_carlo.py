@@ -25,10 +25,12 @@ from robust_ac.evaluation.monte_carlo import (
     MCResult,
     MonteCarloEvaluator,
     _visited_states,
+    common_worst_case,
     contaminated_value,
     discounted_parts,
     mc_worst_case,
     nominal_returns,
+    visited_states,
 )
 from robust_ac.mdp import (
     TabularMDP,
@@ -335,6 +337,47 @@ def test_sampled_candidates_are_reachable() -> None:
     states, _ = _visited_states(env, table_act(env, torch.ones(3, 1, dtype=torch.float64), g),
                                 500, 0.72, 50, g)
     assert set(states.tolist()) == {1, 2}
+
+
+def two_regions_mdp() -> TabularMDP:
+    """From the start 0, action 0 leads to the loop 1 <-> 2 (reward 1), action 1 to 3 and on
+    to the trap 4 (reward -1, absorbing; the worst state of every policy)."""
+    P = torch.zeros(5, 2, 5, dtype=torch.float64)
+    P[0, 0, 1] = P[0, 1, 3] = 1.0
+    P[1, :, 2] = P[2, :, 1] = P[3, :, 4] = P[4, :, 4] = 1.0
+    r = torch.tensor([[0.0, 0.0], [1.0, 1.0], [1.0, 1.0], [1.0, 1.0], [-1.0, -1.0]],
+                     dtype=torch.float64)
+    return TabularMDP(P, r, 0.9, torch.tensor([1.0, 0, 0, 0, 0], dtype=torch.float64))
+
+
+def test_common_candidates_offer_each_policy_the_others_visits() -> None:
+    """Policy A never visits the trap, so its own candidates miss nature's best choice and
+    its J is far above the exact one; against the pool of both policies' visits, both Js
+    are the exact ``robust_objective`` (deterministic here: no Monte-Carlo error)."""
+    mdp = two_regions_mdp()
+    env = BatchedSimulator(mdp)
+    tables = [torch.tensor([[1.0, 0.0]] * 5, dtype=torch.float64),
+              torch.tensor([[0.0, 1.0]] * 5, dtype=torch.float64)]
+    exact = [float(robust_objective(mdp, pi, R)) for pi in tables]
+    kw: dict[str, Any] = {"starts": 4, "rollouts": 2, "max_steps": 80, "level": 0.9,
+                          "bootstrap": 50}
+    g = gen(0)
+    own = mc_worst_case(env, table_act(env, tables[0], g), R, candidates=None,
+                        sampled_candidates=64, generator=g, **kw)
+    assert own.worst_state is not None and int(own.worst_state) in (0, 1, 2)
+    assert own.J > exact[0] + 0.5  # optimistic: the trap is not among A's visits
+    makes = [lambda g, pi=pi: table_act(env, pi, g) for pi in tables]
+    res = common_worst_case(env, makes, R, sampled_candidates=64, seed=3, **kw)
+    for r, J in zip(res, exact, strict=True):
+        assert r.n_candidates == 128
+        assert r.worst_state is not None and int(r.worst_state) == 4
+        assert r.J == pytest.approx(J, abs=1e-6)
+    again = common_worst_case(env, makes, R, sampled_candidates=64, seed=3, **kw)
+    assert [r.J for r in again] == [r.J for r in res]
+    states = visited_states(env, table_act(env, tables[1], g), 200, R, 80, g)
+    assert set(states.tolist()) <= {0, 3, 4} and 4 in states.tolist()
+    with pytest.raises(ValueError, match="at least one"):
+        common_worst_case(env, [], R, sampled_candidates=4, seed=0, **kw)
 
 
 def test_errors() -> None:

@@ -1,5 +1,6 @@
 """``scripts/study_mujoco.py``: its methods and their overrides, the table it writes, and
-(slow) the quick study end to end, cached on a second call."""
+(slow) the quick study end to end with the common-candidate worst-case J, cached on a second
+call."""
 
 from __future__ import annotations
 
@@ -49,6 +50,12 @@ def test_the_table_takes_medians_over_seeds() -> None:
     lines = m.table(rows).splitlines()
     assert lines[2] == "| ppo | 1.0, 3.0, 2.0 | 2.0 | 1,000 | 10-30 s | 6.0 | 2.0 |"
     assert lines[3] == "| sb3_ppo | 4.0 | 4.0 | 1,000 | 50 s | - | - |"
+    for r, J in zip(rows["ppo"], (0.5, -1.0, 2.0), strict=True):  # with --worst-case
+        r["worst_case_J"] = J
+    lines = m.table(rows).splitlines()
+    assert lines[0].endswith("| grid worst | worst-case J |") and lines[1].count("|") == 9
+    assert lines[2].endswith("| 6.0 | 2.0 | 0.50 |")
+    assert lines[3].endswith("| - | - | - |")
 
 
 def test_bad_arguments_exit_2(tmp_path: Path) -> None:
@@ -63,7 +70,8 @@ def test_bad_arguments_exit_2(tmp_path: Path) -> None:
 def test_the_quick_study_end_to_end_and_cached(tmp_path: Path) -> None:
     def call() -> tuple[subprocess.CompletedProcess[str], float]:
         t0 = time.perf_counter()
-        proc = subprocess.run([sys.executable, str(SCRIPT), "--quick", "--out", str(tmp_path)],
+        proc = subprocess.run([sys.executable, str(SCRIPT), "--quick", "--worst-case",
+                               "--out", str(tmp_path)],
                               capture_output=True, text=True, timeout=600, cwd=ROOT)
         return proc, time.perf_counter() - t0
 
@@ -75,6 +83,9 @@ def test_the_quick_study_end_to_end_and_cached(tmp_path: Path) -> None:
         (r,) = runs
         assert len(r["grid"]) == 121 and r["grid_worst"] <= r["grid_average"]
         assert r["env_steps"] == 2 * 32 * 256 and r["return"] > 0
+        assert r["worst_case_J"] > 0  # Hopper: every value >= 0, nature's worst is ⊥
+    cached = json.loads((tmp_path / "worst_case_R0.05.json").read_text())
+    assert cached["runs"]["ppo"] == ["hopper_ppo_s0"]
     assert (tmp_path / "hopper_friction_mass.png").stat().st_size > 0
     assert "| robust_ppo_R0.05 |" in (tmp_path / "results.md").read_text()
     proc, second = call()  # everything cached: nothing trained or scored again

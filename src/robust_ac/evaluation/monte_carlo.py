@@ -26,7 +26,7 @@ the training generator and the same seed gives the same numbers.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 
@@ -304,6 +304,56 @@ def mc_worst_case(env: BatchedEnv, act: Act, R: float, *, starts: int, rollouts:
     low, high = _interval(J_c, boot, level)
     worst = None if arg is None else C[arg].clone()
     return MCResult(float(J), low, high, float(m), int(C.shape[0]), worst, walk + steps)
+
+
+def visited_states(env: BatchedEnv, act: Act, size: int, R: float, max_steps: int,
+                   generator: torch.Generator, tail: float = 0.0) -> Tensor:
+    """``size`` states ``S_T ~ d_ρ`` of π (``T ~ Geom(1-γ(1-R))`` steps of a nominal rollout
+    from ``s0 ~ ρ``, capped at the horizon): the candidates ``mc_worst_case`` samples."""
+    _check("size", size)
+    _check("max_steps", max_steps)
+    c = _discount(env, R)
+    with _env_generator(env, generator):
+        states, _ = _visited_states(env, act, size, c, _horizon(c, max_steps, tail), generator)
+    return states
+
+
+def common_worst_case(env: BatchedEnv, make_acts: Sequence[Callable[[torch.Generator], Act]],
+                      R: float, *, starts: int, rollouts: int, sampled_candidates: int,
+                      max_steps: int, level: float, seed: int, bootstrap: int = 1000,
+                      tail: float = 0.0) -> list[MCResult]:
+    """``mc_worst_case`` of each policy against ONE candidate set: the pool of
+    ``sampled_candidates`` visited states of every policy (``visited_states``). A policy is
+    ``make_act(generator)``: its actions, drawing any randomness from ``generator``.
+
+    Each policy's own candidates are its own visits, so two policies scored separately face
+    different natures: one that never visits a bad region is not offered it, and its J is the
+    more optimistic. The pool offers every policy the states any of them reaches, so the Js
+    (each still an upper bound of the true worst-case J, and no looser than the policy's own
+    candidates would give) compare policies on the same nature. Every policy gets the same
+    ``seed``: the same start states (common random numbers).
+    """
+    _check("sampled_candidates", sampled_candidates)
+    if not make_acts:
+        raise ValueError("make_acts must hold at least one policy")
+
+    def generator(offset: int) -> torch.Generator:
+        return torch.Generator(env.device).manual_seed(int(seed) + offset)
+
+    pool = []
+    for i, make_act in enumerate(make_acts):
+        gen = generator(1 + i)
+        pool.append(visited_states(env, make_act(gen), sampled_candidates, R, max_steps, gen,
+                                   tail))
+    candidates = torch.cat(pool)
+    out = []
+    for make_act in make_acts:
+        gen = generator(0)
+        out.append(mc_worst_case(env, make_act(gen), R, starts=starts, rollouts=rollouts,
+                                 candidates=candidates, sampled_candidates=0,
+                                 max_steps=max_steps, level=level, generator=gen,
+                                 bootstrap=bootstrap, tail=tail))
+    return out
 
 
 # ---------------------------------------------------------------------------- checks
