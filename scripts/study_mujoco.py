@@ -4,7 +4,7 @@ randomisation, the discount check, optionally robust SAC and SAC, and SB3 PPO, o
 scored on gymnasium's own env and over a 2-D friction x mass grid (M2TD3's protocol).
 
     python scripts/study_mujoco.py  # Hopper, 3 seeds, 1M steps
-    python scripts/study_mujoco.py --sac --sb3  # ... robust_sac (300k), SB3 PPO
+    python scripts/study_mujoco.py --sac --sb3  # ... robust_sac, sac (300k), SB3 PPO, SB3 SAC
     python scripts/study_mujoco.py --env halfcheetah --grid halfcheetah_friction_mass
     python scripts/study_mujoco.py --quick  # a smoke run, < 3 min
 
@@ -20,8 +20,9 @@ Runs, per seed (``--seeds``), each ``python train.py env=<env> ...`` with the de
 * with ``--sac``: ``robust_sac_R<r>`` at the largest radius and ``sac``,
   ``iterations=<--sac-iterations>`` (1500 x 4 copies x 50 steps = 300k env steps);
 * with ``--sb3``: SB3 PPO at RL Zoo's MuJoCo settings and the same budget
-  (``scripts/sb3_mujoco.py``), scored on gymnasium's env only (its policy is not a
-  ``policy.pt`` the grid can load).
+  (``scripts/sb3_mujoco.py``), and with ``--sac`` also SB3 SAC at the SAC budget, the first
+  seed, scored on gymnasium's env only (their policies are not a ``policy.pt`` the grid can
+  load).
 
 Every run is scored greedily (the Gaussian's clipped mean) on ``--episodes`` episodes of
 gymnasium's own env (``scripts/eval_gym.py``) and on every point of ``--grid``
@@ -125,11 +126,13 @@ def grid_stem(run_dir: Path, grid: str) -> Path:
     return run_dir / ("perturb_" + "_".join(grid_axes(load_grid(grid), grid)))
 
 
-def sb3(out: Path, env_id: str, seed: int, steps: int, episodes: int) -> dict[str, Any]:
-    """SB3 PPO at RL Zoo's MuJoCo settings (``scripts/sb3_mujoco.py``), cached in ``out``."""
-    path = out / f"sb3_ppo_s{seed}.json"
+def sb3(out: Path, env_id: str, seed: int, steps: int, episodes: int,
+        algo: str = "ppo") -> dict[str, Any]:
+    """SB3 PPO or SAC at RL Zoo's MuJoCo settings (``scripts/sb3_mujoco.py``), cached in
+    ``out``."""
+    path = out / f"sb3_{algo}_s{seed}.json"
     if not path.exists():
-        run([sys.executable, "scripts/sb3_mujoco.py", "--env", env_id, "--algo", "ppo",
+        run([sys.executable, "scripts/sb3_mujoco.py", "--env", env_id, "--algo", algo,
              "--steps", str(steps), "--seed", str(seed), "--episodes", str(episodes),
              "--out", str(path)])
     r = json.loads(path.read_text())
@@ -237,7 +240,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--iterations", type=int, default=123)
     ap.add_argument("--sac", action="store_true", help="also robust_sac and sac")
     ap.add_argument("--sac-iterations", type=int, default=1500)
-    ap.add_argument("--sb3", action="store_true", help="also SB3 PPO (first seed only)")
+    ap.add_argument("--sb3", action="store_true",
+                    help="also SB3 PPO (and SAC with --sac), first seed only")
     ap.add_argument("--no-discount-check", action="store_true")
     ap.add_argument("--worst-case", action="store_true",
                     help="also every run's worst-case J at the largest radius, one candidate set")
@@ -282,6 +286,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.sb3:
         steps = rows["ppo"][0]["env_steps"]
         rows["sb3_ppo"] = [sb3(out, env_cfg["name"], args.seeds[0], steps, args.episodes)]
+        if args.sac:
+            steps = rows["sac"][0]["env_steps"]
+            rows["sb3_sac"] = [sb3(out, env_cfg["name"], args.seeds[0], steps, args.episodes,
+                                   "sac")]
     wall = time.perf_counter() - t0
     text = (f"{env_cfg['name']}, seeds {args.seeds}, {args.episodes} greedy episodes of "
             f"gymnasium's env a run; grid {args.grid}, {args.grid_episodes} episodes a point "

@@ -90,3 +90,12 @@ def test_the_quick_study_end_to_end_and_cached(tmp_path: Path) -> None:
     assert "| robust_ppo_R0.05 |" in (tmp_path / "results.md").read_text()
     proc, second = call()  # everything cached: nothing trained or scored again
     assert proc.returncode == 0 and "+ " not in proc.stdout and second < first
+
+
+def test_the_sb3_baselines_are_read_from_their_cache(tmp_path: Path) -> None:
+    m = load_script("study_mujoco")
+    for algo, ret in (("ppo", 2.0), ("sac", 3.0)):
+        (tmp_path / f"sb3_{algo}_s0.json").write_text(json.dumps(
+            {"return_mean": ret, "env_steps": 300_000, "wall_s": 9.0}))
+        got = m.sb3(tmp_path, "Hopper-v5", 0, 300_000, 50, algo)  # cached: nothing is run
+        assert got == {"return": ret, "env_steps": 300_000, "wall_s": 9.0}
