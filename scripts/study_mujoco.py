@@ -21,8 +21,7 @@ Runs, per seed (``--seeds``), each ``python train.py env=<env> ...`` with the de
   ``iterations=<--sac-iterations>`` (1500 x 4 copies x 50 steps = 300k env steps);
 * with ``--sb3``: SB3 PPO at RL Zoo's MuJoCo settings and the same budget
   (``scripts/sb3_mujoco.py``), and with ``--sac`` also SB3 SAC at the SAC budget, the first
-  seed, scored on gymnasium's env only (their policies are not a ``policy.pt`` the grid can
-  load).
+  seed, scored the same way (the saved SB3 model played over the grid on the batched port).
 
 Every run is scored greedily (the Gaussian's clipped mean) on ``--episodes`` episodes of
 gymnasium's own env (``scripts/eval_gym.py``) and on every point of ``--grid``
@@ -126,17 +125,29 @@ def grid_stem(run_dir: Path, grid: str) -> Path:
     return run_dir / ("perturb_" + "_".join(grid_axes(load_grid(grid), grid)))
 
 
-def sb3(out: Path, env_id: str, seed: int, steps: int, episodes: int,
-        algo: str = "ppo") -> dict[str, Any]:
-    """SB3 PPO or SAC at RL Zoo's MuJoCo settings (``scripts/sb3_mujoco.py``), cached in
-    ``out``."""
+def sb3(out: Path, env_id: str, seed: int, steps: int, episodes: int, algo: str = "ppo",
+        grid: str | None = None, grid_episodes: int = 10) -> dict[str, Any]:
+    """SB3 PPO or SAC at RL Zoo's MuJoCo settings (``scripts/sb3_mujoco.py``), scored on
+    gymnasium's env and, given ``grid``, over it; cached in ``out`` (the model beside it)."""
     path = out / f"sb3_{algo}_s{seed}.json"
+    cmd = [sys.executable, "scripts/sb3_mujoco.py", "--env", env_id, "--algo", algo,
+           "--steps", str(steps), "--seed", str(seed), "--episodes", str(episodes),
+           "--out", str(path)]
+    if grid is not None:
+        cmd += ["--grid", grid, "--grid-episodes", str(grid_episodes)]
     if not path.exists():
-        run([sys.executable, "scripts/sb3_mujoco.py", "--env", env_id, "--algo", algo,
-             "--steps", str(steps), "--seed", str(seed), "--episodes", str(episodes),
-             "--out", str(path)])
+        run(cmd)
+    elif grid is not None and json.loads(path.read_text()).get("grid_name") != grid:
+        if path.with_suffix(".zip").exists():  # score the saved model over the grid
+            run([*cmd, "--model", str(path.with_suffix(".zip"))])
+        else:
+            print(f"{path.name}: no saved model to play over {grid}: trained again", flush=True)
+            run(cmd)
     r = json.loads(path.read_text())
-    return {"return": r["return_mean"], "env_steps": r["env_steps"], "wall_s": r["wall_s"]}
+    row = {"return": r["return_mean"], "env_steps": r["env_steps"], "wall_s": r["wall_s"]}
+    if grid is not None:
+        row.update({k: r[k] for k in ("grid_average", "grid_worst", "axes", "grid")})
+    return row
 
 
 WORST_CASE = {"starts": 64, "rollouts": 16, "sampled_candidates": 8, "max_steps": 2000,
@@ -231,7 +242,8 @@ def plot(rows: dict[str, list[dict[str, Any]]], path: Path, title: str) -> None:
     plt.close(fig)
 
 
-def main(argv: list[str] | None = None) -> int:
+def parse(argv: list[str] | None) -> tuple[argparse.Namespace, dict[str, Any], Path]:
+    """The checked arguments, the env's config file and the output folder (made)."""
     ap = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
     ap.add_argument("--env", default="hopper", help="a configs/env MuJoCo file")
     ap.add_argument("--grid", default="hopper_friction_mass", help="a configs/perturb 2-D grid")
@@ -269,6 +281,11 @@ def main(argv: list[str] | None = None) -> int:
     out = (args.out or ROOT / "runs" / f"study_{args.env}{'_quick' if args.quick else ''}")
     out = out.resolve()
     out.mkdir(parents=True, exist_ok=True)
+    return args, env_cfg, out
+
+
+def main(argv: list[str] | None = None) -> int:
+    args, env_cfg, out = parse(argv)
     t0 = time.perf_counter()
     rows: dict[str, list[dict[str, Any]]] = {}
     dirs: dict[str, list[Path]] = {}
@@ -284,12 +301,11 @@ def main(argv: list[str] | None = None) -> int:
             for r, J in zip(rows[key], Js, strict=True):
                 r["worst_case_J"] = J
     if args.sb3:
-        steps = rows["ppo"][0]["env_steps"]
-        rows["sb3_ppo"] = [sb3(out, env_cfg["name"], args.seeds[0], steps, args.episodes)]
-        if args.sac:
-            steps = rows["sac"][0]["env_steps"]
-            rows["sb3_sac"] = [sb3(out, env_cfg["name"], args.seeds[0], steps, args.episodes,
-                                   "sac")]
+        for algo in ("ppo", "sac"):  # SB3's on our learner's budget
+            if algo in rows:
+                rows[f"sb3_{algo}"] = [sb3(out, env_cfg["name"], args.seeds[0],
+                                           rows[algo][0]["env_steps"], args.episodes, algo,
+                                           args.grid, args.grid_episodes)]
     wall = time.perf_counter() - t0
     text = (f"{env_cfg['name']}, seeds {args.seeds}, {args.episodes} greedy episodes of "
             f"gymnasium's env a run; grid {args.grid}, {args.grid_episodes} episodes a point "

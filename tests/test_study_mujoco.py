@@ -99,3 +99,9 @@ def test_the_sb3_baselines_are_read_from_their_cache(tmp_path: Path) -> None:
             {"return_mean": ret, "env_steps": 300_000, "wall_s": 9.0}))
         got = m.sb3(tmp_path, "Hopper-v5", 0, 300_000, 50, algo)  # cached: nothing is run
         assert got == {"return": ret, "env_steps": 300_000, "wall_s": 9.0}
+    grid = {"grid_name": "hopper_friction_mass", "grid_average": 1.5, "grid_worst": 0.5,
+            "axes": {"a": [0.0, 1.0]}, "grid": [0.5, 2.5]}
+    (tmp_path / "sb3_ppo_s0.json").write_text(json.dumps(
+        {"return_mean": 2.0, "env_steps": 300_000, "wall_s": 9.0, **grid}))
+    got = m.sb3(tmp_path, "Hopper-v5", 0, 300_000, 50, "ppo", "hopper_friction_mass", 10)
+    assert got["grid"] == [0.5, 2.5] and got["grid_worst"] == 0.5
