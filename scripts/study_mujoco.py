@@ -18,7 +18,8 @@ Runs, per seed (``--seeds``), each ``python train.py env=<env> ...`` with the de
   terminate, the robust optimum at (γ, R) is the nominal optimum at γ(1-R) (docs/method.md §2);
 * ``ppo_dr``: ``algo=ppo env.randomize=<--grid>``, domain randomisation over the grid's box;
 * with ``--sac``: ``robust_sac_R<r>`` at the largest radius and ``sac``,
-  ``iterations=<--sac-iterations>`` (1500 x 4 copies x 50 steps = 300k env steps);
+  ``iterations=<--sac-iterations>`` (1500 x 4 copies x 50 steps = 300k env steps; ``sac``
+  at ``--sac-seeds`` where given);
 * with ``--sb3``: SB3 PPO at RL Zoo's MuJoCo settings and the same budget
   (``scripts/sb3_mujoco.py``), and with ``--sac`` also SB3 SAC at the SAC budget, the first
   seed, scored the same way (the saved SB3 model played over the grid on the batched port).
@@ -76,6 +77,11 @@ def methods(args: argparse.Namespace, gamma: float) -> dict[str, list[str]]:
         out[f"robust_sac_R{top:g}"] = ["algo=robust_sac", f"R={top:g}", sac_it]
         out["sac"] = ["algo=sac", f"R={top:g}", sac_it]
     return out
+
+
+def seeds_of(args: argparse.Namespace, key: str) -> list[int]:
+    """The seeds a method runs at: ``--sac-seeds`` for the ``sac`` baseline, else ``--seeds``."""
+    return args.sac_seeds if key == "sac" and args.sac_seeds else args.seeds
 
 
 def run(cmd: list[str], log: Path | None = None) -> None:
@@ -141,11 +147,11 @@ def sb3(out: Path, env_id: str, seed: int, steps: int, episodes: int, algo: str 
         if path.with_suffix(".zip").exists():  # score the saved model over the grid
             run([*cmd, "--model", str(path.with_suffix(".zip"))])
         else:
-            print(f"{path.name}: no saved model to play over {grid}: trained again", flush=True)
-            run(cmd)
+            print(f"{path.name}: no saved model to play over {grid} (delete the file to "
+                  "train it again with one)", flush=True)
     r = json.loads(path.read_text())
     row = {"return": r["return_mean"], "env_steps": r["env_steps"], "wall_s": r["wall_s"]}
-    if grid is not None:
+    if grid is not None and r.get("grid_name") == grid:
         row.update({k: r[k] for k in ("grid_average", "grid_worst", "axes", "grid")})
     return row
 
@@ -252,6 +258,8 @@ def parse(argv: list[str] | None) -> tuple[argparse.Namespace, dict[str, Any], P
     ap.add_argument("--iterations", type=int, default=123)
     ap.add_argument("--sac", action="store_true", help="also robust_sac and sac")
     ap.add_argument("--sac-iterations", type=int, default=1500)
+    ap.add_argument("--sac-seeds", default=None,
+                    help="the sac baseline's seeds (default: --seeds; fewer to save time)")
     ap.add_argument("--sb3", action="store_true",
                     help="also SB3 PPO (and SAC with --sac), first seed only")
     ap.add_argument("--no-discount-check", action="store_true")
@@ -264,8 +272,10 @@ def parse(argv: list[str] | None) -> tuple[argparse.Namespace, dict[str, Any], P
     args = ap.parse_args(argv)
     args.seeds = [int(s) for s in args.seeds.split(",")]
     args.radii = [float(r) for r in args.radii.split(",")]
+    args.sac_seeds = [int(s) for s in args.sac_seeds.split(",")] if args.sac_seeds else None
     if args.quick:
         args.seeds, args.radii, args.iterations, args.sac_iterations = [0], [0.05], 2, 20
+        args.sac_seeds = None
         args.episodes, args.grid_episodes = 2, 2
     import yaml  # the env's discount and gymnasium id, from its config file
 
@@ -290,7 +300,7 @@ def main(argv: list[str] | None = None) -> int:
     rows: dict[str, list[dict[str, Any]]] = {}
     dirs: dict[str, list[Path]] = {}
     for key, overrides in methods(args, float(env_cfg["gamma"])).items():
-        for seed in args.seeds:
+        for seed in seeds_of(args, key):
             d = out / f"{args.env}_{key}_s{seed}"
             train(d, args.env, seed, args.iterations, overrides)
             dirs.setdefault(key, []).append(d)

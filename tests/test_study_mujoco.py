@@ -20,7 +20,7 @@ SCRIPT = ROOT / "scripts" / "study_mujoco.py"
 
 def _args(**kw: object) -> argparse.Namespace:
     base = {"radii": [0.01, 0.05], "no_discount_check": False, "grid": "hopper_friction_mass",
-            "sac": False, "sac_iterations": 1500}
+            "sac": False, "sac_iterations": 1500, "seeds": [0, 1, 2], "sac_seeds": None}
     base.update(kw)
     return argparse.Namespace(**base)
 
@@ -37,6 +37,9 @@ def test_the_methods_and_the_discount_check() -> None:
     assert not any(k.startswith("ppo_gamma") for k in with_sac)
     assert with_sac["robust_sac_R0.05"] == ["algo=robust_sac", "R=0.05", "iterations=1500"]
     assert "sac" in with_sac
+    assert m.seeds_of(_args(), "sac") == [0, 1, 2]
+    assert m.seeds_of(_args(sac_seeds=[0]), "sac") == [0]
+    assert m.seeds_of(_args(sac_seeds=[0]), "robust_sac_R0.05") == [0, 1, 2]
 
 
 def test_the_table_takes_medians_over_seeds() -> None:
