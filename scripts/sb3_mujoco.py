@@ -87,8 +87,10 @@ def grid_score(model: Any, norm: Any, env_id: str, grid: str, episodes: int) -> 
     if spec.get("env") != env_id:
         raise SystemExit(f"error: --grid {grid} is for {spec.get('env')}, not {env_id}")
     files = {p: yaml.safe_load(p.read_text()) for p in (grid_dir().parent / "env").glob("*.yaml")}
-    (cfg_path,) = [p for p, c in files.items()
-                   if c.get("kind") == "mujoco" and c.get("name") == env_id]
+    ports = [p for p, c in files.items() if c.get("kind") == "mujoco" and c.get("name") == env_id]
+    if len(ports) != 1:
+        raise SystemExit(f"error: {env_id} has no batched port in configs/env to play a grid on")
+    cfg_path = ports[0]
     cfg = OmegaConf.load(cfg_path)
     env = make(cfg, float(files[cfg_path]["gamma"]), torch.Generator()).env
     axes = grid_axes(spec, grid)
