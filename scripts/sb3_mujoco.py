@@ -72,31 +72,40 @@ def load(path: Path, algo: str, env_id: str) -> tuple[Any, Any]:
     return model, norm
 
 
-def grid_score(model: Any, norm: Any, env_id: str, grid: str, episodes: int) -> dict[str, Any]:
-    """The greedy policy over a ``configs/perturb`` grid on the batched port of ``env_id``:
-    the grid's average and worst point and each point's mean return (``perturb``'s record)."""
+def grid_env(env_id: str, grid: str) -> tuple[Any, Any]:
+    """The batched port of ``env_id`` (its configs/env file) and the ``Grid`` of a
+    ``configs/perturb`` grid for it; ``ConfigError`` (one line) where either is missing."""
     import torch
     import yaml
     from omegaconf import OmegaConf
 
     from robust_ac.envs import make
-    from robust_ac.evaluation.perturbed import Grid, GridResult, grid_returns
+    from robust_ac.errors import ConfigError
+    from robust_ac.evaluation.perturbed import Grid
     from robust_ac.perturb import grid_axes, grid_dir, load_grid
 
     spec = load_grid(grid)
     if spec.get("env") != env_id:
-        raise SystemExit(f"error: --grid {grid} is for {spec.get('env')}, not {env_id}")
+        raise ConfigError(f"--grid {grid} is for {spec.get('env')}, not {env_id}")
     files = {p: yaml.safe_load(p.read_text()) for p in (grid_dir().parent / "env").glob("*.yaml")}
     ports = [p for p, c in files.items() if c.get("kind") == "mujoco" and c.get("name") == env_id]
     if len(ports) != 1:
-        raise SystemExit(f"error: {env_id} has no batched port in configs/env to play a grid on")
-    cfg_path = ports[0]
-    cfg = OmegaConf.load(cfg_path)
-    env = make(cfg, float(files[cfg_path]["gamma"]), torch.Generator()).env
+        raise ConfigError(f"{env_id} has no batched port in configs/env to play a grid on")
+    env = make(OmegaConf.load(ports[0]), float(files[ports[0]]["gamma"]), torch.Generator()).env
     axes = grid_axes(spec, grid)
     if spec.get("scale"):
         axes = {k: [v * float(env.params[k]) for v in vs] for k, vs in axes.items()}
-    g = Grid.of(**axes)
+    return env, Grid.of(**axes)
+
+
+def grid_score(model: Any, norm: Any, env_id: str, grid: str, episodes: int) -> dict[str, Any]:
+    """The greedy policy over a ``configs/perturb`` grid on the batched port of ``env_id``:
+    the grid's average and worst point and each point's mean return (``perturb``'s record)."""
+    import torch
+
+    from robust_ac.evaluation.perturbed import GridResult, grid_returns
+
+    env, g = grid_env(env_id, grid)
 
     def act(states: torch.Tensor) -> torch.Tensor:
         obs = env.observe(states).cpu().numpy()
@@ -148,6 +157,13 @@ def main(argv: list[str] | None = None) -> int:
         ap.error("--steps, --episodes and --grid-episodes must be >= 1")
     if args.model is not None and not args.model.is_file():
         ap.error(f"--model {args.model}: no such file")
+    if args.grid is not None:
+        from robust_ac.errors import ConfigError
+
+        try:
+            grid_env(args.env, args.grid)  # checked before any training
+        except ConfigError as err:
+            ap.error(str(err))
     wall: float | None
     if args.model is None:
         model, norm, wall = train(args.env, args.algo, args.steps, args.seed)

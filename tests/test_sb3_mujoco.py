@@ -15,8 +15,10 @@ SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "sb3_mujoco.py"
 HAS_SB3 = importlib.util.find_spec("stable_baselines3") is not None
 
 
-def test_a_bad_budget_exits_2() -> None:
-    for extra in (("--steps", "0"), ("--episodes", "0"), ("--algo", "td3")):
+def test_a_bad_budget_grid_or_model_exits_2() -> None:
+    for extra in (("--steps", "0"), ("--episodes", "0"), ("--algo", "td3"), ("--grid", "nope"),
+                  ("--env", "Ant-v5", "--grid", "hopper_friction_mass"),
+                  ("--model", "no_such_model.zip")):
         proc = subprocess.run([sys.executable, str(SCRIPT), *extra], capture_output=True,
                               text=True, timeout=120)
         assert proc.returncode == 2, (extra, proc.stderr)
