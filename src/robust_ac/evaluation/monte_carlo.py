@@ -328,10 +328,10 @@ def common_worst_case(env: BatchedEnv, make_acts: Sequence[Callable[[torch.Gener
 
     Each policy's own candidates are its own visits, so two policies scored separately face
     different natures: one that never visits a bad region is not offered it, and its J is the
-    more optimistic. The pool offers every policy the states any of them reaches, so the Js
-    (each still an upper bound of the true worst-case J, and no looser than the policy's own
-    candidates would give) compare policies on the same nature. Every policy gets the same
-    ``seed``: the same start states (common random numbers).
+    more optimistic. The pool offers every policy the states any of them reaches (its own
+    visits among them), so the Js, each still an upper bound of the true worst-case J,
+    compare policies on the same nature. Every policy gets the same ``seed``: the same start
+    states (common random numbers).
     """
     _check("sampled_candidates", sampled_candidates)
     if not make_acts:
