@@ -5,7 +5,8 @@ Tabular models (Garnet, gymnasium toy-text envs through ``unwrapped.P``) run on 
 (``robust_ac.envs.classic``); gymnasium's v5 Hopper, Walker2d, HalfCheetah and
 InvertedPendulum on MuJoCo's batched stepping (``robust_ac.envs.mujoco_batch``); any other
 gymnasium id whose state can be restored on a batch of single envs
-(``robust_ac.envs.gym_adapter``, the slow path).
+(``robust_ac.envs.gym_adapter``, the slow path). The classic-control and MuJoCo envs share
+the base class ``robust_ac.envs.physical.PhysicalEnv`` (physical parameters, the clock).
 """
 
 from __future__ import annotations

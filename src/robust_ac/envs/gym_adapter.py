@@ -20,7 +20,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from robust_ac.envs.classic import finish_step
+from robust_ac.envs.physical import finish_step
 from robust_ac.envs.protocol import Transition
 from robust_ac.envs.restore import RestoreError
 

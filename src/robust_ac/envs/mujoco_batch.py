@@ -11,11 +11,12 @@ of 1000 steps (a truncation) and the reset noise, with gymnasium's keyword argum
 defaults. The tests compare every transition with gymnasium's env.
 
 A state is a float64 row ``(qpos, qvel, clock)``, or, for a row that carries its physics,
-``(qpos, qvel, parameters in PARAMS order, clock)`` (as ``robust_ac.envs.classic``: the
-physics travels with the row through slicing, storing and the fresh start of an ended
-episode). A step loads each row into its simulation with the solver's warm start cleared, so
-a transition is a function of the row and the action alone (gymnasium's env keeps the warm
-start of its previous step: the difference is at rounding level, ~1e-16).
+``(qpos, qvel, parameters in PARAMS order, clock)`` (as every physical env's,
+``robust_ac.envs.physical``: the physics travels with the row through slicing, storing and
+the fresh start of an ended episode). A step loads each row into its simulation with the
+solver's warm start cleared, so a transition is a function of the row and the action alone
+(gymnasium's env keeps the warm start of its previous step: the difference is at rounding
+level, ~1e-16).
 
 Physical parameters, in the units and with the meaning of the robust-RL suites whose boxes
 ``configs/perturb/`` holds (M2TD3, RRLS): ``<body>mass`` is ``model.body_mass`` of that body
@@ -47,7 +48,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from robust_ac.envs.classic import _POSITIVE, ClassicEnv, finish_step
+from robust_ac.envs.physical import POSITIVE, PhysicalEnv, finish_step
 from robust_ac.envs.protocol import Transition
 
 
@@ -93,7 +94,7 @@ def check_box(env_name: str, box: Mapping[str, Any], names: Sequence[str]) -> di
     return out
 
 
-class MujocoBatchedEnv(ClassicEnv):
+class MujocoBatchedEnv(PhysicalEnv):
     """What the four envs share: the model, the batch of simulations, parameters, rows.
 
     A subclass names its gymnasium id, model file, frame skip, the gymnasium keyword
@@ -164,7 +165,7 @@ class MujocoBatchedEnv(ClassicEnv):
 
     @property
     def RULES(self) -> dict[str, str]:  # type: ignore[override]
-        return dict.fromkeys(self.PARAMS, _POSITIVE)
+        return dict.fromkeys(self.PARAMS, POSITIVE)
 
     def _spaces(self) -> tuple[gym.Space, gym.Space]:
         """gymnasium's spaces: the actuators' control range, an unbounded float64 Box."""
