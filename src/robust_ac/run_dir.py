@@ -1,0 +1,165 @@
+"""The run directory: its files, reading its config and metrics, finding runs, a run's method.
+
+Every tool (train, perturb, plot, the studies) reads a run directory through this module, and
+no other module opens a run's ``config.yaml`` or ``metrics.csv``. It imports no learner, so
+evaluators may use it too. A run directory holds (written by ``robust_ac.trainer`` and
+``robust_ac.logging``):
+
+- ``config.yaml``: the resolved config of the run;
+- ``metrics.csv``: one row per log step (``iteration`` first, then the metric columns);
+- ``checkpoint.pt``: the state-dict checkpoint (``robust_ac.checkpoint``);
+- ``summary.json``: the final result, written last (its presence means the run finished);
+- ``policy.pt``: the trained policy (``robust_ac.policy_io``);
+- ``error.txt``: why a failed run stopped.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from collections.abc import Iterable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+from omegaconf import DictConfig, OmegaConf
+
+from robust_ac.errors import ConfigError
+
+CONFIG = "config.yaml"
+METRICS = "metrics.csv"
+SUMMARY = "summary.json"
+ERROR = "error.txt"
+
+
+class RunDirError(ConfigError):
+    """A run directory that cannot be read or written; the message names it and the reason."""
+
+
+# ------------------------------------------------------------------------- a run's config
+def read_config(path: str | Path) -> dict[str, Any]:
+    """The resolved ``config.yaml`` of the run in ``path`` as plain data (``RunDirError``
+    when it is missing, not YAML, or not a mapping)."""
+    file = Path(path) / CONFIG
+    if not file.is_file():
+        raise RunDirError(f"{path} holds no {CONFIG} (not a run directory of train.py)")
+    try:
+        config = yaml.safe_load(file.read_text()) or {}
+    except (OSError, yaml.YAMLError) as err:
+        raise RunDirError(f"{file} is not valid YAML ({err})".replace("\n", " ")) from err
+    if not isinstance(config, dict):
+        raise RunDirError(f"{file} is not a run's config")
+    return config
+
+
+def load_config(path: str | Path) -> DictConfig:
+    """The ``config.yaml`` of the run in ``path`` as an OmegaConf config (not validated:
+    ``robust_ac.build.validate`` does that; ``RunDirError`` when missing or unreadable)."""
+    file = Path(path) / CONFIG
+    if not file.is_file():
+        raise RunDirError(f"{path} holds no {CONFIG} (not a run directory of train.py)")
+    try:
+        config = OmegaConf.load(file)
+    except Exception as err:  # yaml and OmegaConf errors alike
+        raise RunDirError(f"{file} is not valid YAML ({type(err).__name__}: {err})"
+                          .replace("\n", " ")) from err
+    if not isinstance(config, DictConfig):
+        raise RunDirError(f"{file} is not a run's config")
+    return config
+
+
+def _float(value: Any, default: float) -> float:
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        return default
+
+
+@dataclass(frozen=True, order=True)
+class Method:
+    """What a run trained with: the algorithm and its training radius (and temperature)."""
+
+    algo: str
+    train_R: float
+    train_sigma: float = math.inf
+
+    @property
+    def label(self) -> str:
+        text = f"{self.algo} train_R={self.train_R:g}"
+        return text if math.isinf(self.train_sigma) else f"{text} σ={self.train_sigma:g}"
+
+
+def method_of(config: dict[str, Any]) -> Method:
+    """The method of a run from its resolved config (``read_config``)."""
+    algo = config.get("algo") or {}
+    return Method(str(algo.get("name", "?")), _float(algo.get("train_R"), math.nan),
+                  _float(algo.get("train_sigma"), math.inf))
+
+
+# ------------------------------------------------------------------------ a run's metrics
+def read_metrics(path: str | Path) -> tuple[list[str], dict[int, dict[str, float]]]:
+    """The ``metrics.csv`` of the run in ``path``: its columns (``iteration`` left out) and
+    its rows by iteration (a repeated iteration: the last row wins; empty or unparsable cells
+    are left out; ``RunDirError`` without an ``iteration`` column)."""
+    file = Path(path) / METRICS
+    with file.open(newline="") as f:
+        reader = csv.DictReader(f)
+        columns = list(reader.fieldnames or [])
+        if "iteration" not in columns:
+            raise RunDirError(f"{file} has no 'iteration' column")
+        rows: dict[int, dict[str, float]] = {}
+        for raw in reader:
+            try:
+                it = int(float(raw["iteration"]))
+            except (TypeError, ValueError):
+                continue
+            row: dict[str, float] = {}
+            for key, cell in raw.items():
+                if key is None or key == "iteration" or cell in (None, ""):
+                    continue
+                try:
+                    row[key] = float(cell)
+                except ValueError:
+                    continue
+            rows[it] = row
+    return [c for c in columns if c != "iteration"], dict(sorted(rows.items()))
+
+
+# ------------------------------------------------------------------------- finding runs
+def is_run_dir(path: str | Path) -> bool:
+    """Whether ``path`` holds a run (its ``config.yaml`` and ``metrics.csv``)."""
+    path = Path(path)
+    return (path / CONFIG).is_file() and (path / METRICS).is_file()
+
+
+def find_run_dirs(paths: Iterable[str | Path]) -> list[Path]:
+    """Run dirs among ``paths`` and (recursively) under them, each once; hidden dirs are
+    skipped and a run dir's own subfolders are not searched (``RunDirError`` for a path that
+    is not a directory)."""
+    found: list[Path] = []
+
+    def walk(path: Path) -> None:
+        if is_run_dir(path):
+            found.append(path)
+            return
+        for child in sorted(p for p in path.iterdir() if p.is_dir()):
+            if not child.name.startswith("."):
+                walk(child)
+
+    for p in paths:
+        path = Path(p)
+        if not path.is_dir():
+            raise RunDirError(f"{path} is not a directory")
+        walk(path)
+    unique = dict.fromkeys(p.resolve() for p in found)
+    return [Path(p) for p in unique]
+
+
+def last_error(path: str | Path) -> str | None:
+    """The last line of a failed run's ``error.txt`` (``None``: the run did not fail)."""
+    file = Path(path) / ERROR
+    if not file.exists():
+        return None
+    lines = file.read_text().strip().splitlines()
+    return lines[-1] if lines else "failed"
