@@ -45,7 +45,7 @@ _BOOTSTRAP_CHUNK = 1 << 20  # elements of one bootstrap gather (8 MiB of indices
 
 # ---------------------------------------------------------------------------- helpers
 @contextmanager
-def _env_generator(env: BatchedEnv, generator: torch.Generator) -> Iterator[None]:
+def env_generator(env: BatchedEnv, generator: torch.Generator) -> Iterator[None]:
     """Make ``generator`` the env's source of randomness for the duration of the block."""
     saved = env.generator
     env.generator = generator
@@ -131,7 +131,7 @@ def discounted_parts(env: BatchedEnv, act: Act, starts: Tensor, R: float, rollou
     """
     _check("rollouts", rollouts)
     _check("max_steps", max_steps)
-    with _env_generator(env, generator):
+    with env_generator(env, generator):
         a, b, _ = _rollout_parts(env, act, starts, R, rollouts, max_steps, tail)
     return a, b
 
@@ -276,7 +276,7 @@ def mc_worst_case(env: BatchedEnv, act: Act, R: float, *, starts: int, rollouts:
     if not 0.0 < level < 1.0:
         raise ValueError(f"level must lie in (0, 1), got {level}")
     c = _discount(env, R)
-    with _env_generator(env, generator):
+    with env_generator(env, generator):
         s0 = env.reset(starts)
         pool = [] if candidates is None else [candidates.to(s0.device)]
         walk = 0
@@ -313,7 +313,7 @@ def visited_states(env: BatchedEnv, act: Act, size: int, R: float, max_steps: in
     _check("size", size)
     _check("max_steps", max_steps)
     c = _discount(env, R)
-    with _env_generator(env, generator):
+    with env_generator(env, generator):
         states, _ = _visited_states(env, act, size, c, _horizon(c, max_steps, tail), generator)
     return states
 
@@ -372,7 +372,7 @@ def contaminated_value(env: BatchedEnv, act: Act, R: float, worst_state: Tensor 
     _check("episodes", episodes, 2)
     _check("max_steps", max_steps)
     R = RContamination(R).R
-    with _env_generator(env, generator):
+    with env_generator(env, generator):
         states = env.reset(episodes)
         ret = torch.zeros(episodes, dtype=torch.float64, device=states.device)
         live = torch.arange(episodes, device=states.device)
@@ -404,7 +404,7 @@ def nominal_returns(env: BatchedEnv, act: Act, episodes: int, max_steps: int,
     (the number gymnasium users know; docs/method.md §5)."""
     _check("episodes", episodes)
     _check("max_steps", max_steps)
-    with _env_generator(env, generator):
+    with env_generator(env, generator):
         states = env.reset(episodes)
         ret = torch.zeros(episodes, dtype=torch.float64, device=states.device)
         live = torch.arange(episodes, device=states.device)

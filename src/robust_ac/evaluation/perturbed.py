@@ -37,7 +37,7 @@ from torch import Tensor, nn
 
 from robust_ac.actions import FrozenPolicy
 from robust_ac.envs.protocol import Perturbable
-from robust_ac.evaluation.monte_carlo import MCResult, _env_generator, mc_worst_case
+from robust_ac.evaluation.monte_carlo import MCResult, env_generator, mc_worst_case
 
 Act = Callable[[Tensor], Tensor]  # states (B, ...) -> actions (B, ...)
 MODES = ("greedy", "sampled")
@@ -111,7 +111,7 @@ def grid_returns(env: Perturbable, act: Act, points: Sequence[Mapping[str, float
     if len(points) == 0 or episodes < 1 or max_steps < 1:
         raise ValueError("grid_returns needs at least one point, episodes >= 1 and "
                          f"max_steps >= 1 (got {len(points)}, {episodes}, {max_steps})")
-    with _env_generator(env, generator):
+    with env_generator(env, generator):
         start = env.reset(episodes)
         states = torch.cat([env.with_physics(start, **dict(p)) for p in points])
         n = states.shape[0]
