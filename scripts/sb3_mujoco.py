@@ -81,8 +81,8 @@ def grid_env(env_id: str, grid: str) -> tuple[Any, Any]:
 
     from robust_ac.envs import make
     from robust_ac.errors import ConfigError
+    from robust_ac.evaluation.grids import grid_axes, grid_dir, load_grid
     from robust_ac.evaluation.perturbed import Grid
-    from robust_ac.perturb import grid_axes, grid_dir, load_grid
 
     spec = load_grid(grid)
     if spec.get("env") != env_id:

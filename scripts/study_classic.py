@@ -25,7 +25,7 @@ repo's ``configs/`` (as ``train.py``; ``progress=false threads=1``) into
 worst-case J (with its 95 % interval), port stochastic and greedy returns and training wall
 clock, and the mean ± std return of 100 greedy episodes of **gymnasium's own env**
 (``scripts/eval_gym.py``'s ``episode_returns``, seeds 10000-10099). For the CartPole groups,
-the saved policies' return under perturbed physics (``robust_ac.perturb.perturb_run``:
+the saved policies' return under perturbed physics (``robust_ac.evaluation.sweep.perturb_run``:
 ``length``, ``masspole``, ``force_mag`` over the grids of ``configs/perturb/``, 0.5x-2x in 16
 values, 100 greedy episodes each on the batched port): the median over a group's runs at
 0.5x, 1x, 2x and the minimum of that median over the grid. Both evaluations are cached in
@@ -138,7 +138,7 @@ def train_job(job: Job, out: Path, quick: bool) -> tuple[dict[str, Any], bool]:
     """Train ``job`` (or read its finished ``summary.json``): the summary, whether cached."""
     from hydra import compose, initialize_config_dir
 
-    from robust_ac.cli import CONFIG_DIR
+    from robust_ac.paths import CONFIG_DIR
     from robust_ac.trainer import SUMMARY, train
 
     run_dir = out / "runs" / job.key
@@ -173,7 +173,7 @@ def gym_eval(run_dir: Path, episodes: int) -> dict[str, Any]:
 def grid_factors(param: str, n: int | None) -> list[float]:
     """The factors of ``configs/perturb/cartpole_<param>.yaml``; ``n`` (the quick mode): the
     first ``n`` of 0.5, 1, 2 instead (``n`` evenly spaced from 0.5 to 2 when more)."""
-    from robust_ac.perturb import linspace, load_grid
+    from robust_ac.evaluation.grids import linspace, load_grid
 
     grid = load_grid(f"cartpole_{param}")
     assert grid.get("scale") is True, grid
@@ -186,7 +186,7 @@ def grid_factors(param: str, n: int | None) -> list[float]:
 
 def perturb_eval(run_dir: Path, budget: Budget) -> dict[str, Any]:
     """Per parameter: the factors and the mean return at each (cached)."""
-    from robust_ac.perturb import perturb_run
+    from robust_ac.evaluation.sweep import perturb_run
 
     factors = {p: grid_factors(p, budget.perturb_values) for p in PARAMS}
     path = run_dir / "study_perturb.json"

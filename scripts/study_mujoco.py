@@ -26,7 +26,7 @@ Runs, per seed (``--seeds``), each ``python train.py env=<env> ...`` with the de
 
 Every run is scored greedily (the Gaussian's clipped mean) on ``--episodes`` episodes of
 gymnasium's own env (``scripts/eval_gym.py``) and on every point of ``--grid``
-(``python -m robust_ac.perturb grid=<grid> episodes=<--grid-episodes> worst_case=false``).
+(``python -m robust_ac.tools.perturb grid=<grid> episodes=<--grid-episodes> worst_case=false``).
 A run dir with a ``summary.json`` is not trained again, a score already written is not
 computed again: an interrupted study continues. Outputs under ``--out``: the run dirs
 (``<env>_<key>_s<seed>``), ``results.md`` (one row per method: per-seed return, median, env
@@ -112,7 +112,7 @@ def score(run_dir: Path, episodes: int, grid: str, grid_episodes: int) -> dict[s
              "--json", str(gym_json)])
     stem = grid_stem(run_dir, grid)
     if not stem.with_suffix(".json").exists():
-        run([sys.executable, "-m", "robust_ac.perturb", f"run={run_dir}", f"grid={grid}",
+        run([sys.executable, "-m", "robust_ac.tools.perturb", f"run={run_dir}", f"grid={grid}",
              f"episodes={grid_episodes}", "worst_case=false"], run_dir / "study_grid.log")
     summary = json.loads((run_dir / "summary.json").read_text())
     record = json.loads(stem.with_suffix(".json").read_text())
@@ -126,7 +126,7 @@ def score(run_dir: Path, episodes: int, grid: str, grid_episodes: int) -> dict[s
 
 def grid_stem(run_dir: Path, grid: str) -> Path:
     """The stem of a run's outputs over ``grid`` (``perturb_<a>_<b>``, as perturb names them)."""
-    from robust_ac.perturb import grid_axes, load_grid
+    from robust_ac.evaluation.grids import grid_axes, load_grid
 
     return run_dir / ("perturb_" + "_".join(grid_axes(load_grid(grid), grid)))
 

@@ -42,7 +42,8 @@ mean: the policy as deployed) by the same three evaluations:
    (``robust_ac.evaluation.monte_carlo.mc_worst_case``: 256 starts, 256 candidate states from
    the policy's own discounted visits, 16 rollouts each, 95 % interval; an optimistic
    adversary, docs/method.md §5);
-3. the return under perturbed physics on the batched port (``robust_ac.perturb.perturb_run``):
+3. the return under perturbed physics on the batched port
+   (``robust_ac.evaluation.sweep.perturb_run``):
    CartPole ``length``, ``masspole``, ``force_mag``; Pendulum ``m``, ``l``; the grids of
    ``configs/perturb/`` (0.5x-2x in 16 values), 100 episodes each.
 
@@ -235,7 +236,7 @@ def _script(name: str) -> ModuleType:
 def _compose(overrides: list[str]) -> Any:
     from hydra import compose, initialize_config_dir
 
-    from robust_ac.cli import CONFIG_DIR
+    from robust_ac.paths import CONFIG_DIR
 
     with initialize_config_dir(config_dir=CONFIG_DIR, version_base="1.3"):
         return compose("config", overrides=overrides)
@@ -344,7 +345,7 @@ def train_job(job: Job, out: Path, quick: bool) -> tuple[dict[str, Any], bool]:
 def grid_factors(env: str, param: str, n: int | None) -> list[float]:
     """The factors of ``configs/perturb/<env>_<param>.yaml``; ``n`` (quick): ``n`` evenly
     spaced from 0.5 to 2."""
-    from robust_ac.perturb import linspace, load_grid
+    from robust_ac.evaluation.grids import linspace, load_grid
 
     grid = load_grid(f"{env}_{param}")
     assert grid.get("scale") is True, grid
@@ -382,7 +383,7 @@ def worst_case(run_dir: Path, radii: Sequence[float], budget: Budget) -> dict[st
 
 def evaluate(job: Job, run_dir: Path, radii: Sequence[float], budget: Budget) -> dict[str, Any]:
     """The three evaluations of a saved policy (cached in ``study_eval.json``)."""
-    from robust_ac.perturb import perturb_run
+    from robust_ac.evaluation.sweep import perturb_run
 
     params = ENVS[job.env][1]
     factors = {p: grid_factors(job.env, p, budget.perturb_values) for p in params}

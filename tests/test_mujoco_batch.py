@@ -407,9 +407,9 @@ def test_env_configs_build_the_batched_envs() -> None:
     or a grid's; bad input is one line."""
     from hydra import compose, initialize_config_dir
 
-    from robust_ac.cli import CONFIG_DIR
     from robust_ac.config import ConfigError
     from robust_ac.envs import make as make_env
+    from robust_ac.paths import CONFIG_DIR
 
     names = {"hopper": BatchedHopper, "inverted_pendulum": BatchedInvertedPendulum,
              "halfcheetah": MUJOCO["HalfCheetah-v5"], "walker2d": MUJOCO["Walker2d-v5"]}
@@ -436,14 +436,14 @@ def test_env_configs_build_the_batched_envs() -> None:
 
 @pytest.mark.slow
 def test_train_then_perturb_over_a_2d_grid(tmp_path: Path) -> None:
-    """A tiny robust PPO run on env=hopper, then ``python -m robust_ac.perturb`` over M2TD3's
-    friction x mass grid: the CSV has one row per point, the JSON the grid's average and
+    """A tiny robust PPO run on env=hopper, then ``python -m robust_ac.tools.perturb`` over
+    M2TD3's friction x mass grid: the CSV has one row per point, the JSON the grid's average and
     worst case of those rows, and the heat map is a PNG."""
     from hydra import compose, initialize_config_dir
 
-    from robust_ac.cli import CONFIG_DIR
-    from robust_ac.perturb import main as perturb_main
-    from robust_ac.plotting import is_png
+    from robust_ac.figures import is_png
+    from robust_ac.paths import CONFIG_DIR
+    from robust_ac.tools.perturb import main as perturb_main
     from robust_ac.trainer import train
 
     with initialize_config_dir(config_dir=CONFIG_DIR, version_base="1.3"):

@@ -1,4 +1,5 @@
-"""robust_ac.perturb: return under perturbed physics, batched over values and episodes."""
+"""robust_ac.tools.perturb (and the sweep, grids and reports it runs): return under perturbed
+physics, batched over values and episodes."""
 
 from __future__ import annotations
 
@@ -22,26 +23,15 @@ from omegaconf import OmegaConf
 
 from robust_ac import load_policy
 from robust_ac.actions import FrozenPolicy
-from robust_ac.cli import CONFIG_DIR
 from robust_ac.config import ConfigError
 from robust_ac.envs.classic import CLASSIC, BatchedCartPole
+from robust_ac.evaluation.grids import grid_axes, grids, linspace, load_grid
 from robust_ac.evaluation.monte_carlo import MonteCarloEvaluator, nominal_returns
-from robust_ac.perturb import (
-    Sweep,
-    band,
-    grid_axes,
-    grids,
-    group_by_method,
-    linspace,
-    load_grid,
-    main,
-    method_label,
-    parameters,
-    parse,
-    perturb_run,
-    perturbed_returns,
-)
-from robust_ac.plotting import is_png
+from robust_ac.evaluation.sweep import Sweep, parameters, perturb_run, perturbed_returns
+from robust_ac.figures import is_png
+from robust_ac.paths import CONFIG_DIR
+from robust_ac.report import band, group_by_method, method_label
+from robust_ac.tools.perturb import main, parse
 from robust_ac.trainer import train
 
 TINY = ["env=cartpole", "algo=robust_ac", "iterations=2", "algo.critic_steps=2", "algo.td_batch=8",
@@ -69,13 +59,13 @@ def _tiny_config() -> Any:
 @pytest.fixture(scope="module")
 def process_error(tmp_path_factory: pytest.TempPathFactory
                   ) -> Iterator[tuple[subprocess.Popen, Path]]:
-    """``python -m robust_ac.perturb`` on a run dir without a policy, started at once so
+    """``python -m robust_ac.tools.perturb`` on a run dir without a policy, started at once so
     that it runs while ``runs`` trains; and that run dir."""
     root = tmp_path_factory.mktemp("no_policy")
     (root / "run").mkdir()
     (root / "run" / "config.yaml").write_text(OmegaConf.to_yaml(_tiny_config(), resolve=True))
     env = {**os.environ, "HYDRA_FULL_ERROR": "0"}
-    proc = subprocess.Popen([sys.executable, "-m", "robust_ac.perturb", f"run={root / 'run'}",
+    proc = subprocess.Popen([sys.executable, "-m", "robust_ac.tools.perturb", f"run={root / 'run'}",
                              "param=length", "values=[1]"], cwd=root, env=env, text=True,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     yield proc, root / "run"
@@ -270,7 +260,7 @@ def test_cli_errors_are_one_line_exit_2(case: str, runs: dict[str, Path], tmp_pa
 
 
 def test_cli_process_error(process_error: tuple[subprocess.Popen, Path]) -> None:
-    """``python -m robust_ac.perturb`` itself: exit 2, one line, no traceback, nothing
+    """``python -m robust_ac.tools.perturb`` itself: exit 2, one line, no traceback, nothing
     written (the other cases run in process above, through the same ``main``)."""
     proc, run_dir = process_error
     out, err = proc.communicate(timeout=120)

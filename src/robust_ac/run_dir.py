@@ -16,12 +16,14 @@ evaluators may use it too. A run directory holds (written by ``robust_ac.trainer
 from __future__ import annotations
 
 import csv
+import json
 import math
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 from omegaconf import DictConfig, OmegaConf
 
@@ -163,3 +165,81 @@ def last_error(path: str | Path) -> str | None:
         return None
     lines = file.read_text().strip().splitlines()
     return lines[-1] if lines else "failed"
+
+
+# ------------------------------------------------------------- a sweep directory's runs
+J_COLUMN = "robust/worst_case_J"
+MDP = "mdp.npz"
+
+
+@dataclass
+class Run:
+    """One job of a sweep (``python train.py -m ... hydra.sweep.dir=DIR``), as found on disk:
+    its config, the worst-case J at its log steps, its summary once finished."""
+
+    path: Path
+    config: dict[str, Any]
+    iterations: np.ndarray  # log steps (L,)
+    J: np.ndarray  # worst-case J at the log steps (L,)
+    summary: dict[str, Any] | None  # None: the job did not finish
+    error: str | None = None  # the last line of error.txt, for a failed job
+
+    @property
+    def finished(self) -> bool:
+        return self.summary is not None and self.error is None
+
+    @property
+    def result(self) -> dict[str, Any]:
+        """The ``summary.json`` of a finished run (``ValueError`` for an unfinished one)."""
+        if self.summary is None or self.error is not None:
+            raise ValueError(f"{self.path} did not finish"
+                             + (f": {self.error}" if self.error else ""))
+        return self.summary
+
+    def get(self, key: str) -> Any:
+        """A dotted config key (``algo.name``, ``R``, ``model.policy``)."""
+        node: Any = self.config
+        for part in key.split("."):
+            node = node[part]
+        return node
+
+
+def worst_case_curve(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
+    """The log steps of the run in ``path`` that logged a worst-case J, and that J (empty
+    arrays without a ``metrics.csv``)."""
+    if not (Path(path) / METRICS).exists():
+        return np.zeros(0, dtype=np.int64), np.zeros(0)
+    _, rows = read_metrics(path)
+    steps = [it for it, row in rows.items() if J_COLUMN in row]
+    return (np.asarray(steps, dtype=np.int64),
+            np.asarray([rows[it][J_COLUMN] for it in steps], dtype=np.float64))
+
+
+def load_run(path: str | Path) -> Run | None:
+    """The run in ``path``, or None when it holds no ``config.yaml`` (not a run dir)."""
+    path = Path(path)
+    if not (path / CONFIG).exists():
+        return None
+    iters, J = worst_case_curve(path)
+    file = path / SUMMARY
+    summary = json.loads(file.read_text()) if file.exists() else None
+    return Run(path, read_config(path), iters, J, summary, last_error(path))
+
+
+def load_runs(sweep_dir: str | Path) -> list[Run]:
+    """Every run directory directly under ``sweep_dir`` (sorted by name)."""
+    runs = [load_run(p) for p in sorted(Path(sweep_dir).iterdir()) if p.is_dir()]
+    return [r for r in runs if r is not None]
+
+
+def failed_dirs(sweep_dir: str | Path) -> list[Path]:
+    """Job directories of ``sweep_dir`` that wrote ``error.txt``."""
+    return sorted(p.parent for p in Path(sweep_dir).glob(f"*/{ERROR}"))
+
+
+def load_mdp(path: str | Path) -> Any:
+    """The ``TabularMDP`` a tabular run trained on (its ``mdp.npz``)."""
+    from robust_ac.mdp import TabularMDP
+
+    with np.load(Path(path) / MDP) as d:
+        return TabularMDP(d["P"], d["r"], float(d["gamma"]), d["rho"])
