@@ -101,3 +101,42 @@ def test_horizon_rollout_stops_each_copy_at_its_horizon_or_termination() -> None
     assert (taken[alive] == horizons[alive]).all()  # the live ones ran their full horizon
     assert (taken[~alive] <= horizons[~alive]).all() and (taken[~alive] >= 1).all()
     assert torch.equal(end[horizons == 0], starts[horizons == 0])
+
+
+def test_a_restart_mid_episode_does_not_carry_its_return_into_the_next_episode() -> None:
+    """Copies restarted at random mid-episode (``restart_prob``, to ρ) report only episodes
+    run from their restart: reward 1 per step and the time limit at ``LIMIT`` steps from a
+    reset make every reported return exactly ``LIMIT``. A running return not reset at the
+    restart would report the restarted copies' partial returns on top (``> LIMIT``)."""
+    env = _cartpole(seed=1)
+    col = Collector(env, 32, env.generator)
+
+    def act(s: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        a = _push_left(s)
+        return a, a, torch.zeros(s.shape[0], dtype=torch.float64)
+
+    out = col.rollout(act, 12, restart_prob=0.4)
+    # restarts mid-episode: a new episode after a step that neither the env ended nor the
+    # time limit cut (the clock of the pre-reset successor is below the limit)
+    mid = out.ends & ~out.terminated & (out.final_states[..., -1] < LIMIT)
+    assert int(mid.sum()) > 20
+    # some copies finished an episode after having been restarted
+    restarted_before = (torch.cumsum(mid.long(), 0) - mid.long()) > 0  # at an earlier step
+    natural_ends = out.ends & (out.final_states[..., -1] == LIMIT)
+    assert bool((natural_ends & restarted_before).any())
+    assert out.episode_returns.numel() > 20
+    assert out.episode_returns.tolist() == [float(LIMIT)] * out.episode_returns.numel()
+    assert out.episode_lengths.tolist() == [LIMIT] * out.episode_lengths.numel()
+
+
+def test_a_chain_restart_does_not_carry_its_return_into_the_next_episode() -> None:
+    """The same for robust TD's chains (``Collector.chains`` with ``restart``): a chain that
+    jumps to a fresh start mid-episode counts its next episode from the jump."""
+    env = _cartpole(seed=2)
+    chains = Collector(env, 32, env.generator)
+    for _ in chains.chains(_push_left, 12, restart=0.4, start=env.reset):
+        pass
+    returns, lengths = chains.take_episodes()
+    assert returns.numel() > 20
+    assert returns.tolist() == [float(LIMIT)] * returns.numel()
+    assert lengths.tolist() == [LIMIT] * lengths.numel()

@@ -104,6 +104,36 @@ def test_gae_stops_at_episode_ends_and_bootstraps_truncations() -> None:
     assert delta.tolist() == [pytest.approx(10.0), 1.0]
 
 
+def test_robust_gae_of_an_inexact_critic_is_the_hand_computed_value() -> None:
+    """Robust PPO's advantages on a 3-step rollout with an arbitrary (not the exact) critic,
+    against numbers computed by hand. With the exact critic the discount of the sum is
+    invisible (the errors average to 0); here replacing γ(1-R) = 0.72 by γ = 0.9, in the TD
+    errors or in the GAE sum, changes the answer (0.646272 at t = 0 becomes 0.9063 with γ
+    in both, 0.5868 with γ in the sum only)."""
+    from robust_ac.collector import Rollout
+
+    learner = learner_on(random_mdp(n=3, A=2, gamma=0.9, seed=0), train_R=0.2, gae_lambda=0.5)
+    assert (learner.gamma, learner.R) == (0.9, 0.2)
+    V = torch.tensor([1.0, 2.0, -0.5], dtype=torch.float64)  # not the policy's value
+    learner.values = lambda obs: V[obs]  # type: ignore[method-assign]
+    learner.worst = -1.0  # m
+    col = lambda *x: torch.tensor(x)[:, None]  # noqa: E731  (T, B = 1)
+    rollout = Rollout(states=col(0, 1, 2), actions=col(0, 0, 0),
+                      log_probs=col(0.0, 0.0, 0.0).double(),
+                      rewards=col(1.0, 0.0, 2.0).double(),
+                      terminated=col(False, False, True), ends=col(False, False, True),
+                      final_states=col(1, 2, 0), episode_returns=torch.zeros(0),
+                      episode_lengths=torch.zeros(0, dtype=torch.long))
+    adv, returns = learner.advantages(rollout, rollout.rewards)
+    # γR m = 0.9 * 0.2 * -1 = -0.18; γ' = 0.9 * 0.8 = 0.72; γ'λ = 0.36
+    # δ_0 = 1 - 0.18 + 0.72 * V(1) - V(0) = 1 - 0.18 + 1.44 - 1 = 1.26
+    # δ_1 = 0 - 0.18 + 0.72 * V(2) - V(1) = -0.18 - 0.36 - 2 = -2.54
+    # δ_2 = 2 - 0.18 + 0 (terminated)  - V(2) = 1.82 + 0.5 = 2.32
+    # A_2 = 2.32; A_1 = -2.54 + 0.36 * 2.32 = -1.7048; A_0 = 1.26 + 0.36 * -1.7048 = 0.646272
+    assert adv[:, 0].tolist() == pytest.approx([0.646272, -1.7048, 2.32], abs=1e-12)
+    assert returns[:, 0].tolist() == pytest.approx([1.646272, 0.2952, 1.82], abs=1e-12)
+
+
 # ---------------------------------------------------------------------- robust GAE vs exact A_R
 @pytest.mark.parametrize("terminate", [False, True])
 def test_robust_gae_is_unbiased_for_the_exact_robust_advantage(terminate: bool) -> None:
@@ -251,7 +281,7 @@ TINY_PPO = ["algo.n_envs=8", "algo.n_steps=16", "algo.batch_size=32", "algo.n_ep
 def _train(tmp_path: Path, *overrides: str) -> Path:
     from hydra import compose, initialize_config_dir
 
-    from robust_ac.cli import CONFIG_DIR
+    from robust_ac.paths import CONFIG_DIR
     from robust_ac.trainer import train
 
     with initialize_config_dir(config_dir=CONFIG_DIR, version_base="1.3"):

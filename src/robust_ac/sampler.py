@@ -28,6 +28,7 @@ from torch import Tensor
 from robust_ac.actions import FrozenPolicy, cdf_table, normalized_advantage, sample_from_cdf
 from robust_ac.collector import horizon_rollout
 from robust_ac.envs.protocol import BatchedEnv, Enumerable, Transition
+from robust_ac.losses import clipped_surrogate
 from robust_ac.policies import GaussianPolicy, Policy
 from robust_ac.targets import contaminate, d_term_coefficient, split_discount, visitation_rate
 from robust_ac.uncertainty import check_sigma, min_weights, soft_min
@@ -419,7 +420,7 @@ def _clipped_surrogate(policy: Policy, q_of: Callable[..., Tensor], states: Tens
     def surrogate() -> Tensor:
         probs = current_probs()
         ratio = torch.exp(log_prob(probs) - old)
-        clipped = torch.minimum(ratio * adv, ratio.clamp(1.0 - clip, 1.0 + clip) * adv).mean(0)
+        clipped = clipped_surrogate(ratio, adv, clip).mean(0)
         if ent_coef > 0:
             clipped = clipped + ent_coef * policy_entropy(policy, obs, probs)
         return clipped

@@ -30,6 +30,7 @@ from robust_ac.actions import policy_table
 from robust_ac.algos.base import Algorithm
 from robust_ac.collector import Collector, Rollout
 from robust_ac.envs.protocol import BatchedEnv, Enumerable, obs_dim
+from robust_ac.losses import clipped_surrogate
 from robust_ac.nets import ObsMLP
 from robust_ac.policies import (
     GaussianPolicy,
@@ -370,7 +371,7 @@ class RobustPPO(Algorithm):
                 a = adv[idx]
                 if cfg.normalize_advantage and batch > 1:
                     a = (a - a.mean()) / (a.std() + 1e-8)
-                surrogate = torch.min(ratio * a, ratio.clamp(1.0 - clip, 1.0 + clip) * a)
+                surrogate = clipped_surrogate(ratio, a, clip)
                 policy_loss = -(w[idx] * surrogate).mean()
                 value_loss = 0.5 * (self.values(obs[idx]) - ret[idx]).square().mean()
                 entropy_mean = entropy.mean()

@@ -34,6 +34,7 @@ from robust_ac.algos.actor_critic import scale_policy_head
 from robust_ac.algos.base import Algorithm
 from robust_ac.collector import Collector
 from robust_ac.envs.protocol import BatchedEnv, Enumerable, obs_dim
+from robust_ac.losses import polyak_update
 from robust_ac.nets import EnsembleMLP, one_hot
 from robust_ac.policies import SquashedGaussianPolicy, make_policy
 from robust_ac.replay import ReplayBuffer
@@ -194,9 +195,7 @@ class RobustSAC(Algorithm):
         actor_loss.backward(inputs=list(self.policy.parameters()))
         self.actor_opt.step()
         # TARGETS: Polyak averaging
-        with torch.no_grad():
-            torch._foreach_lerp_(list(self.target.parameters()), list(self.critic.parameters()),
-                                 float(cfg.tau))
+        polyak_update(self.target, self.critic, float(cfg.tau))
         self.updates += 1
         self.since_refresh += 1
         return torch.stack([qf_losses[0], qf_losses[1], q[0].mean(), actor_loss, alpha,
