@@ -1,6 +1,7 @@
-"""Critics ``Q_ζ(o, ·)`` over observations: a Q table (index observations) and an MLP.
+"""Critics over observations: ``Q_ζ(o, ·)`` as a Q table (index observations) or an MLP, the
+state-value net of PPO (``ValueNet``) and SAC's twin Q critics (``TwinQ``).
 
-Every critic maps a batch of observations to one value per action (B, A) (``q``). Over
+Every ``Critic`` maps a batch of observations to one value per action (B, A) (``q``). Over
 index observations it also gives its full (n, A) table (``table``), from which robust TD
 takes the worst value ``V*`` over all states (paper Alg. 3) and the actor ``V_t`` (Alg. 4).
 """
@@ -10,7 +11,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor, nn
 
-from robust_ac.nets import ObsMLP
+from robust_ac.nets import EnsembleMLP, ObsMLP
 
 CRITICS = ("tabular", "mlp")
 
@@ -146,3 +147,30 @@ def make_critic(kind: str, n_inputs: int, n_actions: int, hidden: tuple[int, ...
     if kind == "mlp":
         return MLPCritic(n_inputs, n_actions, tuple(hidden), activation, dtype, index_input)
     raise ValueError(f"critic must be one of {CRITICS}, got {kind!r}")
+
+
+class ValueNet(nn.Module):
+    """A state-value critic ``V(o)`` (B,) over the policy's inputs (robust PPO's)."""
+
+    def __init__(self, n_inputs: int, hidden: tuple[int, ...], activation: str,
+                 dtype: torch.dtype, index_input: bool) -> None:
+        super().__init__()
+        self.net = ObsMLP(n_inputs, 1, hidden, activation, dtype, index_input)
+
+    def forward(self, x: Tensor) -> Tensor:
+        return self.net(x).squeeze(-1)
+
+
+class TwinQ(nn.Module):
+    """``members`` critics ``Q_i(o, a)`` over the observation features and the normalised
+    action, evaluated in one batched call (``robust_ac.nets.EnsembleMLP``): (members, B)
+    (robust SAC's)."""
+
+    def __init__(self, n_obs: int, n_actions: int, hidden: tuple[int, ...], activation: str,
+                 dtype: torch.dtype, members: int = 2) -> None:
+        super().__init__()
+        self.net = EnsembleMLP(n_obs + n_actions, 1, hidden, activation, members, dtype)
+
+    def forward(self, features: Tensor, actions: Tensor) -> Tensor:
+        x = torch.cat([features.to(actions.dtype), actions], dim=-1)
+        return self.net(x).squeeze(-1)

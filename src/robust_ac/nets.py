@@ -1,4 +1,5 @@
-"""Networks over observations: the MLP, one-hot encoding and its index fast path.
+"""Networks over observations: the MLP, one-hot encoding and its index fast path, the
+ensemble MLP, and the initialisation helpers of the learners' networks.
 
 A ``Discrete`` observation is a state index; a network one-hot encodes it, as SB3's
 ``preprocess_obs`` does, so one MLP class serves tabular and feature observations. The
@@ -9,6 +10,7 @@ one-hot product ``one_hot(s) @ W.T`` is column ``s`` of the first layer's weight
 from __future__ import annotations
 
 import itertools
+import math
 
 import torch
 from torch import Tensor, nn
@@ -113,3 +115,28 @@ class EnsembleMLP(nn.Module):
                 layer.weight.copy_(w[i].T)
                 layer.bias.copy_(b[i, 0])
         return net
+
+
+# ------------------------------------------------------------------ initialisation helpers
+def orthogonal_init(net: nn.Module, head_gain: float) -> None:
+    """CleanRL's ``layer_init``: orthogonal weights (gain √2, the head ``head_gain``), zero
+    biases."""
+    linears = [m for m in net.modules() if isinstance(m, nn.Linear)]
+    for i, layer in enumerate(linears):
+        nn.init.orthogonal_(layer.weight, head_gain if i == len(linears) - 1 else math.sqrt(2))
+        nn.init.zeros_(layer.bias)
+
+
+def scale_policy_head(policy: nn.Module, scale: float) -> None:
+    """Multiply an MLP policy's output layer (the last layer of its ``net``) by ``scale`` and
+    zero its bias (``scale < 1``): a near-uniform initial policy (a centred Gaussian mean),
+    as SB3 and CleanRL initialise theirs (gain 0.01). ``scale = 1``, or a policy without a
+    ``net`` (a table), leaves PyTorch's initialisation untouched."""
+    net = getattr(policy, "net", None)
+    if scale == 1.0 or net is None:
+        return
+    head = list(net)[-1]
+    assert isinstance(head, torch.nn.Linear)
+    with torch.no_grad():
+        head.weight.mul_(scale)
+        head.bias.zero_()

@@ -24,6 +24,7 @@ from robust_ac.algos.base import Algorithm
 from robust_ac.collector import Collector
 from robust_ac.critics import Critic, make_critic
 from robust_ac.envs.protocol import BatchedEnv, Enumerable, obs_dim
+from robust_ac.nets import scale_policy_head
 from robust_ac.optim import make_optimizer
 from robust_ac.policies import Policy, SquashedGaussianPolicy, make_policy
 from robust_ac.robust_td import RobustTD
@@ -63,20 +64,6 @@ def ascent_step(policy: Policy, optimizer: torch.optim.Optimizer, grads: list[Te
         p.grad = -g  # the optimisers minimise; g is an ascent direction
     optimizer.step()
     policy.project_()
-
-
-def scale_policy_head(policy: Policy, scale: float) -> None:
-    """Multiply an MLP policy's output layer by ``scale`` and zero its bias (``scale < 1``):
-    a near-uniform initial policy (a centred Gaussian mean), as SB3 and CleanRL initialise
-    theirs (gain 0.01). ``scale = 1`` leaves PyTorch's initialisation untouched."""
-    net = getattr(policy, "net", None)
-    if scale == 1.0 or net is None:
-        return
-    head = list(net)[-1]
-    assert isinstance(head, torch.nn.Linear)
-    with torch.no_grad():
-        head.weight.mul_(scale)
-        head.bias.zero_()
 
 
 def build_modules(env: BatchedEnv, model: Any, seed: int,

@@ -29,9 +29,10 @@ from torch import Tensor, nn
 from robust_ac.actions import policy_table
 from robust_ac.algos.base import Algorithm
 from robust_ac.collector import Collector, Rollout
+from robust_ac.critics import ValueNet
 from robust_ac.envs.protocol import BatchedEnv, Enumerable, obs_dim
 from robust_ac.losses import clipped_surrogate
-from robust_ac.nets import ObsMLP
+from robust_ac.nets import orthogonal_init
 from robust_ac.policies import (
     GaussianPolicy,
     MLPPolicy,
@@ -43,27 +44,6 @@ from robust_ac.policies import (
 from robust_ac.targets import d_term_coefficient, gae, split_discount, td_errors
 from robust_ac.uncertainty import min_weights, soft_min
 from robust_ac.worst_states import WorstStateMemory
-
-
-def orthogonal_init(net: nn.Module, head_gain: float) -> None:
-    """CleanRL's ``layer_init``: orthogonal weights (gain √2, the head ``head_gain``), zero
-    biases."""
-    linears = [m for m in net.modules() if isinstance(m, nn.Linear)]
-    for i, layer in enumerate(linears):
-        nn.init.orthogonal_(layer.weight, head_gain if i == len(linears) - 1 else math.sqrt(2))
-        nn.init.zeros_(layer.bias)
-
-
-class ValueNet(nn.Module):
-    """A state-value critic ``V(o)`` (B,) over the policy's inputs."""
-
-    def __init__(self, n_inputs: int, hidden: tuple[int, ...], activation: str,
-                 dtype: torch.dtype, index_input: bool) -> None:
-        super().__init__()
-        self.net = ObsMLP(n_inputs, 1, hidden, activation, dtype, index_input)
-
-    def forward(self, x: Tensor) -> Tensor:
-        return self.net(x).squeeze(-1)
 
 
 class RewardScaler:

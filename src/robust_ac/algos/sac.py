@@ -30,12 +30,12 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 from torch import Tensor, nn
 
-from robust_ac.algos.actor_critic import scale_policy_head
 from robust_ac.algos.base import Algorithm
 from robust_ac.collector import Collector
+from robust_ac.critics import TwinQ
 from robust_ac.envs.protocol import BatchedEnv, Enumerable, obs_dim
 from robust_ac.losses import polyak_update
-from robust_ac.nets import EnsembleMLP, one_hot
+from robust_ac.nets import one_hot, scale_policy_head
 from robust_ac.policies import SquashedGaussianPolicy, make_policy
 from robust_ac.replay import ReplayBuffer
 from robust_ac.targets import soft_q_target
@@ -44,20 +44,6 @@ from robust_ac.worst_states import WorstStateMemory
 
 STAT_KEYS = ("losses/qf1_loss", "losses/qf2_loss", "losses/qf1_values", "losses/actor_loss",
              "losses/alpha", "losses/alpha_loss", "losses/entropy")
-
-
-class TwinQ(nn.Module):
-    """``members`` critics ``Q_i(o, a)`` over the observation features and the normalised
-    action, evaluated in one batched call (``robust_ac.nets.EnsembleMLP``): (members, B)."""
-
-    def __init__(self, n_obs: int, n_actions: int, hidden: tuple[int, ...], activation: str,
-                 dtype: torch.dtype, members: int = 2) -> None:
-        super().__init__()
-        self.net = EnsembleMLP(n_obs + n_actions, 1, hidden, activation, members, dtype)
-
-    def forward(self, features: Tensor, actions: Tensor) -> Tensor:
-        x = torch.cat([features.to(actions.dtype), actions], dim=-1)
-        return self.net(x).squeeze(-1)
 
 
 class RobustSAC(Algorithm):
