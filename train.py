@@ -3,7 +3,7 @@
 A thin wrapper around ``robust_ac.trainer.train``; see ``configs/`` and the README.
 """
 
-from robust_ac.cli import main
+from robust_ac.tools.train import main
 
 if __name__ == "__main__":
     main()

@@ -44,7 +44,7 @@ hydra:
     subdir: ${hydra.job.num}_${algo.name}_R${R}_s${seed}
   callbacks:
     failure_report:
-      _target_: robust_ac.cli.FailureReport
+      _target_: robust_ac.tools.launch.FailureReport
   job:
     name: train
     chdir: false

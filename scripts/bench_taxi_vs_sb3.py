@@ -34,9 +34,9 @@ import torch
 from hydra import compose, initialize_config_dir
 
 from robust_ac.build import build, validate
-from robust_ac.cli import CONFIG_DIR
 from robust_ac.evaluation import Evaluator
 from robust_ac.mdp import TabularMDP
+from robust_ac.paths import CONFIG_DIR
 from robust_ac.trainer import seed_everything
 
 # our settings: name -> Hydra overrides on top of env=taxi algo=robust_ac R=... seed=...

@@ -22,8 +22,8 @@ from torch import Tensor
 
 from robust_ac.actions import FrozenPolicy
 from robust_ac.build import build
-from robust_ac.cli import compose
 from robust_ac.envs.protocol import BatchedEnv
+from robust_ac.tools.train import compose
 
 
 def monte_carlo(env: BatchedEnv, policy: FrozenPolicy, states: Tensor, actions: Tensor,

@@ -75,7 +75,7 @@ def run_job(job: Job, out: Path) -> dict[str, Any]:
     """Train ``job`` (or read its finished ``summary.json``); returns the summary."""
     from hydra import compose, initialize_config_dir
 
-    from robust_ac.cli import CONFIG_DIR
+    from robust_ac.paths import CONFIG_DIR
     from robust_ac.trainer import SUMMARY, train
 
     run_dir = out / "runs" / job.key
@@ -93,10 +93,10 @@ def _with_greedy(summary: dict[str, Any], run_dir: Path) -> dict[str, Any]:
     if "greedy_relative_gap" in summary or not (run_dir / "policy.npy").exists():
         return summary
     import torch
+    from robust_ac.plotting import load_mdp
 
     from robust_ac.evaluation.exact import greedy_policy, relative_gap
     from robust_ac.mdp import robust_objective
-    from robust_ac.plotting import load_mdp
 
     policy = torch.as_tensor(np.load(run_dir / "policy.npy"), dtype=torch.float64)
     J = float(robust_objective(load_mdp(run_dir), greedy_policy(policy), summary["R"]))
@@ -292,8 +292,8 @@ def suite_diagnoses(suite: Sequence[Family], budget: Budget,
     from hydra import compose, initialize_config_dir
 
     from robust_ac.build import build, validate
-    from robust_ac.cli import CONFIG_DIR
     from robust_ac.diagnose import diagnose
+    from robust_ac.paths import CONFIG_DIR
 
     found = {}
     for family in suite:
@@ -436,7 +436,7 @@ def provenance() -> str:
     from hydra import compose, initialize_config_dir
     from omegaconf import OmegaConf
 
-    from robust_ac.cli import CONFIG_DIR
+    from robust_ac.paths import CONFIG_DIR
 
     def git(*args: str) -> str:
         try:

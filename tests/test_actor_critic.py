@@ -14,12 +14,12 @@ from omegaconf import OmegaConf
 from robust_ac.algos import ALGORITHMS
 from robust_ac.algos.actor_critic import RobustActorCritic
 from robust_ac.build import validate
-from robust_ac.cli import CONFIG_DIR
 from robust_ac.config import ActorCriticConfig, ConfigError
 from robust_ac.critics import MLPCritic, TabularCritic
 from robust_ac.envs import BatchedSimulator, make_tabular
 from robust_ac.evaluation import Evaluator
 from robust_ac.mdp import TabularMDP
+from robust_ac.paths import CONFIG_DIR
 from robust_ac.policies import DirectPolicy, MLPPolicy
 
 torch.set_num_threads(1)

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from hydra import compose, initialize_config_dir
 
-from robust_ac.cli import CONFIG_DIR
+from robust_ac.paths import CONFIG_DIR
 from robust_ac.trainer import train
 
 EVAL_GYM = Path(__file__).resolve().parents[1] / "scripts" / "eval_gym.py"

@@ -25,8 +25,8 @@ from omegaconf import DictConfig, OmegaConf
 
 from robust_ac.algos import ALGORITHMS
 from robust_ac.build import validate
-from robust_ac.cli import CONFIG_DIR
 from robust_ac.config import ConfigError
+from robust_ac.paths import CONFIG_DIR
 from robust_ac.trainer import load_run_config, train
 
 REPO = Path(__file__).resolve().parents[1]

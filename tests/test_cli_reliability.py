@@ -43,7 +43,10 @@ from robust_ac.checkpoint import (
     rng_state,
     save_checkpoint,
 )
-from robust_ac.cli import CONFIG_DIR, LOCK, FailureReport, RunDirError, claim, mem_available
+from robust_ac.footprint import mem_available
+from robust_ac.paths import CONFIG_DIR
+from robust_ac.run_dir import LOCK, RunDirError, claim
+from robust_ac.tools.launch import FailureReport
 
 REPO = Path(__file__).resolve().parents[1]
 TRAIN = str(REPO / "train.py")
@@ -191,7 +194,7 @@ def _signalled(run_dir: Path, base: Path, signals: int) -> Proc:
 FULL_DISK = textwrap.dedent("""
     # the real CLI on a file system that reports no free space
     import os
-    from robust_ac.cli import main
+    from robust_ac.tools.train import main
 
     class Full:
         f_bavail, f_frsize = 0, 4096

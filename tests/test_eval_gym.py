@@ -17,7 +17,7 @@ import pytest
 from conftest import SCRIPTS, load_script
 from hydra import compose, initialize_config_dir
 
-from robust_ac.cli import CONFIG_DIR
+from robust_ac.paths import CONFIG_DIR
 from robust_ac.trainer import train
 
 TINY = ["env=frozenlake", "algo.critic_steps=2", "algo.td_batch=8", "algo.pairs=8",

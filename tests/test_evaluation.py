@@ -15,10 +15,10 @@ from test_mdp import bellman_eval, bellman_optimal  # the numpy references
 
 from robust_ac import TabularMDP
 from robust_ac.algos.actor_critic import optimisation_measure
-from robust_ac.cli import CONFIG_DIR
 from robust_ac.envs import BatchedSimulator
 from robust_ac.evaluation import Evaluator
 from robust_ac.paper_eval import paper_estimates
+from robust_ac.paths import CONFIG_DIR
 from robust_ac.policies import SoftmaxPolicy
 from robust_ac.sampler import sample_robust_gradient
 from robust_ac.trainer import train

@@ -11,7 +11,7 @@ import torch
 from conftest import load_script
 from hydra import compose, initialize_config_dir
 
-from robust_ac.cli import CONFIG_DIR
+from robust_ac.paths import CONFIG_DIR
 from robust_ac.trainer import train
 
 

@@ -10,10 +10,10 @@ import torch
 from hydra import compose, initialize_config_dir
 
 from robust_ac.build import build, validate
-from robust_ac.cli import CONFIG_DIR
 from robust_ac.config import ConfigError
 from robust_ac.envs import garnet
 from robust_ac.mdp import TabularMDP
+from robust_ac.paths import CONFIG_DIR
 
 
 def compose_cfg(*overrides: str):

@@ -20,9 +20,12 @@ from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
 from robust_ac.build import validate
-from robust_ac.cli import CONFIG_DIR, LOCK, duration, family_warning, summary_block
 from robust_ac.config import ConfigError
 from robust_ac.envs.npz import load_npz
+from robust_ac.paths import CONFIG_DIR
+from robust_ac.run_dir import LOCK
+from robust_ac.tools.launch import family_warning
+from robust_ac.tools.summary import duration, summary_block
 from robust_ac.trainer import train
 
 REPO = Path(__file__).resolve().parents[1]

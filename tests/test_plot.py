@@ -17,10 +17,10 @@ import numpy as np
 import pytest
 import yaml
 from hydra import compose, initialize_config_dir
-
-from robust_ac.cli import CONFIG_DIR
 from robust_ac.plot import main, plot
 from robust_ac.plotting import is_png
+
+from robust_ac.paths import CONFIG_DIR
 from robust_ac.trainer import train
 
 J = "robust/worst_case_J"

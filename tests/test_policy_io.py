@@ -14,7 +14,7 @@ from conftest import load_script
 from hydra import compose, initialize_config_dir
 
 from robust_ac import load_policy
-from robust_ac.cli import CONFIG_DIR
+from robust_ac.paths import CONFIG_DIR
 from robust_ac.trainer import train
 
 TINY_AC = ["algo.critic_steps=2", "algo.td_batch=8", "algo.pairs=8", "iterations=2",

@@ -18,11 +18,11 @@ from robust_ac import TabularMDP
 from robust_ac.algos import ALGORITHMS
 from robust_ac.algos.rarl import RARL, TwoPlayerView
 from robust_ac.build import validate
-from robust_ac.cli import CONFIG_DIR
 from robust_ac.config import RARLConfig
 from robust_ac.envs import BatchedSimulator
 from robust_ac.evaluation import Evaluator
 from robust_ac.mdp import robust_value
+from robust_ac.paths import CONFIG_DIR
 from robust_ac.trainer import train
 
 Chi2 = Callable[..., tuple[float, float]]

@@ -37,8 +37,8 @@ from robust_ac.checkpoint import (
     save_checkpoint,
     set_rng_state,
 )
-from robust_ac.cli import CONFIG_DIR
 from robust_ac.config import ConfigError, RPGConfig
+from robust_ac.paths import CONFIG_DIR
 from robust_ac.policies import make_policy
 from robust_ac.trainer import SUMMARY, NonFiniteError, TrainingInterrupted, train
 
@@ -151,7 +151,7 @@ NAN_SCRIPT = textwrap.dedent("""
     import dataclasses
 
     from robust_ac.algos import ALGORITHMS
-    from robust_ac.cli import main
+    from robust_ac.tools.train import main
 
     spec = ALGORITHMS["rpg"]
 

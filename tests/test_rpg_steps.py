@@ -14,10 +14,10 @@ from omegaconf import DictConfig
 from robust_ac.actions import normalized_advantage
 from robust_ac.algos.rpg import RobustPolicyGradient
 from robust_ac.build import build, validate
-from robust_ac.cli import CONFIG_DIR
 from robust_ac.config import ConfigError
 from robust_ac.gradients import robust_gradient_table
 from robust_ac.mdp import TabularMDP, robust_value, robust_value_iteration
+from robust_ac.paths import CONFIG_DIR
 from robust_ac.policies import project_simplex
 
 

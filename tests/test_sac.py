@@ -335,7 +335,7 @@ def test_run_logs_sacs_tags_and_its_policy_plays_the_mean_action(tmp_path: Path)
     from hydra import compose, initialize_config_dir
 
     from robust_ac import load_policy
-    from robust_ac.cli import CONFIG_DIR
+    from robust_ac.paths import CONFIG_DIR
     from robust_ac.trainer import train
 
     with initialize_config_dir(config_dir=CONFIG_DIR, version_base="1.3"):
@@ -365,8 +365,8 @@ def test_sac_is_refused_on_discrete_actions() -> None:
     from hydra import compose, initialize_config_dir
 
     from robust_ac.build import validate
-    from robust_ac.cli import CONFIG_DIR
     from robust_ac.errors import ConfigError
+    from robust_ac.paths import CONFIG_DIR
 
     with initialize_config_dir(config_dir=CONFIG_DIR, version_base="1.3"):
         cfg = compose("config", overrides=["env=cartpole", "algo=sac"])

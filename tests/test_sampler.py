@@ -496,8 +496,8 @@ def test_vine_and_the_entropy_bonus_belong_to_the_clipped_step() -> None:
     from hydra import compose, initialize_config_dir
 
     from robust_ac.build import validate
-    from robust_ac.cli import CONFIG_DIR
     from robust_ac.config import ConfigError
+    from robust_ac.paths import CONFIG_DIR
     from robust_ac.sampler import check_clipped_options
 
     check_clipped_options(0.2, 3, 0.01)  # the clipped step takes both

@@ -18,8 +18,8 @@ from hydra import compose, initialize_config_dir
 
 from robust_ac.build import validate
 from robust_ac.checkpoint import CHECKPOINT
-from robust_ac.cli import CONFIG_DIR
 from robust_ac.config import STOP_METRICS, ConfigError, parse_stop_at
+from robust_ac.paths import CONFIG_DIR
 from robust_ac.trainer import train
 
 REPO = Path(__file__).resolve().parents[1]

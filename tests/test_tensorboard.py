@@ -6,7 +6,7 @@ import pytest
 from hydra import compose, initialize_config_dir
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
-from robust_ac.cli import CONFIG_DIR
+from robust_ac.paths import CONFIG_DIR
 from robust_ac.trainer import train
 
 # the tags the README documents; every logged step carries all of them

@@ -16,8 +16,8 @@ from omegaconf import OmegaConf
 
 from robust_ac import TabularMDP, robust_objective
 from robust_ac.build import validate
-from robust_ac.cli import CONFIG_DIR
 from robust_ac.config import AlgoConfig, ConfigError, EnvConfig, ModelConfig
+from robust_ac.paths import CONFIG_DIR
 from robust_ac.trainer import train
 
 ROOT = Path(__file__).resolve().parents[1]

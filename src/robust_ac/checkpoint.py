@@ -19,8 +19,8 @@ import numpy as np
 import torch
 
 from robust_ac.config import ConfigError
+from robust_ac.run_dir import CHECKPOINT as CHECKPOINT  # the file name, for importers
 
-CHECKPOINT = "checkpoint.pt"
 RUN_KEYS = ("iteration", "wall_s", "rng", "algorithm")  # what the trainer's checkpoints hold
 
 

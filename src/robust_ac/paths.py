@@ -1,9 +1,18 @@
 """Where the project's YAML configs are, for every module that composes them (the command
-line, ``robust_ac.diagnose``, ``robust_ac.perturb``) without importing ``robust_ac.cli``."""
+line tools of ``robust_ac.tools``, the scripts, the tests), and the ``${uid:}`` resolver they
+use (``hydra.run.dir``, ``hydra.sweep.dir``)."""
 
 from __future__ import annotations
 
+import secrets
 from pathlib import Path
+
+from omegaconf import OmegaConf
+
+# ${uid:}: a random suffix, the same everywhere in one composed config (Hydra copies the
+# resolver cache into every job of a sweep, so the sweep dir is one dir)
+OmegaConf.register_new_resolver("uid", lambda: secrets.token_hex(2), use_cache=True,
+                                replace=True)
 
 
 def config_dir() -> str:

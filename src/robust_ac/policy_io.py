@@ -21,8 +21,9 @@ import torch
 from torch import Tensor
 
 from robust_ac.policies import GaussianPolicy, Policy, make_policy
+from robust_ac.run_dir import POLICY
 
-POLICY_FILE = "policy.pt"
+POLICY_FILE = POLICY  # the run dir's policy file (robust_ac.run_dir)
 
 
 def save_policy(path: str | Path, policy: Policy, env_id: str,

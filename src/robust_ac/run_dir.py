@@ -10,7 +10,11 @@ evaluators may use it too. A run directory holds (written by ``robust_ac.trainer
 - ``checkpoint.pt``: the state-dict checkpoint (``robust_ac.checkpoint``);
 - ``summary.json``: the final result, written last (its presence means the run finished);
 - ``policy.pt``: the trained policy (``robust_ac.policy_io``);
-- ``error.txt``: why a failed run stopped.
+- ``error.txt``: why a failed run stopped;
+- ``.lock``: ``"<host> <pid>"`` of the process writing it (``claim``/``release``).
+
+The writing side (``write_config``, ``truncate_metrics``, ``write_error``) and the lock that
+keeps two runs out of one directory (``claim``, ``release``, ``holds_run``) are here too.
 """
 
 from __future__ import annotations
@@ -18,6 +22,9 @@ from __future__ import annotations
 import csv
 import json
 import math
+import os
+import shutil
+import socket
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,11 +35,17 @@ import yaml
 from omegaconf import DictConfig, OmegaConf
 
 from robust_ac.errors import ConfigError
+from robust_ac.footprint import human_bytes
 
 CONFIG = "config.yaml"
 METRICS = "metrics.csv"
 SUMMARY = "summary.json"
 ERROR = "error.txt"
+CHECKPOINT = "checkpoint.pt"
+POLICY = "policy.pt"
+RUN_FILES = (CONFIG, METRICS, CHECKPOINT, SUMMARY)  # a dir with one of them holds a run
+LOCK = ".lock"  # "<host> <pid>" of the process writing the run dir, removed when it ends
+HYDRA_FILES = {".hydra", "train.log", "main.log", LOCK}  # what Hydra (and the lock) leave
 
 
 class RunDirError(ConfigError):
@@ -221,8 +234,7 @@ def load_run(path: str | Path) -> Run | None:
     if not (path / CONFIG).exists():
         return None
     iters, J = worst_case_curve(path)
-    file = path / SUMMARY
-    summary = json.loads(file.read_text()) if file.exists() else None
+    summary = read_summary(path) if (path / SUMMARY).exists() else None
     return Run(path, read_config(path), iters, J, summary, last_error(path))
 
 
@@ -243,3 +255,132 @@ def load_mdp(path: str | Path) -> Any:
 
     with np.load(Path(path) / MDP) as d:
         return TabularMDP(d["P"], d["r"], float(d["gamma"]), d["rho"])
+
+
+# ----------------------------------------------------------------- writing a run's files
+def read_summary(path: str | Path) -> dict[str, Any]:
+    """The ``summary.json`` of the finished run in ``path``."""
+    result: dict[str, Any] = json.loads((Path(path) / SUMMARY).read_text())
+    return result
+
+
+def write_config(path: str | Path, cfg: Any) -> None:
+    """The resolved ``config.yaml`` of a new run."""
+    (Path(path) / CONFIG).write_text(OmegaConf.to_yaml(cfg, resolve=True))
+
+
+def truncate_metrics(path: str | Path, last_iteration: int) -> None:
+    """Drop the ``metrics.csv`` rows logged after the checkpoint being resumed (they will be
+    logged again)."""
+    file = Path(path) / METRICS
+    if not file.exists():
+        return
+    lines = file.read_text().splitlines(keepends=True)
+    kept = lines[:1] + [ln for ln in lines[1:] if int(ln.split(",", 1)[0]) <= last_iteration]
+    file.write_text("".join(kept))
+
+
+def write_error(path: str | Path, text: str) -> None:
+    """``error.txt`` of a failed job of a sweep (the sweep goes on; a failed write is
+    ignored)."""
+    try:
+        Path(path).mkdir(parents=True, exist_ok=True)
+        (Path(path) / ERROR).write_text(text)
+    except OSError:
+        pass
+
+
+def holds_run(path: Path) -> list[str]:
+    """The run files (config.yaml, metrics.csv, checkpoint.pt, summary.json) in ``path``."""
+    return [name for name in RUN_FILES if (path / name).exists()]
+
+
+def lock_owner(path: Path) -> str | None:
+    """``"<host> <pid>"`` of the live process holding ``path``'s lock, else ``None``."""
+    try:
+        owner = (path / LOCK).read_text().strip()
+        host, pid = owner.split()
+    except (OSError, ValueError):
+        return None
+    if host == socket.gethostname():
+        try:
+            os.kill(int(pid), 0)
+        except ProcessLookupError:
+            return None  # a stale lock: that process is gone
+        except (PermissionError, ValueError):
+            pass
+    return owner
+
+
+def holds_lock(path: Path) -> bool:
+    """Whether this process holds ``path``'s lock."""
+    return lock_owner(path) == f"{socket.gethostname()} {os.getpid()}"
+
+
+def os_error_reason(err: OSError) -> str:
+    """An OS error in a few words, naming the path where it is not the run dir itself."""
+    if isinstance(err, FileExistsError):
+        return "a file of that name exists"
+    if isinstance(err, NotADirectoryError) and err.filename:
+        files = [p for p in Path(err.filename).parents if p.exists() and not p.is_dir()]
+        return f"{files[0] if files else 'a part of the path'} is a file, not a directory"
+    return f"{err.strerror or err}: {err.filename}" if err.filename else str(err.strerror or err)
+
+
+def claim(path: Path, need: int = 0) -> None:
+    """Create ``path`` and its lock file (``RunDirError`` when another live process holds
+    it, when it cannot be written, or when its file system has less than ``need`` bytes
+    free)."""
+    created = not path.exists()
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        while True:
+            try:
+                fd = os.open(path / LOCK, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+                break
+            except FileExistsError:
+                owner = lock_owner(path)
+                if owner is not None:
+                    host, _, pid = owner.partition(" ")
+                    raise RunDirError(f"{path} is in use by another run (pid {pid} on "
+                                      f"{host}); wait for it or choose another "
+                                      "hydra.run.dir") from None
+                (path / LOCK).unlink(missing_ok=True)  # stale
+        with os.fdopen(fd, "w") as f:
+            f.write(f"{socket.gethostname()} {os.getpid()}\n")
+        stat = os.statvfs(path)
+    except OSError as err:
+        raise RunDirError(f"cannot write the run directory {path} ({os_error_reason(err)}); "
+                          "choose another with hydra.run.dir=...") from err
+    free = stat.f_bavail * stat.f_frsize
+    if free < need:
+        release(path)
+        if created:
+            shutil.rmtree(path, ignore_errors=True)
+        raise RunDirError(f"cannot write the run directory {path} (its file system has "
+                          f"{human_bytes(free)} free, this run writes about "
+                          f"{human_bytes(need)}); free some space or choose another with "
+                          "hydra.run.dir=...")
+
+
+def release(path: Path) -> None:
+    """Remove ``path``'s lock if this process holds it."""
+    if holds_lock(path):
+        (path / LOCK).unlink(missing_ok=True)
+
+
+def remove_if_not_a_result(path: Path) -> None:
+    """Delete a run dir that holds no training output (only Hydra's own files)."""
+    if not path.is_dir() or (path / SUMMARY).exists():
+        return
+    ours = {p.name for p in path.iterdir()} - HYDRA_FILES
+    if not ours:
+        shutil.rmtree(path, ignore_errors=True)
+
+
+def checkpoint_note(path: Path) -> str:
+    """Where the last good checkpoint of a failed run is, or that there is none."""
+    file = path / CHECKPOINT
+    if not file.exists():
+        return f"no checkpoint was written (set checkpoint_every to keep one); logs in {path}"
+    return f"the last good checkpoint is kept in {file} (resume with: resume={path})"
