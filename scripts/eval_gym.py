@@ -4,7 +4,7 @@ Each run dir's ``policy.pt`` is loaded with ``robust_ac.load_policy`` and played
 ``--episodes`` episodes of ``gymnasium.make(<the run's env id>)`` with SB3's
 ``predict(obs, deterministic=True)``; the per-run mean and std are printed, then one row per
 method: the runs grouped by env id and method (``algo.name``, ``algo.train_R`` of the run's
-``config.yaml``, as ``robust_ac.plot`` groups them), the median over their seeds of the mean
+``config.yaml``, as ``robust_ac.tools.plot`` groups them), the median over their seeds of the mean
 return and the seeds' min and max. ``--json`` writes the runs, the methods and ``median``
 (the median over all runs where they are one method, else null).
 
@@ -28,7 +28,7 @@ import numpy as np
 import yaml
 
 from robust_ac import load_policy
-from robust_ac.plot import Method, method_of
+from robust_ac.run_dir import Method, method_of
 
 
 def episode_returns(run_dir: Path, episodes: int, seed: int,

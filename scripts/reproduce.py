@@ -19,7 +19,8 @@ sweep goes on: the figure is drawn from the finished runs and the failures are l
 
 Each figure's grid (panels R, curves, seeds, env) is read from its
 ``configs/experiment/<fig>.yaml``; its caption, plot and table are ``scripts/reproduction/``'s
-(imported by path, next to this file); runs and seed bands are ``robust_ac.plotting``'s.
+(imported by path, next to this file); runs are ``robust_ac.run_dir``'s, seed bands
+``robust_ac.report``'s.
 
 Outputs under ``--out`` (default ``runs/reproduce``, ``runs/reproduce_quick`` with
 ``--quick``): the sweeps, ``figures/<fig>[_random].png``, ``results.md`` and ``results.json``.
@@ -43,7 +44,7 @@ from types import ModuleType
 from typing import Any
 
 from robust_ac.paper_eval import estimate_runs
-from robust_ac.plotting import failed_dirs, load_runs
+from robust_ac.run_dir import failed_dirs, load_runs
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -93,10 +93,10 @@ def _with_greedy(summary: dict[str, Any], run_dir: Path) -> dict[str, Any]:
     if "greedy_relative_gap" in summary or not (run_dir / "policy.npy").exists():
         return summary
     import torch
-    from robust_ac.plotting import load_mdp
 
     from robust_ac.evaluation.exact import greedy_policy, relative_gap
     from robust_ac.mdp import robust_objective
+    from robust_ac.run_dir import load_mdp
 
     policy = torch.as_tensor(np.load(run_dir / "policy.npy"), dtype=torch.float64)
     J = float(robust_objective(load_mdp(run_dir), greedy_policy(policy), summary["R"]))

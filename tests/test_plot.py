@@ -1,4 +1,4 @@
-"""``python -m robust_ac.plot``: learning curves of run dirs, one per method with seed bands.
+"""``python -m robust_ac.tools.plot``: learning curves of run dirs, one per method with seed bands.
 
 The fixture trains two methods (robust_ac, ac) x two seeds of a tiny Garnet run once; the
 expected bands are computed here straight from their ``metrics.csv`` files.
@@ -17,10 +17,10 @@ import numpy as np
 import pytest
 import yaml
 from hydra import compose, initialize_config_dir
-from robust_ac.plot import main, plot
-from robust_ac.plotting import is_png
 
+from robust_ac.figures import is_png
 from robust_ac.paths import CONFIG_DIR
+from robust_ac.tools.plot import main, plot
 from robust_ac.trainer import train
 
 J = "robust/worst_case_J"
@@ -192,7 +192,7 @@ def test_a_failed_run_is_left_out_with_a_note(sweep: Path, tmp_path: Path,
 
 def test_the_module_runs_as_a_command(sweep: Path, tmp_path: Path) -> None:
     out = tmp_path / "cmd.png"
-    proc = subprocess.run([sys.executable, "-m", "robust_ac.plot", str(sweep), "--y", J,
+    proc = subprocess.run([sys.executable, "-m", "robust_ac.tools.plot", str(sweep), "--y", J,
                            "robust/nominal_J", "--out", str(out)],
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
@@ -201,18 +201,18 @@ def test_the_module_runs_as_a_command(sweep: Path, tmp_path: Path) -> None:
     rows = read_csv(out.with_suffix(".csv"))
     assert {r["y"] for r in rows} == {J, "robust/nominal_J"}
     assert all(math.isfinite(float(r["median"])) for r in rows)
-    proc = subprocess.run([sys.executable, "-m", "robust_ac.plot", str(tmp_path / "none")],
+    proc = subprocess.run([sys.executable, "-m", "robust_ac.tools.plot", str(tmp_path / "none")],
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1
 
 
 def test_the_console_script_is_declared() -> None:
     text = (Path(__file__).resolve().parents[1] / "pyproject.toml").read_text()
-    assert 'robust-ac-plot = "robust_ac.plot:main"' in text
+    assert 'robust-ac-plot = "robust_ac.tools.plot:main"' in text
 
 
 def write_perturb(run: Path, param: str, rows: list[tuple[float, float, float]]) -> None:
-    """``perturb_<param>.csv`` as robust_ac.perturb writes it: (value, mean, factor) rows."""
+    """``perturb_<param>.csv`` as robust_ac.tools.perturb writes it: (value, mean, factor) rows."""
     with (run / f"perturb_{param}.csv").open("w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["value", "mean", "std", "episodes", "factor"])

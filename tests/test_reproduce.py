@@ -15,12 +15,14 @@ import numpy as np
 import pytest
 import torch
 from hydra import compose, initialize_config_dir
-from robust_ac.plotting import failed_dirs, is_png, load_runs, select
 
 from robust_ac import TabularMDP
+from robust_ac.figures import is_png
 from robust_ac.mdp import robust_objective
 from robust_ac.paper_eval import PolicyLog, estimate_runs, load_policies, paper_estimates
 from robust_ac.paths import CONFIG_DIR
+from robust_ac.report import select
+from robust_ac.run_dir import failed_dirs, load_runs
 from robust_ac.trainer import train
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -1,6 +1,6 @@
 """The paper's reproduction (``scripts/reproduce.py``): figure captions, grids read from
 ``configs/experiment/<fig>.yaml``, and each figure's plot and table. Generic run loading and
-seed bands are the package's (``robust_ac.plotting``); the Alg. 5 estimates are
+seed bands are the package's (``robust_ac.run_dir``, ``robust_ac.report``); the Alg. 5 estimates are
 ``robust_ac.paper_eval``'s.
 
 Not an installed package: ``scripts/reproduce.py`` imports it by path, next to itself.

@@ -1,4 +1,4 @@
-"""A figure's plot and table from its sweep (``robust_ac.plotting`` runs, Alg. 5 bands).
+"""A figure's plot and table from its sweep (``robust_ac.run_dir`` runs, Alg. 5 bands).
 
 A figure has one panel per radius R (the paper's layout) and two rows of bands:
 
@@ -20,7 +20,9 @@ from typing import Any
 
 import numpy as np
 
-from robust_ac.plotting import PERCENTILES, Run, draw_band, percentile_band, seed_band, select
+from robust_ac.figures import draw_band
+from robust_ac.report import PERCENTILES, percentile_band, seed_band, select
+from robust_ac.run_dir import Run
 
 from .figures import FigureSpec
 

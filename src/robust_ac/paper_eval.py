@@ -154,7 +154,7 @@ def estimate_run(run_dir: str | Path, samples: int = PAPER_SAMPLES,
     """``(iterations (L,), estimates (L, repeats))``: Alg. 5 estimates of J for the policy
     saved at every log step of a run (``save_policies=true``), at the run's R, on its
     ``mdp.npz``; cached in the run dir as ``paper_eval.npz``."""
-    from robust_ac.plotting import load_mdp
+    from robust_ac.run_dir import load_mdp
 
     run_dir = Path(run_dir)
     cache = run_dir / PAPER_CACHE
