@@ -1,6 +1,8 @@
-"""Import boundaries: model-free parts never import the model (docs/method.md §5), envs and
-evaluators never import a learner, nothing imports the command line, and no two modules of
-``src/robust_ac`` import each other (directly or around a longer circle)."""
+"""The layout of ``src/robust_ac`` (docs/method.md, *The layout of the code*): model-free parts
+never import the model (§5), envs, evaluators, the run directory and the uncertainty sets never
+import a learner, nothing below the tools wing imports it, no two modules import each other
+(directly or around a longer circle), no module imports another's ``_private`` name, one module
+reads a run directory, no file is over 500 lines, and the code map names every module."""
 
 from __future__ import annotations
 
@@ -19,15 +21,15 @@ MODEL_FREE = ["algos/actor_critic.py", "algos/rarl.py", "sampler.py", "robust_td
 # what they must not import: the tabular model, its exact solvers and simulator
 FORBIDDEN = ("robust_ac.mdp", "robust_ac.gradients", "robust_ac.evaluation",
              "robust_ac.envs.simulator", "robust_ac.envs.garnet", "robust_ac.envs.toy_text",
-             "robust_ac.diagnose", "robust_ac.paper_eval")
+             "robust_ac.evaluation.diagnosis", "robust_ac.paper_eval")
 # the learners: what an env or an evaluator must not import
 LEARNERS = ("robust_ac.algos", "robust_ac.robust_td", "robust_ac.sampler", "robust_ac.replay",
             "robust_ac.collector", "robust_ac.gradients", "robust_ac.build", "robust_ac.trainer")
 EVALUATORS = "robust_ac.evaluation"
-CLI = "robust_ac.cli"
-# still reads CONFIG_DIR from robust_ac.cli; robust_ac.paths has it now (drop the entry once
-# the module imports it from there)
-CLI_IMPORTERS_LEFT = frozenset({"robust_ac.perturb"})
+TOOLS = "robust_ac.tools"  # the command-line wing: imports the library, never imported by it
+# below the learners: what must stay importable without running one
+NO_LEARNER = ("robust_ac.envs", EVALUATORS, "robust_ac.run_dir", "robust_ac.uncertainty")
+MAX_LINES = 500
 
 
 def imports(path: Path) -> set[str]:
@@ -189,20 +191,20 @@ def test_the_cycle_check_can_fail() -> None:
     assert "robust_ac.envs" not in GRAPH["robust_ac.envs.npz"]  # its own: already running
 
 
-@pytest.mark.parametrize("module", sorted(m for m in MODULES
-                                          if _within(m, ("robust_ac.envs", EVALUATORS))))
+@pytest.mark.parametrize("module", sorted(m for m in MODULES if _within(m, NO_LEARNER)))
 def test_envs_and_evaluators_do_not_import_a_learner(module: str) -> None:
-    """An env says what the env is and an evaluator scores a policy: neither runs a learner
-    (not even through another module)."""
+    """An env says what the env is, an evaluator scores a policy, the run directory is files
+    and an uncertainty set is math: none runs a learner (not even through another module)."""
     found = sorted(n for n in reachable(module) if _within(n, LEARNERS))
     assert not found, f"{module} imports {found}"
 
 
-def test_nothing_imports_the_command_line() -> None:
-    """``robust_ac.cli`` is the top: every other module (``robust_ac.paths`` has the configs
-    directory) stays importable without it."""
-    found = sorted(m for m, imported in GRAPH.items() if CLI in imported)
-    assert set(found) <= CLI_IMPORTERS_LEFT, f"{found} import {CLI}"
+def test_nothing_below_the_tools_imports_them() -> None:
+    """``robust_ac.tools`` is the top: every module outside it stays importable without it."""
+    found = {m: sorted(n for n in imported if _within(n, (TOOLS,)))
+             for m, imported in GRAPH.items() if not _within(m, (TOOLS,))}
+    found = {m: names for m, names in found.items() if names}
+    assert not found, f"modules below the tools import them: {found}"
 
 
 def test_the_boundary_checks_can_fail() -> None:
@@ -210,3 +212,103 @@ def test_the_boundary_checks_can_fail() -> None:
                                                                       LEARNERS)
     assert "robust_ac.mdp" in reachable("robust_ac.envs.garnet")
     assert "robust_ac.sampler" in reachable("robust_ac.config")  # through a function
+    assert _within("robust_ac.tools.perturb", (TOOLS,)) and not _within("robust_ac.toolsx",
+                                                                         (TOOLS,))
+
+
+# ------------------------------------------------------------------ private names, sizes, readers
+def private_imports(path: Path) -> list[str]:
+    """The ``_private`` names ``path`` takes from another project module: ``from m import _x``
+    and ``m._x`` on a project module ``m`` it imported (dunder names aside)."""
+    tree = ast.parse(path.read_text())
+    modules: set[str] = set()  # local names bound to project modules
+    found: list[str] = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("robust_ac"):
+            for alias in node.names:
+                if alias.name.startswith("_") and not alias.name.startswith("__"):
+                    found.append(f"from {node.module} import {alias.name}")
+                elif f"{node.module}.{alias.name}" in MODULES:
+                    modules.add(alias.asname or alias.name)
+        elif isinstance(node, ast.Import):
+            for alias in node.names:
+                if alias.name.startswith("robust_ac") and alias.asname:
+                    modules.add(alias.asname)
+    for node in ast.walk(tree):
+        if (isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name)
+                and node.value.id in modules and node.attr.startswith("_")
+                and not node.attr.startswith("__")):
+            found.append(f"{node.value.id}.{node.attr}")
+    return found
+
+
+@pytest.mark.parametrize("module", sorted(MODULES))
+def test_no_module_imports_a_private_name(module: str) -> None:
+    found = private_imports(MODULES[module])
+    assert not found, f"{module} uses private names of other modules: {found}"
+
+
+def test_the_private_check_can_fail(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.py"
+    bad.write_text("from robust_ac.envs.classic import _x, PhysicalEnv\n"
+                   "from robust_ac.evaluation import monte_carlo\n"
+                   "import robust_ac.mdp as mdp\n"
+                   "y = monte_carlo._helper + mdp._affine + monte_carlo.__name__\n")
+    assert sorted(private_imports(bad)) == ["from robust_ac.envs.classic import _x",
+                                            "mdp._affine", "monte_carlo._helper"]
+
+
+@pytest.mark.parametrize("path", sorted(SRC.rglob("*.py")), ids=lambda p: str(p.relative_to(SRC)))
+def test_no_file_is_over_500_lines(path: Path) -> None:
+    n = len(path.read_text().splitlines())
+    assert n <= MAX_LINES, f"{path.relative_to(SRC)} has {n} lines (at most {MAX_LINES})"
+
+
+RUN_FILE_NAMES = {"metrics.csv", "config.yaml", ".hydra"}
+# robust_ac.paths looks for the *configs* directory's config.yaml, not a run's
+RUN_FILE_READERS = {"robust_ac.run_dir", "robust_ac.paths"}
+
+
+def run_file_names(path: Path) -> list[str]:
+    """The string constants of ``path`` (docstrings aside) that name a run directory's
+    config or metrics file, or Hydra's config folder, as a path component."""
+    tree = ast.parse(path.read_text())
+    docstrings = {id(node.body[0].value) for node in ast.walk(tree)
+                  if isinstance(node, ast.Module | ast.ClassDef | ast.FunctionDef
+                                | ast.AsyncFunctionDef)
+                  and node.body and isinstance(node.body[0], ast.Expr)
+                  and isinstance(node.body[0].value, ast.Constant)}
+    return [node.value for node in ast.walk(tree)
+            if isinstance(node, ast.Constant) and isinstance(node.value, str)
+            and id(node) not in docstrings
+            and any(part in RUN_FILE_NAMES for part in node.value.split("/"))]
+
+
+@pytest.mark.parametrize("module", sorted(set(MODULES) - RUN_FILE_READERS))
+def test_one_module_reads_a_run_directory(module: str) -> None:
+    """Only ``robust_ac.run_dir`` names a run's ``config.yaml`` / ``metrics.csv`` (or
+    ``.hydra``) as a path: every other module reads a run through it."""
+    found = run_file_names(MODULES[module])
+    assert not found, f"{module} names run files itself: {found} (use robust_ac.run_dir)"
+
+
+def test_the_reader_check_can_fail(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.py"
+    bad.write_text('"""Reads config.yaml."""\nimport csv\np = d / "metrics.csv"\n'
+                   'q = d / ".hydra/config.yaml"\nmsg = f"no config.yaml in {d}"\n')
+    assert run_file_names(bad) == ["metrics.csv", ".hydra/config.yaml"]
+
+
+def code_map() -> str:
+    """The section *The layout of the code* of docs/method.md."""
+    text = (SRC.parents[1] / "docs" / "method.md").read_text()
+    start = text.index("## The layout of the code")
+    end = text.index("\n## ", start + 1)
+    return text[start:end]
+
+
+@pytest.mark.parametrize("path", sorted(p for p in SRC.rglob("*.py") if p.name != "__init__.py"),
+                         ids=lambda p: str(p.relative_to(SRC)))
+def test_the_code_map_names_every_module(path: Path) -> None:
+    assert path.name in code_map(), \
+        f"docs/method.md's code map does not name {path.relative_to(SRC)}"
