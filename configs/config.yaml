@@ -1,4 +1,4 @@
-# Top-level config: python train.py env=garnet R=0.15  (see README "Configuration").
+# Top-level config: python train.py env=garnet R=0.15  (keys: docs/reference/configuration.md).
 # Every value lives in these YAML files (src/robust_ac/config.py holds only the key types).
 # An env file says what the env is; each algo file chooses its model (policy and critic
 # classes) and holds its values per env family; override any of them on the command line.

@@ -1,11 +1,11 @@
-"""Write docs/configuration.md from what composes: every key, its value, its YAML comment.
+"""Write docs/reference/configuration.md from what composes: every key, its value, its YAML comment.
 
 The values are those of the composed configs (``hydra.compose``: inheritance and the env's
 network sizes included, interpolations such as ``${R}`` shown as written); the meanings
 are the comments beside each key in ``configs/``. ``tests/test_config_reference.py`` checks
 that the committed file is what this script writes, so the reference cannot drift.
 
-    python scripts/config_reference.py            # rewrite docs/configuration.md
+    python scripts/config_reference.py            # rewrite docs/reference/configuration.md
     python scripts/config_reference.py --check    # exit 1 if it is stale
 """
 
@@ -25,7 +25,7 @@ from robust_ac.config import ENV_FAMILIES
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = ROOT / "configs"
-DOC = ROOT / "docs" / "configuration.md"
+DOC = ROOT / "docs" / "reference" / "configuration.md"
 KEY_LINE = re.compile(r"^(\s*)([A-Za-z_][\w]*):\s*(.*?)\s*(?:#\s?(.*))?$")
 
 INTRO = """\

@@ -1,5 +1,5 @@
-"""docs/configuration.md is what scripts/config_reference.py writes from the composed YAML,
-and it covers every schema field of every group file."""
+"""docs/reference/configuration.md is what scripts/config_reference.py writes from the composed
+YAML, and it covers every schema field of every group file."""
 
 from __future__ import annotations
 
@@ -23,12 +23,12 @@ def _script():
 
 
 def test_reference_is_generated_from_the_configs() -> None:
-    text = (ROOT / "docs" / "configuration.md").read_text()
+    text = (ROOT / "docs" / "reference" / "configuration.md").read_text()
     assert text == _script().render(), "run: python scripts/config_reference.py"
 
 
 def test_reference_lists_every_schema_field() -> None:
-    text = (ROOT / "docs" / "configuration.md").read_text()
+    text = (ROOT / "docs" / "reference" / "configuration.md").read_text()
     groups = {"env.": [*schemas.ENV_SCHEMAS.values()], "model.": [schemas.ModelConfig],
               "eval.": [schemas.EvalConfig],
               "algo.": [schemas.RPGConfig, schemas.ActorCriticConfig, schemas.RARLConfig,
@@ -44,7 +44,7 @@ def test_every_key_has_a_meaning() -> None:
     """Each row of a key table (key, value, meaning) says what its key means: a YAML comment
     beside the key."""
     cells = [[c.strip() for c in re.split(r"(?<!\\)\|", line.strip())[1:-1]]
-             for line in (ROOT / "docs" / "configuration.md").read_text().splitlines()
+             for line in (ROOT / "docs" / "reference" / "configuration.md").read_text().splitlines()
              if line.startswith("| `")]
     rows = [c for c in cells if len(c) == 3]
     empty = [key for key, _, meaning in rows if not meaning]

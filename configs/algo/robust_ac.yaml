@@ -4,7 +4,7 @@
 # ac, srac and rarl extend this file: the actor-critic values live here only.
 # The values per env family (env.family) live in `families`, as RL Zoo keeps a file per env;
 # the keys below that read `${.families.${env.family}.<key>}` take their family's value, and
-# algo.<key>=... on the command line sets one for a run. How they were chosen: docs/results.md.
+# algo.<key>=... on the command line sets one for a run. How they were chosen: docs/notes/probe_history.md.
 # Model: MLP actor and MLP critic (sizes per env family in configs/model/mlp.yaml).
 defaults:
   - /model@_global_.model: mlp

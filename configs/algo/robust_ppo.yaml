@@ -3,7 +3,7 @@
 # copies restarted at nature's worst state. ppo.yaml extends this file at train_R = 0.
 # The values per env family (env.family) live in `families`, as RL Zoo keeps a file per env;
 # the keys below that read `${.families.${env.family}.<key>}` take their family's value, and
-# algo.<key>=... on the command line sets one for a run. How they were chosen: docs/results.md.
+# algo.<key>=... on the command line sets one for a run. How they were chosen: docs/notes/lab_record.md.
 defaults:
   - /model@_global_.model: ppo
   - _self_
@@ -36,7 +36,7 @@ families:                # the values per env family that the keys below read
     normalize_reward: true
     mu: rho
     state_weighting: visited
-    d_term: false     # κ = γR/(1-γ) ≈ 10 at γ = 0.99 puts 91% of the step on the worst state: Pendulum R = 0.1 -1032 with D, -185 without (docs/results.md)
+    d_term: false     # κ = γR/(1-γ) ≈ 10 at γ = 0.99 puts 91% of the step on the worst state: Pendulum R = 0.1 -1032 with D, -185 without (docs/notes/lab_record.md)
   tabular:            # Garnet, toy-text, npz (one-hot states; exact evaluation)
     iterations: 100
     n_envs: 64

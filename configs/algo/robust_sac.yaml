@@ -3,7 +3,7 @@
 # m the worst soft value over the worst-state memory. sac.yaml extends this file at train_R = 0.
 # The values are RL Zoo's SAC settings for Pendulum-v1 (hyperparams/sac.yml: learning_rate 1e-3,
 # 20000 steps, every other key SB3's SAC default) spread over n_envs batched copies at the
-# same gradient steps per env transition (how they were chosen: docs/results.md).
+# same gradient steps per env transition (how they were chosen: docs/notes/lab_record.md).
 defaults:
   - /model@_global_.model: sac
   - _self_
