@@ -1,5 +1,5 @@
 # Acrobot-v1, the second link's length (nominal 1.0 m): 0.5x to 2x the run's value.
-#   python -m robust_ac.perturb run=<run dir> grid=acrobot_link_length_2
+#   python -m robust_ac.tools.perturb run=<run dir> grid=acrobot_link_length_2
 env: Acrobot-v1
 param: link_length_2
 scale: true                # factors of the run's own (trained) value; 0.5-2x as in the literature

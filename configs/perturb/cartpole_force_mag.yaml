@@ -1,5 +1,5 @@
 # CartPole-v1, the push's magnitude (nominal 10 N): 0.5x to 2x the run's value.
-#   python -m robust_ac.perturb run=<run dir> grid=cartpole_force_mag
+#   python -m robust_ac.tools.perturb run=<run dir> grid=cartpole_force_mag
 env: CartPole-v1
 param: force_mag
 scale: true                # factors of the run's own (trained) value; 0.5-2x as in the literature

@@ -1,5 +1,5 @@
 # CartPole-v1, gravity (nominal 9.8 m/s^2): 0.5x to 2x the run's value.
-#   python -m robust_ac.perturb run=<run dir> grid=cartpole_gravity
+#   python -m robust_ac.tools.perturb run=<run dir> grid=cartpole_gravity
 env: CartPole-v1
 param: gravity
 scale: true                # factors of the run's own (trained) value; 0.5-2x as in the literature

@@ -1,5 +1,5 @@
 # CartPole-v1, the cart's mass (nominal 1.0 kg): 0.5x to 2x the run's value.
-#   python -m robust_ac.perturb run=<run dir> grid=cartpole_masscart
+#   python -m robust_ac.tools.perturb run=<run dir> grid=cartpole_masscart
 env: CartPole-v1
 param: masscart
 scale: true                # factors of the run's own (trained) value; 0.5-2x as in the literature

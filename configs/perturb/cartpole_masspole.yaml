@@ -1,5 +1,5 @@
 # CartPole-v1, the pole's mass (nominal 0.1 kg): 0.5x to 2x the run's value.
-#   python -m robust_ac.perturb run=<run dir> grid=cartpole_masspole
+#   python -m robust_ac.tools.perturb run=<run dir> grid=cartpole_masspole
 env: CartPole-v1
 param: masspole
 scale: true                # factors of the run's own (trained) value; 0.5-2x as in the literature

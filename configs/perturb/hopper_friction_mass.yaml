@@ -5,7 +5,7 @@
 # friction); a contact's friction is the larger of its two geoms', and Hopper's body geoms
 # set 0.9 (the foot 2.0), so below 0.9 it changes nothing and below 2.0 not the foot's
 # contacts. hopper_friction_scale_mass moves every contact instead.
-#   python -m robust_ac.perturb run=<run dir> grid=hopper_friction_mass
+#   python -m robust_ac.tools.perturb run=<run dir> grid=hopper_friction_mass
 env: Hopper-v5
 scale: false
 params:                          # [start, stop, num], numpy.linspace: both ends

@@ -1,6 +1,6 @@
 # InvertedPendulum-v5, M2TD3's 2-D uncertainty box (its InvertedPendulum 2_31_11 config):
 # pole mass 1-31 kg x cart mass 1-11 kg, absolute values (nominal: pole 5.02, cart 10.47 kg).
-#   python -m robust_ac.perturb run=<run dir> grid=inverted_pendulum_mass
+#   python -m robust_ac.tools.perturb run=<run dir> grid=inverted_pendulum_mass
 env: InvertedPendulum-v5
 scale: false
 params:                          # [start, stop, num], numpy.linspace: both ends

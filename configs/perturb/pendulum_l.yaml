@@ -1,5 +1,5 @@
 # Pendulum-v1, the length (nominal 1.0 m): 0.5x to 2x the run's value.
-#   python -m robust_ac.perturb run=<run dir> grid=pendulum_l
+#   python -m robust_ac.tools.perturb run=<run dir> grid=pendulum_l
 env: Pendulum-v1
 param: l
 scale: true                # factors of the run's own (trained) value; 0.5-2x as in the literature
