@@ -23,39 +23,23 @@ import sys
 from pathlib import Path
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
-import yaml
 
 from robust_ac import load_policy
-from robust_ac.run_dir import Method, method_of
+from robust_ac.run_dir import CONFIG, Method, RunDirError, method_of, read_config
+from robust_ac.study import episode_returns, group_by, median_range
 
-
-def episode_returns(run_dir: Path, episodes: int, seed: int,
-                    deterministic: bool = True) -> list[float]:
-    """Undiscounted returns of ``episodes`` episodes of gymnasium's own env."""
-    policy = load_policy(run_dir)
-    env = gym.make(policy.env_id)
-    returns = []
-    for k in range(episodes):
-        obs, _ = env.reset(seed=seed + k)
-        total, done = 0.0, False
-        while not done:
-            action, _ = policy.predict(obs, deterministic=deterministic)
-            obs, reward, terminated, truncated, _ = env.step(action)
-            total += float(reward)
-            done = terminated or truncated
-        returns.append(total)
-    env.close()
-    return returns
+__all__ = ["by_method", "episode_returns", "main", "run_method"]
 
 
 def run_method(run_dir: Path, summary: dict[str, Any]) -> Method:
     """The run's method from its ``config.yaml`` (else from ``summary.json``'s keys)."""
-    cfg_path = run_dir / "config.yaml"
-    if cfg_path.exists():
-        config = yaml.safe_load(cfg_path.read_text())
-        if isinstance(config, dict):
+    if (run_dir / CONFIG).exists():
+        try:
+            config = read_config(run_dir)
+        except RunDirError:  # not YAML, or not a mapping
+            config = {}
+        if config:
             return method_of(config)
     return method_of({"algo": {"name": summary.get("algo", "?"),
                                "train_R": summary.get("train_R")}})
@@ -63,15 +47,14 @@ def run_method(run_dir: Path, summary: dict[str, Any]) -> Method:
 
 def by_method(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """One entry per (env id, method): the median, min and max over its runs' mean returns."""
-    groups: dict[tuple[str, Method], list[dict[str, Any]]] = {}
-    for row in rows:
-        groups.setdefault((row["env_id"], row["_method"]), []).append(row)
+    groups: dict[tuple[str, Method], list[dict[str, Any]]] = group_by(
+        rows, lambda row: (row["env_id"], row["_method"]))
     out = []
     for (env_id, method), group in sorted(groups.items()):
-        means = [r["mean"] for r in group]
+        med, low, high = median_range([r["mean"] for r in group])
         out.append({"env_id": env_id, "method": method.label, "algo": method.algo,
-                    "train_R": method.train_R, "median": statistics.median(means),
-                    "min": min(means), "max": max(means), "n_seeds": len(group),
+                    "train_R": method.train_R, "median": med,
+                    "min": low, "max": high, "n_seeds": len(group),
                     "seeds": [r["seed"] for r in group], "runs": [r["run"] for r in group]})
     return out
 
