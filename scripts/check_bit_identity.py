@@ -22,6 +22,8 @@ from typing import Any
 import numpy as np
 import torch
 
+from robust_ac.run_dir import METRICS
+
 TIMING = {"charts/SPS", "charts/iterations_per_s"}
 
 
@@ -60,8 +62,8 @@ def compare(before: Path, after: Path, expected: set[str]) -> tuple[list[str], l
     if (before / "policy.npy").exists() or (after / "policy.npy").exists():
         if not np.array_equal(np.load(before / "policy.npy"), np.load(after / "policy.npy")):
             bad.append("policy.npy differs")
-    cols_a, rows_a = _metrics(before / "metrics.csv")
-    cols_b, rows_b = _metrics(after / "metrics.csv")
+    cols_a, rows_a = _metrics(before / METRICS)  # as written: the text is compared
+    cols_b, rows_b = _metrics(after / METRICS)
     if len(rows_a) != len(rows_b):
         bad.append(f"metrics.csv: {len(rows_a)} rows before, {len(rows_b)} after")
     for col in sorted(set(cols_a) ^ set(cols_b)):
@@ -81,10 +83,10 @@ def main() -> int:
     ap.add_argument("after", type=Path)
     ap.add_argument("--expect", nargs="*", default=[], help="metrics meant to change")
     args = ap.parse_args()
-    names = sorted(p.name for p in args.before.iterdir() if (p / "metrics.csv").exists())
+    names = sorted(p.name for p in args.before.iterdir() if (p / METRICS).exists())
     failed = 0
     for name in names:
-        if not (args.after / name / "metrics.csv").exists():
+        if not (args.after / name / METRICS).exists():
             print(f"{name}: MISSING after")
             failed += 1
             continue

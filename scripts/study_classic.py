@@ -203,9 +203,9 @@ def perturb_eval(run_dir: Path, budget: Budget) -> dict[str, Any]:
 
 
 def gamma_of(run_dir: Path) -> float:
-    from omegaconf import OmegaConf
+    from robust_ac.run_dir import load_config
 
-    return float(OmegaConf.load(run_dir / "config.yaml").gamma)
+    return float(load_config(run_dir).gamma)
 
 
 def process(job: Job, out: Path, budget: Budget) -> dict[str, Any]:

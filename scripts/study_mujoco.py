@@ -171,15 +171,15 @@ def worst_case(out: Path, dirs: dict[str, list[Path]], R: float) -> dict[str, li
         if cached["runs"] == names:
             return cached["J"]
     import torch
-    from omegaconf import OmegaConf
 
     from robust_ac.envs import make
     from robust_ac.evaluation import common_worst_case
     from robust_ac.evaluation.perturbed import policy_act
     from robust_ac.policy_io import load_policy
+    from robust_ac.run_dir import load_config
 
     torch.set_num_threads(1)
-    cfg = OmegaConf.load(dirs["ppo"][0] / "config.yaml")
+    cfg = load_config(dirs["ppo"][0])
     env = make(cfg.env, float(cfg.gamma), torch.Generator()).env
     flat = [d for ds in dirs.values() for d in ds]
     policies = [load_policy(d).policy for d in flat]

@@ -287,7 +287,7 @@ def train_ppo(job: Job, run_dir: Path, quick: bool) -> dict[str, Any]:
     from stable_baselines3.common.env_util import make_vec_env
 
     from robust_ac.policy_io import POLICY_FILE, save_policy
-    from robust_ac.trainer import SUMMARY
+    from robust_ac.run_dir import CONFIG, SUMMARY
 
     env_id = ENVS[job.env][0]
     bench = _script("bench_classic_vs_sb3")
@@ -305,7 +305,7 @@ def train_ppo(job: Job, run_dir: Path, quick: bool) -> dict[str, Any]:
     wall = time.perf_counter() - t0
     save_policy(run_dir / POLICY_FILE, export_sb3_policy(model, env_id), env_id)
     OmegaConf.save(_compose([f"env={job.env}", f"seed={job.seed}", "progress=false"]),
-                   run_dir / "config.yaml")
+                   run_dir / CONFIG)
     summary = {"algo": SB3_PPO, "env": env_id, "seed": job.seed, "wall_s": wall,
                "env_steps": int(model.num_timesteps), "rl_zoo": zoo}
     (run_dir / SUMMARY).write_text(json.dumps(summary, indent=2) + "\n")
@@ -316,14 +316,12 @@ def env_steps(run_dir: Path, iterations: int) -> int | None:
     """A run's total env steps: the mean ``charts/env_steps`` (one iteration's simulated
     transitions) over the iterations ``metrics.csv`` logged, times ``iterations`` (None if
     it logged none)."""
-    import csv
+    from robust_ac.run_dir import METRICS, read_metrics
 
-    path = run_dir / "metrics.csv"
-    if not path.exists():
+    if not (run_dir / METRICS).exists():
         return None
-    with path.open() as f:
-        logged = [float(row["charts/env_steps"]) for row in csv.DictReader(f)
-                  if row.get("charts/env_steps")]
+    _, rows = read_metrics(run_dir)
+    logged = [row["charts/env_steps"] for row in rows.values() if "charts/env_steps" in row]
     return round(statistics.fmean(logged) * iterations) if logged else None
 
 
@@ -359,14 +357,14 @@ def grid_factors(env: str, param: str, n: int | None) -> list[float]:
 def worst_case(run_dir: Path, radii: Sequence[float], budget: Budget) -> dict[str, Any]:
     """The greedy policy's Monte-Carlo worst-case J at each radius (env discount 0.99)."""
     import torch
-    from omegaconf import OmegaConf
 
     from robust_ac.actions import FrozenPolicy
     from robust_ac.envs import make
     from robust_ac.evaluation.monte_carlo import mc_worst_case
     from robust_ac.policy_io import load_policy
+    from robust_ac.run_dir import load_config
 
-    env_cfg = OmegaConf.load(run_dir / "config.yaml").env
+    env_cfg = load_config(run_dir).env
     out: dict[str, Any] = {}
     for R in radii:
         generator = torch.Generator().manual_seed(0)

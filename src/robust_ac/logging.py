@@ -9,6 +9,8 @@ from typing import Any
 
 from torch.utils.tensorboard import SummaryWriter
 
+from robust_ac.run_dir import METRICS
+
 
 def hparams_markdown(flat: dict[str, Any]) -> str:
     """The hyperparameters as a markdown table (CleanRL's ``add_text`` at step 0)."""
@@ -30,7 +32,7 @@ class RunLogger:
         # (those at steps >= purge_step; the checkpoint's own step was logged before it)
         purge = None if resume_from is None else resume_from + 1
         self.writer = SummaryWriter(log_dir=str(self.out_dir / "tb"), purge_step=purge)
-        self.csv_path = self.out_dir / "metrics.csv"
+        self.csv_path = self.out_dir / METRICS
         self._fields: list[str] | None = None
         if resume_from is not None and self.csv_path.exists():
             with self.csv_path.open() as f:

@@ -34,11 +34,11 @@ from pathlib import Path
 
 import numpy as np
 import torch
-import yaml
 from torch import Tensor
 
 from robust_ac.envs.simulator import BatchedSimulator
 from robust_ac.mdp import TabularMDP
+from robust_ac.run_dir import read_config
 from robust_ac.targets import td_target
 from robust_ac.uncertainty import RContamination, check_sigma, soft_min
 
@@ -165,7 +165,7 @@ def estimate_run(run_dir: str | Path, samples: int = PAPER_SAMPLES,
                 return d["iterations"], d["estimates"]
     torch.set_num_threads(1)
     iters, policies = load_policies(run_dir / POLICIES_FILE)
-    config = yaml.safe_load((run_dir / "config.yaml").read_text())
+    config = read_config(run_dir)
     est = paper_estimates(load_mdp(run_dir), torch.as_tensor(policies), float(config["R"]),
                           sigma=sigma, samples=samples, repeats=repeats, seed=seed).numpy()
     np.savez(cache, iterations=iters, estimates=est, samples=samples, repeats=repeats,

@@ -36,7 +36,6 @@ from tqdm import tqdm
 from robust_ac.algos import Algorithm
 from robust_ac.build import Run, build, validate
 from robust_ac.checkpoint import (
-    CHECKPOINT,
     RUN_KEYS,
     load_checkpoint,
     rng_state,
@@ -47,8 +46,15 @@ from robust_ac.config import MOVED_KEYS, ConfigError, parse_stop_at
 from robust_ac.logging import RunLogger
 from robust_ac.paper_eval import PolicyLog
 from robust_ac.policy_io import POLICY_FILE, save_policy
-
-SUMMARY = "summary.json"
+from robust_ac.run_dir import (
+    CHECKPOINT,
+    CONFIG,
+    SUMMARY,
+    load_config,
+    read_summary,
+    truncate_metrics,
+    write_config,
+)
 
 
 class TrainingInterrupted(RuntimeError):
@@ -82,7 +88,7 @@ def seed_everything(seed: int) -> None:
 def _stop_on_signals() -> Iterator[dict[str, int]]:
     """Turn SIGINT/SIGTERM into a flag the loop checks after each iteration, saying so at
     once on stderr (a second signal raises ``StoppedAtOnce``, a ``KeyboardInterrupt``, at
-    once; ``robust_ac.cli`` turns it into "stopped at once, no checkpoint written")."""
+    once; ``robust_ac.tools.train`` turns it into "stopped at once, no checkpoint written")."""
     flag: dict[str, int] = {}
     handled = (signal.SIGINT, signal.SIGTERM)
 
@@ -129,33 +135,23 @@ def _tensors(state: Any, prefix: str = "") -> Iterator[tuple[str, torch.Tensor]]
             yield from _tensors(v, f"{prefix}[{i}]")
 
 
-def _truncate_csv(path: Path, last_iteration: int) -> None:
-    """Drop rows logged after the checkpoint being resumed (they will be logged again)."""
-    if not path.exists():
-        return
-    lines = path.read_text().splitlines(keepends=True)
-    kept = lines[:1] + [ln for ln in lines[1:] if int(ln.split(",", 1)[0]) <= last_iteration]
-    path.write_text("".join(kept))
-
-
 def load_run_config(run_dir: Path) -> DictConfig:
-    """The resolved config saved in a run directory, for ``resume=<run dir>``."""
-    path = Path(run_dir) / "config.yaml"
-    if not path.exists():
+    """The resolved config saved in a run directory (``robust_ac.run_dir.load_config``),
+    brought up to date and validated, for ``resume=<run dir>``."""
+    if not (Path(run_dir) / CONFIG).exists():
         raise ConfigError(f"invalid config: resume={str(run_dir)!r}; allowed: a run directory "
-                          f"holding config.yaml and {CHECKPOINT}")
+                          f"holding {CONFIG} and {CHECKPOINT}")
     try:
-        saved = OmegaConf.load(path)
-        if isinstance(saved, DictConfig) and "stop_at" not in saved:  # saved before the key
+        saved = load_config(run_dir)  # a RunDirError (a ConfigError) when it is no mapping
+        if "stop_at" not in saved:  # saved before the key
             saved.stop_at = None
-        if isinstance(saved, DictConfig) and isinstance(saved.get("env"), DictConfig):
+        if isinstance(saved.get("env"), DictConfig):
             for key in MOVED_KEYS:  # saved while the env files held learner values (the
                 saved.env.pop(key.split(".", 1)[1], None)  # resolved algo/model keep them)
-        assert isinstance(saved, DictConfig)
         return validate(saved)
-    except (ConfigError, OmegaConfBaseException, AssertionError) as err:
+    except (ConfigError, OmegaConfBaseException) as err:
         raise ConfigError(f"invalid config: resume={str(run_dir)!r}; allowed: a run directory "
-                          f"whose config.yaml fits the config schemas ({err})") from err
+                          f"whose {CONFIG} fits the config schemas ({err})") from err
 
 
 def _finish(out_dir: Path, run: Run, cfg: Any, summary: dict[str, Any]) -> None:
@@ -223,9 +219,9 @@ class _Run:
             set_rng_state(state["rng"], run.generator)
             self.start, self.wall_before = int(state["iteration"]), float(state["wall_s"])
             self.elapsed_before = float(state.get("elapsed_s", state["wall_s"]))
-            _truncate_csv(out_dir / "metrics.csv", self.start)
+            truncate_metrics(out_dir, self.start)
         else:
-            (out_dir / "config.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))
+            write_config(out_dir, cfg)
         self.logger = RunLogger(out_dir, resume_from=self.start if resuming else None)
         if not resuming:
             self.logger.hparams(_flatten(OmegaConf.to_container(cfg, resolve=True)))
@@ -352,7 +348,7 @@ def train(cfg: Any, out_dir: str | Path) -> dict[str, Any]:
     """
     out_dir = Path(out_dir)
     if cfg.resume is not None and (out_dir / SUMMARY).exists():  # finished: nothing to do
-        return json.loads((out_dir / SUMMARY).read_text())
+        return read_summary(out_dir)
     started = time.perf_counter()
     session = _Run(*_prepare(cfg, out_dir), out_dir, started)
     return session.finish(session.loop())
