@@ -24,7 +24,7 @@ repo's ``configs/`` (as ``train.py``; ``progress=false threads=1``) into
 "cached"), so an interrupted study continues where it stopped. For each run: the summary's
 worst-case J (with its 95 % interval), port stochastic and greedy returns and training wall
 clock, and the mean ± std return of 100 greedy episodes of **gymnasium's own env**
-(``scripts/eval_gym.py``'s ``episode_returns``, seeds 10000-10099). For the CartPole groups,
+(``robust_ac.study.gym_eval``, seeds 10000-10099). For the CartPole groups,
 the saved policies' return under perturbed physics (``robust_ac.evaluation.sweep.perturb_run``:
 ``length``, ``masspole``, ``force_mag`` over the grids of ``configs/perturb/``, 0.5x-2x in 16
 values, 100 greedy episodes each on the batched port): the median over a group's runs at
@@ -38,29 +38,25 @@ Outputs: ``<out>/results.md`` (the runs table and the perturbation table) and
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import json
 import math
-import shutil
 import statistics
 import time
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
-from multiprocessing import get_context
 from pathlib import Path
-from types import ModuleType
 from typing import Any
 
 import numpy as np
 
+from robust_ac import study
+from robust_ac.run_dir import load_config
+from robust_ac.study import GYM_SEED, Budget, fmt, markdown_table
+
 ROOT = Path(__file__).resolve().parents[1]
 NOMINAL_GAMMA = 0.99
-GYM_SEED = 10_000
 PARAMS = ("length", "masspole", "force_mag")
 FACTORS = (0.5, 1.0, 2.0)  # the perturbation table's columns
-QUICK_TRAIN = ("iterations=2", "log_every=1", "eval.episodes=2", "eval.starts=2",
-               "eval.candidates=2", "eval.rollouts=1", "eval.max_steps=50")
 ENV_IDS = {"cartpole": "CartPole-v1", "acrobot": "Acrobot-v1"}
 
 
@@ -82,20 +78,8 @@ class Job:
         return f"{self.env}/{self.algo}_R{self.R:g}{g}_s{self.seed}"
 
     def overrides(self, quick: bool) -> list[str]:
-        out = [f"env={self.env}", f"algo={self.algo}", f"R={self.R}", f"seed={self.seed}"]
-        if self.gamma is not None:
-            out.append(f"env.gamma={self.gamma}")
-        return [*out, "progress=false", "threads=1", *(QUICK_TRAIN if quick else ())]
-
-
-@dataclass(frozen=True)
-class Budget:
-    """How much evaluation each run gets."""
-
-    quick: bool
-    gym_episodes: int
-    perturb_episodes: int
-    perturb_values: int | None  # None: the grid's own values
+        return study.train_overrides(self.env, self.algo, self.R, self.seed, self.gamma,
+                                     quick=quick)
 
 
 FULL = Budget(False, 100, 100, None)
@@ -125,87 +109,21 @@ def study_jobs(seeds: int | None, quick: bool) -> list[Job]:
 
 
 # ------------------------------------------------------------------------------ one run
-def _eval_gym() -> ModuleType:
-    """``scripts/eval_gym.py`` as a module (scripts/ is not a package)."""
-    spec = importlib.util.spec_from_file_location("eval_gym", ROOT / "scripts" / "eval_gym.py")
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 def train_job(job: Job, out: Path, quick: bool) -> tuple[dict[str, Any], bool]:
     """Train ``job`` (or read its finished ``summary.json``): the summary, whether cached."""
-    from hydra import compose, initialize_config_dir
-
-    from robust_ac.paths import CONFIG_DIR
-    from robust_ac.trainer import SUMMARY, train
-
-    run_dir = out / "runs" / job.key
-    if (run_dir / SUMMARY).exists():
-        return json.loads((run_dir / SUMMARY).read_text()), True
-    shutil.rmtree(run_dir, ignore_errors=True)  # an interrupted run starts again
-    with initialize_config_dir(config_dir=CONFIG_DIR, version_base="1.3"):
-        cfg = compose("config", overrides=job.overrides(quick))
-    return train(cfg, run_dir), False
-
-
-def _cached(path: Path, spec: dict[str, Any]) -> dict[str, Any] | None:
-    if path.exists():
-        data = json.loads(path.read_text())
-        if data.get("spec") == spec:
-            return data
-    return None
-
-
-def gym_eval(run_dir: Path, episodes: int) -> dict[str, Any]:
-    """Mean and std of ``episodes`` greedy episodes of gymnasium's own env (cached)."""
-    path, spec = run_dir / "study_gym.json", {"episodes": episodes, "seed": GYM_SEED}
-    found = _cached(path, spec)
-    if found is None:
-        returns = _eval_gym().episode_returns(run_dir, episodes, seed=GYM_SEED)
-        found = {"spec": spec, "returns": returns, "mean": float(np.mean(returns)),
-                 "std": float(np.std(returns))}
-        path.write_text(json.dumps(found) + "\n")
-    return found
+    return study.train_run(out / "runs" / job.key, job.overrides(quick))
 
 
 def grid_factors(param: str, n: int | None) -> list[float]:
     """The factors of ``configs/perturb/cartpole_<param>.yaml``; ``n`` (the quick mode): the
     first ``n`` of 0.5, 1, 2 instead (``n`` evenly spaced from 0.5 to 2 when more)."""
-    from robust_ac.evaluation.grids import linspace, load_grid
-
-    grid = load_grid(f"cartpole_{param}")
-    assert grid.get("scale") is True, grid
-    if n is not None:  # the quick mode: a few factors that still hold the table's columns
-        return list(FACTORS[:n]) if n <= len(FACTORS) else linspace(0.5, 2.0, n)
-    if grid.get("linspace") is not None:
-        return linspace(*grid["linspace"])
-    return [float(v) for v in grid["values"]]
+    return study.grid_factors(f"cartpole_{param}", n, FACTORS)
 
 
 def perturb_eval(run_dir: Path, budget: Budget) -> dict[str, Any]:
     """Per parameter: the factors and the mean return at each (cached)."""
-    from robust_ac.evaluation.sweep import perturb_run
-
     factors = {p: grid_factors(p, budget.perturb_values) for p in PARAMS}
-    path = run_dir / "study_perturb.json"
-    spec = {"episodes": budget.perturb_episodes, "factors": factors, "seed": 0}
-    found = _cached(path, spec)
-    if found is None:
-        found = {"spec": spec}
-        for p in PARAMS:
-            sweep = perturb_run(run_dir, p, factors[p], scale=True,
-                                episodes=budget.perturb_episodes, seed=0)
-            found[p] = {"factors": factors[p], "mean": [float(x) for x in sweep.mean]}
-        path.write_text(json.dumps(found) + "\n")
-    return found
-
-
-def gamma_of(run_dir: Path) -> float:
-    from robust_ac.run_dir import load_config
-
-    return float(load_config(run_dir).gamma)
+    return study.perturb_eval(run_dir, factors, budget.perturb_episodes)
 
 
 def process(job: Job, out: Path, budget: Budget) -> dict[str, Any]:
@@ -215,11 +133,11 @@ def process(job: Job, out: Path, budget: Budget) -> dict[str, Any]:
     torch.set_num_threads(1)
     summary, cached = train_job(job, out, budget.quick)
     run_dir = out / "runs" / job.key
-    gym = gym_eval(run_dir, budget.gym_episodes)
+    gym = study.gym_eval(run_dir, budget.gym_episodes)
     rec: dict[str, Any] = {
         "key": job.key, "env": summary.get("env", ENV_IDS[job.env]), "algo": job.algo,
-        "R": job.R, "seed": job.seed, "gamma": gamma_of(run_dir), "group": job.group,
-        "cached": cached,
+        "R": job.R, "seed": job.seed, "gamma": float(load_config(run_dir).gamma),
+        "group": job.group, "cached": cached,
         **{k: summary.get(k) for k in ("worst_case_J", "worst_case_J_ci", "nominal_return_mean",
                                        "greedy_return_mean", "wall_s", "iterations")},
         "gym_mean": gym["mean"], "gym_std": gym["std"], "gym_episodes": len(gym["returns"]),
@@ -233,36 +151,22 @@ def process(job: Job, out: Path, budget: Budget) -> dict[str, Any]:
 def run_all(jobs: Sequence[Job], out: Path, budget: Budget,
             n_jobs: int) -> dict[str, dict[str, Any]]:
     """Every job's record by key, ``n_jobs`` processes at a time (1: in this process)."""
-    results: dict[str, dict[str, Any]] = {}
+    finished = 0
     t0 = time.perf_counter()
 
-    def done(rec: dict[str, Any]) -> None:
-        results[rec["key"]] = rec
+    def done(job: Job, rec: dict[str, Any]) -> None:
+        nonlocal finished
+        finished += 1
         state = "cached" if rec["cached"] else "trained"
-        print(f"[{len(results)}/{len(jobs)} {time.perf_counter() - t0:6.0f}s] {rec['key']} "
+        print(f"[{finished}/{len(jobs)} {time.perf_counter() - t0:6.0f}s] {rec['key']} "
               f"({state}, wall {rec['wall_s']:.0f}s): gymnasium {rec['gym_mean']:.1f} ± "
               f"{rec['gym_std']:.1f}", flush=True)
 
-    if n_jobs <= 1:
-        for job in jobs:
-            done(process(job, out, budget))
-    else:
-        with ProcessPoolExecutor(n_jobs, mp_context=get_context("spawn")) as pool:
-            futures = [pool.submit(process, job, out, budget) for job in jobs]
-            for future in as_completed(futures):
-                done(future.result())
-    return {job.key: results[job.key] for job in jobs}
+    recs = study.run_jobs(process, jobs, out, budget, n_jobs=n_jobs, done=done)
+    return {rec["key"]: rec for rec in recs}
 
 
 # -------------------------------------------------------------------------------- tables
-def _table(head: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
-    lines = ["| " + " | ".join(head) + " |", "|" + "-|" * len(head)]
-    return "\n".join([*lines, *("| " + " | ".join(r) + " |" for r in rows)])
-
-
-def _f(x: Any, fmt: str) -> str:
-    return "n/a" if x is None or not math.isfinite(float(x)) else format(float(x), fmt)
-
 
 def runs_table(recs: Sequence[dict[str, Any]]) -> str:
     rows = []
@@ -271,14 +175,14 @@ def runs_table(recs: Sequence[dict[str, Any]]) -> str:
         if not math.isclose(r["gamma"], NOMINAL_GAMMA):
             algo += f" (γ = {r['gamma']:g})"
         ci = r["worst_case_J_ci"] or [math.nan, math.nan]
-        rows.append([r["env"], algo, f"{r['R']:g}", str(r["seed"]), _f(r["wall_s"], ".0f"),
-                     f"{_f(r['worst_case_J'], '.3f')} [{_f(ci[0], '.3f')}, {_f(ci[1], '.3f')}]",
-                     _f(r["nominal_return_mean"], ".1f"), _f(r["greedy_return_mean"], ".1f"),
-                     f"{_f(r['gym_mean'], '.1f')} ± {_f(r['gym_std'], '.1f')}"])
+        rows.append([r["env"], algo, f"{r['R']:g}", str(r["seed"]), fmt(r["wall_s"], ".0f"),
+                     f"{fmt(r['worst_case_J'], '.3f')} [{fmt(ci[0], '.3f')}, {fmt(ci[1], '.3f')}]",
+                     fmt(r["nominal_return_mean"], ".1f"), fmt(r["greedy_return_mean"], ".1f"),
+                     f"{fmt(r['gym_mean'], '.1f')} ± {fmt(r['gym_std'], '.1f')}"])
     head = ["env", "algo", "R", "seed", "training wall (s)",
             "worst-case J at R (at the run's γ), MC [95% CI]", "port: stochastic return",
             "port: greedy return", "gymnasium's own env, greedy"]
-    return _table(head, rows)
+    return markdown_table(head, rows)
 
 
 def perturb_groups(recs: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -294,10 +198,7 @@ def perturb_groups(recs: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
         for p in PARAMS:
             x = np.asarray(runs[0]["perturb"][p]["factors"])
             med = np.median(np.asarray([r["perturb"][p]["mean"] for r in runs]), axis=0)
-            at = {}
-            for f in FACTORS:
-                i = int(np.argmin(np.abs(x - f)))
-                at[f"{f:g}"] = float(med[i]) if math.isclose(x[i], f, abs_tol=1e-9) else None
+            at = {f"{f:g}": study.value_at(x, med, f) for f in FACTORS}
             entry[p] = {"factors": x.tolist(), "median": med.tolist(), "at": at,
                         "min": float(med.min()), "argmin_factor": float(x[int(med.argmin())])}
         out.append(entry)
@@ -313,11 +214,11 @@ def perturb_table(groups: Sequence[dict[str, Any]]) -> str:
         cells = []
         for p in PARAMS:
             at = g[p]["at"]
-            cells.append(" / ".join(_f(at[f"{f:g}"], ".0f") for f in FACTORS)
+            cells.append(" / ".join(fmt(at[f"{f:g}"], ".0f") for f in FACTORS)
                          + f" (min {g[p]['min']:.1f})")
         rows.append([label, *cells])
     head = ["runs", *(f"{p} 0.5x / 1x / 2x (min over the grid)" for p in PARAMS)]
-    return _table(head, rows)
+    return markdown_table(head, rows)
 
 
 def markdown(recs: Sequence[dict[str, Any]], groups: Sequence[dict[str, Any]],
