@@ -13,7 +13,7 @@ from omegaconf import OmegaConf
 
 from robust_ac.algos import ALGORITHMS
 from robust_ac.algos.actor_critic import RobustActorCritic
-from robust_ac.build import validate
+from robust_ac.build import algo_config, validate
 from robust_ac.config import ActorCriticConfig, ConfigError
 from robust_ac.critics import MLPCritic, TabularCritic
 from robust_ac.envs import BatchedSimulator, make_tabular
@@ -36,7 +36,7 @@ def compose_cfg(*overrides: str):
 def build(algo: str, mdp: TabularMDP, seed: int = 0, *overrides: str) -> RobustActorCritic:
     cfg = validate(compose_cfg(f"algo={algo}", *overrides))
     env = BatchedSimulator(mdp, torch.Generator().manual_seed(seed))
-    algo_obj = ALGORITHMS[cfg.algo.name].cls(env, cfg.algo, cfg.model, seed)  # type: ignore[call-arg]
+    algo_obj = ALGORITHMS[cfg.algo.name].cls(env, algo_config(cfg.algo), cfg.model, seed)  # type: ignore[call-arg]
     assert isinstance(algo_obj, RobustActorCritic)
     return algo_obj
 
@@ -107,7 +107,7 @@ def test_B_and_D_norms_and_the_step_rate_have_independent_answers() -> None:
     cfg = validate(compose_cfg("algo=robust_ac", "algo.actor_step=gradient",
                                "algo.actor_steps=1", *SMALL))
     env = CountingEnv(mdp, torch.Generator().manual_seed(0))
-    algo = RobustActorCritic(env, cfg.algo, cfg.model, 0)
+    algo = RobustActorCritic(env, algo_config(cfg.algo), cfg.model, 0)
     before = copy.deepcopy(algo.policy)
     env.transitions = 0
     start = time.perf_counter()
@@ -352,7 +352,7 @@ def test_gated_fit_reads_the_critic_as_it_was_before_the_iterations_td_updates(
                                "algo.vine_horizon=0",
                                "algo.ent_coef=0", *SMALL))
     env = CLASSIC["CartPole-v1"](0.99, generator=torch.Generator().manual_seed(0))
-    cart = RobustActorCritic(env, cfg.algo, cfg.model, 0).learner
+    cart = RobustActorCritic(env, algo_config(cfg.algo), cfg.model, 0).learner
     frozen = FrozenPolicy(cart.policy, env)
     states = env.reset(64)
     with torch.no_grad():
@@ -376,7 +376,7 @@ def test_logged_V_star_is_the_targets_worst_value_over_the_memory() -> None:
                                "algo.actor_step=gradient", "algo.actor_steps=1",
                                "algo.memory_size=16", "algo.ent_coef=0", *SMALL))
     env = CLASSIC["Acrobot-v1"](0.99, generator=torch.Generator().manual_seed(0))
-    algo = RobustActorCritic(env, cfg.algo, cfg.model, 0)
+    algo = RobustActorCritic(env, algo_config(cfg.algo), cfg.model, 0)
     for t in range(2):
         memory = algo.learner.memory
         assert memory is not None

@@ -15,6 +15,7 @@ from omegaconf import OmegaConf
 
 from robust_ac.algos.ppo import RobustPPO
 from robust_ac.collector import Collector
+from robust_ac.config import PPOConfig
 from robust_ac.envs.simulator import BatchedSimulator
 from robust_ac.gradients import robust_policy_gradient
 from robust_ac.mdp import evaluate_policy
@@ -26,7 +27,7 @@ MODEL = OmegaConf.create({"policy": "mlp", "critic": "mlp", "policy_hidden": [16
                           "dtype": "float64"})
 
 
-def ppo_cfg(**kw: object) -> OmegaConf:
+def ppo_cfg(**kw: object) -> PPOConfig:
     base = {"name": "robust_ppo", "train_R": 0.2, "train_sigma": math.inf, "iterations": 10,
             "n_envs": 64, "n_steps": 32, "batch_size": 256, "n_epochs": 2,
             "learning_rate": 1e-3, "lr_schedule": "constant", "clip_range": 0.2,
@@ -36,7 +37,7 @@ def ppo_cfg(**kw: object) -> OmegaConf:
             "state_weighting": "visited", "mu": "rho", "worst_over": "auto",
             "memory_size": 64}
     base.update(kw)
-    return OmegaConf.create(base)
+    return PPOConfig(**base)  # type: ignore[arg-type]
 
 
 def learner_on(mdp: object, seed: int = 0, **kw: object) -> RobustPPO:
@@ -80,7 +81,7 @@ def sb3_gae(rewards: np.ndarray, values: np.ndarray, dones: np.ndarray, last_val
 
 def test_gae_at_R0_is_sb3s_gae_on_the_same_trajectories() -> None:
     mdp = random_mdp(n=7, A=3, terminate=True, seed=3)
-    learner = learner_on(mdp, R=0.0, train_R=0.0)
+    learner = learner_on(mdp, train_R=0.0)
     V = torch.randn(7, dtype=torch.float64, generator=torch.Generator().manual_seed(1))
     learner.values = lambda obs: V[obs]  # type: ignore[method-assign]
     rollout = learner.collect()

@@ -17,7 +17,7 @@ from omegaconf import OmegaConf
 from robust_ac import TabularMDP
 from robust_ac.algos import ALGORITHMS
 from robust_ac.algos.rarl import RARL, TwoPlayerView
-from robust_ac.build import validate
+from robust_ac.build import algo_config, validate
 from robust_ac.config import RARLConfig
 from robust_ac.envs import BatchedSimulator
 from robust_ac.evaluation import Evaluator
@@ -44,7 +44,7 @@ def make_rarl(mdp: TabularMDP, R: float, seed: int = 0, **algo: object) -> RARL:
     with initialize_config_dir(config_dir=CONFIG_DIR, version_base="1.3"):
         cfg = validate(compose("config", overrides=overrides))
     env = BatchedSimulator(mdp, torch.Generator().manual_seed(seed))
-    return RARL(env, cfg.algo, cfg.model, seed)
+    return RARL(env, algo_config(cfg.algo), cfg.model, seed)
 
 
 def on_worst(mdp: TabularMDP, algo: RARL, R: float) -> float:

@@ -13,7 +13,7 @@ from omegaconf import DictConfig
 
 from robust_ac.actions import normalized_advantage
 from robust_ac.algos.rpg import RobustPolicyGradient
-from robust_ac.build import build, validate
+from robust_ac.build import algo_config, build, validate
 from robust_ac.config import ConfigError
 from robust_ac.gradients import robust_gradient_table
 from robust_ac.mdp import TabularMDP, robust_value, robust_value_iteration
@@ -28,7 +28,7 @@ def compose_cfg(*overrides: str) -> DictConfig:
 
 def _algo(mdp: TabularMDP, *overrides: str, R: float = 0.2) -> RobustPolicyGradient:
     cfg = compose_cfg(f"R={R}", *overrides)
-    return RobustPolicyGradient(mdp, cfg.algo, cfg.model, seed=0)
+    return RobustPolicyGradient(mdp, algo_config(cfg.algo), cfg.model, seed=0)
 
 
 def _iterates(mdp: TabularMDP, steps: int, *overrides: str, R: float = 0.2) -> list[torch.Tensor]:

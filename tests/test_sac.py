@@ -18,6 +18,7 @@ from omegaconf import OmegaConf
 from torch import Tensor
 
 from robust_ac.algos.sac import RobustSAC
+from robust_ac.config import SACConfig
 from robust_ac.envs.classic import BatchedPendulum
 from robust_ac.envs.protocol import Transition
 from robust_ac.envs.simulator import BatchedSimulator
@@ -31,14 +32,14 @@ MODEL = OmegaConf.create({"policy": "mlp", "critic": "mlp", "policy_hidden": [32
                           "dtype": "float64"})
 
 
-def sac_cfg(**kw: object) -> OmegaConf:
+def sac_cfg(**kw: object) -> SACConfig:
     base = {"name": "robust_sac", "train_R": 0.2, "train_sigma": math.inf, "iterations": 10,
             "n_envs": 8, "n_steps": 8, "buffer_size": 10_000, "learning_starts": 16,
             "batch_size": 64, "gradient_steps": 0.5, "learning_rate": 1e-3, "tau": 0.005,
             "ent_coef_init": 1.0, "worst_over": "auto", "memory_size": 32, "worst_every": 4,
             "value_samples": 4}
     base.update(kw)
-    return OmegaConf.create(base)
+    return SACConfig(**base)  # type: ignore[arg-type]
 
 
 class BoxActionMDP(BatchedSimulator):

@@ -28,6 +28,7 @@ from robust_ac.actions import is_tabular
 from robust_ac.algos import ALGORITHMS, Algorithm
 from robust_ac.config import (
     ENV_SCHEMAS,
+    AlgoConfig,
     Config,
     ConfigError,
     EvalConfig,
@@ -245,6 +246,22 @@ class MonteCarloRunEvaluator:
         return out
 
 
+def algo_config(node: Any) -> AlgoConfig:
+    """The algorithm's config node as its schema's dataclass (``PPOConfig``, ...), what the
+    learners take: ``OmegaConf.to_object`` of the node that ``validate`` typed (its
+    interpolations, ``${R}`` or the ``families`` table's, resolved against the whole
+    config); a node not typed yet is merged into its schema first (resolved likewise)."""
+    if isinstance(node, AlgoConfig):
+        return node
+    cls = ALGORITHMS[node.name].config
+    if not issubclass(OmegaConf.get_type(node) or dict, cls):
+        node = OmegaConf.merge(OmegaConf.structured(cls), OmegaConf.to_container(node,
+                                                                                  resolve=True))
+    obj = OmegaConf.to_object(node)
+    assert isinstance(obj, cls)
+    return obj
+
+
 def build(cfg: Any) -> Run:
     """The env, algorithm and evaluator of a validated config (``validate``)."""
     device = torch.device(cfg.device)
@@ -252,6 +269,7 @@ def build(cfg: Any) -> Run:
     spec = ALGORITHMS[cfg.algo.name]
     if cfg.iterations is not None:  # the top-level budget is the algorithm's (lr schedules)
         cfg.algo.iterations = int(cfg.iterations)
+    algo = algo_config(cfg.algo)
     generator = torch.Generator(device).manual_seed(seed)
     built = make(cfg.env, float(cfg.gamma), generator, device)
     env, mdp = built.env, built.mdp
@@ -262,14 +280,14 @@ def build(cfg: Any) -> Run:
                               f"{name} needs the tabular model (garnet, a toy-text env or a "
                               "gymnasium env with unwrapped.P); use algo=robust_ppo, "
                               "algo=robust_ac or algo=ac")
-        algorithm: Algorithm = spec.cls(mdp, cfg.algo, cfg.model, seed)  # type: ignore[call-arg]
+        algorithm: Algorithm = spec.cls(mdp, algo, cfg.model, seed)  # type: ignore[call-arg]
     else:
         if spec.needs == "tabular" and not is_tabular(env):
             raise ConfigError(f"invalid config: algo={name} on env={cfg.env.name}; allowed: "
                               f"{name} needs a tabular env with index observations; use "
                               "algo=robust_ppo, algo=robust_ac or algo=ac")
         try:
-            algorithm = spec.cls(env, cfg.algo, cfg.model, seed)  # type: ignore[call-arg]
+            algorithm = spec.cls(env, algo, cfg.model, seed)  # type: ignore[call-arg]
         except ValueError as err:
             raise ConfigError(f"invalid config: algo={name}, model.policy={cfg.model.policy}, "
                               f"model.critic={cfg.model.critic} on env={cfg.env.name}; {err}") \

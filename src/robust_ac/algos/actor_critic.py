@@ -22,6 +22,7 @@ from torch import Tensor
 from robust_ac.actions import FrozenPolicy, critic_table, is_tabular, policy_table
 from robust_ac.algos.base import Algorithm
 from robust_ac.collector import Collector
+from robust_ac.config import ActorCriticConfig
 from robust_ac.critics import Critic, make_critic
 from robust_ac.envs.protocol import BatchedEnv, Enumerable, obs_dim
 from robust_ac.nets import scale_policy_head
@@ -146,7 +147,8 @@ class ActorCriticLearner:
     """One iteration of Alg. 4 for one policy on one env: ``T_c`` robust TD updates of the
     critic for π_t, then one actor ascent step along ``g = B + κ D``."""
 
-    def __init__(self, policy: Policy, critic: Critic, env: BatchedEnv, cfg: Any, R: float,
+    def __init__(self, policy: Policy, critic: Critic, env: BatchedEnv, cfg: ActorCriticConfig,
+                 R: float,
                  sigma: float, actor_lr: float, critic_lr: float) -> None:
         self.policy, self.critic, self.env, self.cfg = policy, critic, env, cfg
         self.R, self.sigma = float(R), float(sigma)
@@ -159,11 +161,11 @@ class ActorCriticLearner:
         mode = worst_over(cfg.worst_over, env)
         self.memory: WorstStateMemory | None = None
         if mode == "memory":
-            self.memory = WorstStateMemory(env, int(cfg.memory_size), env.generator)
+            self.memory = WorstStateMemory(env, cfg.memory_size, env.generator)
         self.td = RobustTD(critic, env, self.R, self.sigma, critic_lr, cfg.td_batch, mode,
                            cfg.critic_optimizer or cfg.optimizer, restart=cfg.td_restart,
                            restart_measure=self.measure, memory=self.memory,
-                           explore=float(cfg.td_explore), replay=int(cfg.td_replay))
+                           explore=cfg.td_explore, replay=cfg.td_replay)
         if cfg.value_scale == "auto":
             set_value_scale(critic, env, policy, self.td.states, R=self.R)
         self.actor_lr, self.critic_lr = float(actor_lr), float(critic_lr)
@@ -178,7 +180,7 @@ class ActorCriticLearner:
         """The steps at iteration ``t``: ``lr`` (schedule ``constant``) or
         ``lr (1 - t/iterations)`` (``linear``, as RL Zoo's ``lin_`` schedules), for the actor
         (``lr_schedule``) and the critic (``critic_lr_schedule``)."""
-        frac = max(0.0, 1.0 - t / max(int(self.cfg.iterations), 1))
+        frac = max(0.0, 1.0 - t / max(self.cfg.iterations, 1))
         for schedule, optimizer, lr in (
                 (self.cfg.lr_schedule, self.optimizer, self.actor_lr),
                 (self.cfg.critic_lr_schedule, self.td.optimizer, self.critic_lr)):
@@ -225,17 +227,17 @@ class ActorCriticLearner:
                                         worst=worst, frozen=frozen, starts=starts,
                                         natural=self.cfg.actor_step == "natural",
                                         pathwise=self.cfg.actor_step == "pathwise",
-                                        mirror=float(self.cfg.mirror_eta)
+                                        mirror=self.cfg.mirror_eta
                                         if self.cfg.actor_step == "mirror" else 0.0,
-                                        clip=float(self.cfg.clip_range)
+                                        clip=self.cfg.clip_range
                                         if self.cfg.actor_step == "clipped" else 0.0,
-                                        vine=int(self.cfg.vine_horizon),
-                                        ent_coef=float(self.cfg.ent_coef),
-                                        mirror_fit=str(self.cfg.mirror_fit),
-                                        mirror_mix=float(self.cfg.mirror_mix),
+                                        vine=self.cfg.vine_horizon,
+                                        ent_coef=self.cfg.ent_coef,
+                                        mirror_fit=self.cfg.mirror_fit,
+                                        mirror_mix=self.cfg.mirror_mix,
                                         q_previous=previous)
         ascent_step(self.policy, self.optimizer, sample.grads)
-        for _ in range(int(self.cfg.actor_steps) - 1):  # further steps on the same ends
+        for _ in range(self.cfg.actor_steps - 1):  # further steps on the same ends
             assert sample.again is not None
             ascent_step(self.policy, self.optimizer, sample.again())
         return td, sample
@@ -283,9 +285,9 @@ class ActorCriticLearner:
 class RobustActorCritic(Algorithm):
     """Robust actor-critic: the critic at ``(train_R, train_sigma)``, ascent on the policy."""
 
-    def __init__(self, env: BatchedEnv, cfg: Any, model: Any, seed: int) -> None:
+    def __init__(self, env: BatchedEnv, cfg: ActorCriticConfig, model: Any, seed: int) -> None:
         self.env, self.cfg = env, cfg
-        self.R, self.sigma = float(cfg.train_R), float(cfg.train_sigma)
+        self.R, self.sigma = cfg.train_R, cfg.train_sigma
         self.policy, self.critic = build_modules(env, model, seed)
         self.learner = ActorCriticLearner(self.policy, self.critic, env, cfg, self.R,
                                           self.sigma, cfg.actor_lr, cfg.critic_lr)

@@ -17,18 +17,17 @@ from __future__ import annotations
 
 import math
 import time
-from types import SimpleNamespace
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 import torch
-from omegaconf import DictConfig, OmegaConf
 from torch import Tensor, nn
 
 from robust_ac.actions import policy_table
 from robust_ac.algos.base import Algorithm
 from robust_ac.collector import Collector, Rollout
+from robust_ac.config import PPOConfig
 from robust_ac.critics import ValueNet
 from robust_ac.envs.protocol import BatchedEnv, Enumerable, obs_dim
 from robust_ac.losses import clipped_surrogate
@@ -93,23 +92,18 @@ def d_weight_ratio(gamma: float, R: float, mass_worst: float) -> float:
 class RobustPPO(Algorithm):
     """Robust PPO (``algo=robust_ppo``) and PPO (``algo=ppo``, ``train_R = 0``)."""
 
-    def __init__(self, env: BatchedEnv, cfg: Any, model: Any, seed: int) -> None:
-        # resolved once: the config's interpolations cost a parse at every read
-        if isinstance(cfg, DictConfig):
-            resolved = OmegaConf.to_container(cfg, resolve=True)
-            assert isinstance(resolved, dict)
-            cfg = SimpleNamespace(**{str(k): v for k, v in resolved.items()})
+    def __init__(self, env: BatchedEnv, cfg: PPOConfig, model: Any, seed: int) -> None:
         self.env, self.cfg = env, cfg
-        self.R, self.sigma = float(cfg.train_R), float(cfg.train_sigma)
+        self.R, self.sigma = cfg.train_R, cfg.train_sigma
         self.gamma = float(env.gamma)
         self.device = env.device
         self.continuous = isinstance(env.action_space, gym.spaces.Box)
         self.index_input = isinstance(env.observation_space, gym.spaces.Discrete)
         self.policy, self.critic = self._modules(env, model, seed)
         params = list(self.policy.parameters()) + list(self.critic.parameters())
-        self.optimizer = torch.optim.Adam(params, lr=float(cfg.learning_rate), eps=1e-5)
-        self.collector = Collector(env, int(cfg.n_envs), env.generator)
-        self.scaler = (RewardScaler(int(cfg.n_envs), self.gamma, self.device)
+        self.optimizer = torch.optim.Adam(params, lr=cfg.learning_rate, eps=1e-5)
+        self.collector = Collector(env, cfg.n_envs, env.generator)
+        self.scaler = (RewardScaler(cfg.n_envs, self.gamma, self.device)
                        if cfg.normalize_reward else None)
         exhaustive = cfg.worst_over == "all" or (cfg.worst_over == "auto"
                                                  and isinstance(env, Enumerable))
@@ -117,11 +111,11 @@ class RobustPPO(Algorithm):
             raise ValueError("worst_over=all needs an env that enumerates its states")
         if cfg.mu == "uniform" and not isinstance(env, Enumerable):
             raise ValueError("mu=uniform needs an env that enumerates its states (tabular)")
-        self.memory = WorstStateMemory(env, None if exhaustive else int(cfg.memory_size),
+        self.memory = WorstStateMemory(env, None if exhaustive else cfg.memory_size,
                                        env.generator)
-        n_d = round(float(cfg.d_share) * int(cfg.n_envs))
-        self.use_d = bool(cfg.d_term) and self.R > 0.0 and 0 < n_d < int(cfg.n_envs)
-        self.d_rows = torch.zeros(int(cfg.n_envs), dtype=torch.bool, device=self.device)
+        n_d = round(cfg.d_share * cfg.n_envs)
+        self.use_d = cfg.d_term and self.R > 0.0 and 0 < n_d < cfg.n_envs
+        self.d_rows = torch.zeros(cfg.n_envs, dtype=torch.bool, device=self.device)
         if self.use_d:
             self.d_rows[-n_d:] = True
         self.worst = 0.0  # m, in the critic's (scaled) units
@@ -161,7 +155,7 @@ class RobustPPO(Algorithm):
             policy.normalize_observations(10.0)
         if isinstance(policy, GaussianPolicy):
             with torch.no_grad():
-                policy.log_std.fill_(float(self.cfg.log_std_init))
+                policy.log_std.fill_(self.cfg.log_std_init)
         return policy.to(self.device), critic.to(self.device)
 
     # ------------------------------------------------------------------ pieces
@@ -220,7 +214,7 @@ class RobustPPO(Algorithm):
         return self.d_starts[pick]
 
     def _frac(self, t: int) -> float:
-        return max(0.0, 1.0 - t / max(int(self.cfg.iterations), 1))
+        return max(0.0, 1.0 - t / max(self.cfg.iterations, 1))
 
     # ------------------------------------------------------------------ the estimator
     def advantages(self, rollout: Rollout, rewards: Tensor) -> tuple[Tensor, Tensor]:
@@ -235,7 +229,7 @@ class RobustPPO(Algorithm):
             deltas = td_errors(rewards.to(torch.float64), V, V_next.to(torch.float64),
                                rollout.terminated, self.gamma, self.R, self.worst)
         discount = split_discount(self.gamma, self.R)[1]
-        adv = gae(deltas, rollout.ends, discount, float(self.cfg.gae_lambda))
+        adv = gae(deltas, rollout.ends, discount, self.cfg.gae_lambda)
         return adv, adv + V
 
     def sample_weights(self, rollout: Rollout) -> tuple[Tensor, float]:
@@ -264,7 +258,7 @@ class RobustPPO(Algorithm):
         """One rollout. While nature's worst is a state, the D copies restart there at every
         episode end and w.p. ``1 - γ(1-R)`` per step (so their states follow ``d_{s*}``
         once they have run a few horizons; they are put there when D becomes active)."""
-        col, steps = self.collector, int(self.cfg.n_steps)
+        col, steps = self.collector, self.cfg.n_steps
         gamma_r = split_discount(self.gamma, self.R)[1]
         discounted = self.cfg.state_weighting == "discounted"
         prob = torch.full((col.size,), (1.0 - gamma_r) if discounted else 0.0,
@@ -294,10 +288,10 @@ class RobustPPO(Algorithm):
         cfg = self.cfg
         started = time.perf_counter()
         frac = self._frac(t)
-        lr = float(cfg.learning_rate) * (frac if cfg.lr_schedule == "linear" else 1.0)
+        lr = cfg.learning_rate * (frac if cfg.lr_schedule == "linear" else 1.0)
         for group in self.optimizer.param_groups:
             group["lr"] = lr
-        clip = float(cfg.clip_range) * (frac if cfg.clip_schedule == "linear" else 1.0)
+        clip = cfg.clip_range * (frac if cfg.clip_schedule == "linear" else 1.0)
         # ROLLOUT: B copies for T steps with the current policy (normaliser frozen)
         rollout = self.collect()
         T, B = rollout.rewards.shape
@@ -305,7 +299,7 @@ class RobustPPO(Algorithm):
         flat_states = rollout.states.reshape(T * B, *rollout.states.shape[2:])
         if self.R > 0.0:  # WORST VALUE: m (and the next D starts) from the refreshed memory
             keep = torch.randperm(T * B, generator=self.env.generator, device=self.device)
-            self.memory.add(flat_states[keep[: int(cfg.memory_size)]])
+            self.memory.add(flat_states[keep[: cfg.memory_size]])
             self._refresh_worst()
         rewards = rollout.rewards if self.scaler is None else self.scaler(rollout.rewards,
                                                                           rollout.ends)
@@ -338,10 +332,10 @@ class RobustPPO(Algorithm):
         old_log_prob = rollout.log_probs.reshape(n).to(dtype)
         adv, ret = advantages.reshape(n).to(dtype), returns.reshape(n).to(dtype)
         w = weights.reshape(n).to(dtype)
-        batch = min(int(cfg.batch_size), n)
+        batch = min(cfg.batch_size, n)
         stats: dict[str, list[float]] = {k: [] for k in
                                          ("policy", "value", "entropy", "kl", "clipfrac")}
-        for _ in range(int(cfg.n_epochs)):
+        for _ in range(cfg.n_epochs):
             order = torch.randperm(n, generator=env.generator, device=self.device)
             for start in range(0, n - batch + 1, batch):
                 idx = order[start:start + batch]
@@ -355,13 +349,13 @@ class RobustPPO(Algorithm):
                 policy_loss = -(w[idx] * surrogate).mean()
                 value_loss = 0.5 * (self.values(obs[idx]) - ret[idx]).square().mean()
                 entropy_mean = entropy.mean()
-                loss = policy_loss + float(cfg.vf_coef) * value_loss \
-                    - float(cfg.ent_coef) * entropy_mean
+                loss = policy_loss + cfg.vf_coef * value_loss \
+                    - cfg.ent_coef * entropy_mean
                 self.optimizer.zero_grad(set_to_none=True)
                 loss.backward()
                 nn.utils.clip_grad_norm_(
                     [p for g in self.optimizer.param_groups for p in g["params"]],
-                    float(cfg.max_grad_norm))
+                    cfg.max_grad_norm)
                 self.optimizer.step()
                 with torch.no_grad():
                     stats["policy"].append(float(policy_loss))

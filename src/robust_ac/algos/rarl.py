@@ -34,6 +34,7 @@ from torch import Tensor
 from robust_ac.actions import FrozenPolicy, policy_table
 from robust_ac.algos.actor_critic import ActorCriticLearner, build_modules
 from robust_ac.algos.base import Algorithm
+from robust_ac.config import RARLConfig
 from robust_ac.envs.protocol import BatchedEnv, Transition, TwoPlayerEnv
 from robust_ac.sampler import GradientSample
 
@@ -89,10 +90,10 @@ class TwoPlayerView:
 class RARL(Algorithm):
     """Alternating vanilla actor-critic for the agent and the state-choosing adversary."""
 
-    def __init__(self, env: BatchedEnv, cfg: Any, model: Any, seed: int) -> None:
+    def __init__(self, env: BatchedEnv, cfg: RARLConfig, model: Any, seed: int) -> None:
         if not isinstance(env, TwoPlayerEnv):
             raise ValueError("rarl's adversary chooses the next state: it needs a tabular env")
-        self.env, self.cfg, self.R = env, cfg, float(cfg.train_R)
+        self.env, self.cfg, self.R = env, cfg, cfg.train_R
         self.agent_view = TwoPlayerView(env, self.R, "agent")
         self.adversary_view = TwoPlayerView(env, self.R, "adversary")
         agent_pi, agent_q = build_modules(env, model, seed)
@@ -124,12 +125,12 @@ class RARL(Algorithm):
         self.adversary.anneal(t)
         # AGENT PHASE: the adversary's ν held fixed
         self.agent_view.hold(self._table(self.adversary))
-        for _ in range(int(self.cfg.agent_steps)):
+        for _ in range(self.cfg.agent_steps):
             agent_stats = self.agent.iteration()
             transitions += agent_stats[0]["transitions"] + agent_stats[1].transitions
         # ADVERSARY PHASE: the agent's π held fixed; the adversary ascends on -r
         self.adversary_view.hold(self._table(self.agent))
-        for _ in range(int(self.cfg.adversary_steps)):
+        for _ in range(self.cfg.adversary_steps):
             adv_stats = self.adversary.iteration()
             transitions += adv_stats[0]["transitions"] + adv_stats[1].transitions
         elapsed = time.perf_counter() - start

@@ -31,7 +31,7 @@ from torch import Tensor
 
 from robust_ac.actions import normalized_advantage
 from robust_ac.algos.base import Algorithm
-from robust_ac.config import ConfigError
+from robust_ac.config import ConfigError, RPGConfig
 from robust_ac.gradients import robust_policy_gradient
 from robust_ac.mdp import TabularMDP, evaluate_policy
 from robust_ac.policies import DirectPolicy, SoftmaxPolicy, make_policy
@@ -52,10 +52,10 @@ class RobustPolicyGradient(Algorithm):
     """Exact robust policy optimisation on the model: ``pmd`` or the paper's projected
     gradient step (see the module docstring), against ``train_R`` / ``train_sigma``."""
 
-    def __init__(self, mdp: TabularMDP, cfg: Any, model: Any, seed: int) -> None:
+    def __init__(self, mdp: TabularMDP, cfg: RPGConfig, model: Any, seed: int) -> None:
         self.mdp, self.cfg = mdp, cfg
-        self.R, self.sigma = float(cfg.train_R), float(cfg.train_sigma)
-        self.step = str(cfg.step)
+        self.R, self.sigma = cfg.train_R, cfg.train_sigma
+        self.step = cfg.step
         with torch.random.fork_rng(devices=[]):  # the MLP's initialisation from the seed
             torch.manual_seed(seed)
             self.policy = make_policy(model.policy, mdp.n_states, mdp.n_actions,

@@ -21,17 +21,16 @@ from __future__ import annotations
 import copy
 import math
 import time
-from types import SimpleNamespace
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 import torch
-from omegaconf import DictConfig, OmegaConf
 from torch import Tensor, nn
 
 from robust_ac.algos.base import Algorithm
 from robust_ac.collector import Collector
+from robust_ac.config import SACConfig
 from robust_ac.critics import TwinQ
 from robust_ac.envs.protocol import BatchedEnv, Enumerable, obs_dim
 from robust_ac.losses import polyak_update
@@ -49,11 +48,7 @@ STAT_KEYS = ("losses/qf1_loss", "losses/qf2_loss", "losses/qf1_values", "losses/
 class RobustSAC(Algorithm):
     """Robust SAC (``algo=robust_sac``) and SAC (``algo=sac``, ``train_R = 0``)."""
 
-    def __init__(self, env: BatchedEnv, cfg: Any, model: Any, seed: int) -> None:
-        if isinstance(cfg, DictConfig):  # resolved once (interpolations cost a parse per read)
-            resolved = OmegaConf.to_container(cfg, resolve=True)
-            assert isinstance(resolved, dict)
-            cfg = SimpleNamespace(**{str(k): v for k, v in resolved.items()})
+    def __init__(self, env: BatchedEnv, cfg: SACConfig, model: Any, seed: int) -> None:
         space = env.action_space
         if not isinstance(space, gym.spaces.Box):
             raise ValueError(f"{cfg.name} needs a Box action space, this env's is {space}: "
@@ -62,7 +57,7 @@ class RobustSAC(Algorithm):
             raise ValueError(f"{cfg.name}'s policy is the tanh-squashed Gaussian: "
                              "model.gaussian_mean=squashed")
         self.env, self.cfg = env, cfg
-        self.R, self.sigma = float(cfg.train_R), float(cfg.train_sigma)
+        self.R, self.sigma = cfg.train_R, cfg.train_sigma
         self.gamma = float(env.gamma)
         self.device = env.device
         self.index_input = isinstance(env.observation_space, gym.spaces.Discrete)
@@ -82,21 +77,21 @@ class RobustSAC(Algorithm):
         assert isinstance(policy, SquashedGaussianPolicy)
         self.policy: SquashedGaussianPolicy = policy.to(self.device)
         self.target = copy.deepcopy(self.critic).requires_grad_(False)
-        self.log_alpha = torch.tensor(math.log(float(cfg.ent_coef_init)), dtype=self.dtype,
+        self.log_alpha = torch.tensor(math.log(cfg.ent_coef_init), dtype=self.dtype,
                                       device=self.device, requires_grad=True)
         self.target_entropy = -float(self.n_actions)
-        lr = float(cfg.learning_rate)
+        lr = cfg.learning_rate
         # fused: one kernel per step (the same update as the loop over tensors)
         self.actor_opt = torch.optim.Adam(self.policy.parameters(), lr=lr, fused=True)
         self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=lr, fused=True)
         self.alpha_opt = torch.optim.Adam([self.log_alpha], lr=lr, fused=True)
-        self.buffer = ReplayBuffer(int(cfg.buffer_size))
-        self.collector = Collector(env, int(cfg.n_envs), env.generator)
+        self.buffer = ReplayBuffer(cfg.buffer_size)
+        self.collector = Collector(env, cfg.n_envs, env.generator)
         exhaustive = cfg.worst_over == "all" or (cfg.worst_over == "auto"
                                                  and isinstance(env, Enumerable))
         if exhaustive and not isinstance(env, Enumerable):
             raise ValueError("worst_over=all needs an env that enumerates its states")
-        self.memory = WorstStateMemory(env, None if exhaustive else int(cfg.memory_size),
+        self.memory = WorstStateMemory(env, None if exhaustive else cfg.memory_size,
                                        env.generator)
         self.worst = 0.0  # m, nature's worst soft value under the target critics
         self.steps = 0  # env transitions
@@ -118,7 +113,7 @@ class RobustSAC(Algorithm):
         """The collector's action rule: uniform in the Box before ``learning_starts``, then a
         draw from π. Returns the normalised action (stored) and the Box action (executed)."""
         B = states.shape[0]
-        if self.steps < int(self.cfg.learning_starts):
+        if self.steps < self.cfg.learning_starts:
             y = torch.rand((B, self.n_actions), generator=self.env.generator,
                            dtype=self.dtype, device=self.device) * 2.0 - 1.0
         else:
@@ -130,7 +125,7 @@ class RobustSAC(Algorithm):
         """``V̄(s) = E_a[min_i Q̄_i(s, a) - α log π(a|s)]`` (B,), a Monte-Carlo average over
         ``value_samples`` draws of π, under the target critics by default; no gradient."""
         critic = self.target if critic is None else critic
-        k = int(self.cfg.value_samples)
+        k = self.cfg.value_samples
         with torch.no_grad():
             obs = self._obs(states)
             y, log_prob = self.policy.rsample(obs, self.env.generator, k)  # (K, B, d), (K, B)
@@ -152,7 +147,7 @@ class RobustSAC(Algorithm):
         the actor on the updated critics, then the Polyak step. Returns ``STAT_KEYS``'s
         values (a tensor, no gradient)."""
         cfg, gen = self.cfg, self.env.generator
-        obs, actions, rewards, next_obs, terminated = self.buffer.sample(int(cfg.batch_size),
+        obs, actions, rewards, next_obs, terminated = self.buffer.sample(cfg.batch_size,
                                                                          gen)
         feats, next_feats = self.features(obs), self.features(next_obs)
         # ALPHA: the entropy coefficient towards the target entropy
@@ -181,7 +176,7 @@ class RobustSAC(Algorithm):
         actor_loss.backward(inputs=list(self.policy.parameters()))
         self.actor_opt.step()
         # TARGETS: Polyak averaging
-        polyak_update(self.target, self.critic, float(cfg.tau))
+        polyak_update(self.target, self.critic, cfg.tau)
         self.updates += 1
         self.since_refresh += 1
         return torch.stack([qf_losses[0], qf_losses[1], q[0].mean(), actor_loss, alpha,
@@ -197,7 +192,7 @@ class RobustSAC(Algorithm):
         stats = torch.zeros(len(STAT_KEYS), dtype=torch.float64, device=self.device)
         n_stats = 0
         returns, lengths = [], []
-        for _ in range(int(cfg.n_steps)):
+        for _ in range(cfg.n_steps):
             # COLLECT: one step of every copy into the replay buffer
             step = self.collector.rollout(self._act, 1)
             self.steps += B
@@ -208,13 +203,13 @@ class RobustSAC(Algorithm):
             lengths.append(step.episode_lengths)
             if self.R > 0.0:
                 self.memory.add(step.states[0])
-            if self.steps < int(cfg.learning_starts):
+            if self.steps < cfg.learning_starts:
                 continue
             # LEARN: the gradient steps due (m re-computed every worst_every of them)
-            self.owed += float(cfg.gradient_steps) * B
+            self.owed += cfg.gradient_steps * B
             while self.owed >= 1.0:
                 if self.R > 0.0 and (self.since_refresh < 0
-                                     or self.since_refresh >= int(cfg.worst_every)):
+                                     or self.since_refresh >= cfg.worst_every):
                     self.refresh_worst()
                 stats += self.gradient_step().to(torch.float64)
                 n_stats += 1
