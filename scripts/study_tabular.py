@@ -292,7 +292,7 @@ def suite_diagnoses(suite: Sequence[Family], budget: Budget,
     from hydra import compose, initialize_config_dir
 
     from robust_ac.build import build, validate
-    from robust_ac.diagnose import diagnose
+    from robust_ac.evaluation.diagnosis import diagnose
     from robust_ac.paths import CONFIG_DIR
 
     found = {}

@@ -1,4 +1,4 @@
-"""The real ``python train.py`` (and ``python -m robust_ac.diagnose``) as a user meets it:
+"""The real ``python train.py`` (and ``python -m robust_ac.tools.diagnose``) as a user meets it:
 unique run dirs, refusals in one line (exit 2, no traceback, no run dir left behind),
 unreadable checkpoints, unwritable or full output dirs, memory estimates, Ctrl-C once and
 twice, resuming (and resuming a finished run), the end-of-run block, and sweeps on
@@ -280,7 +280,7 @@ def _jobs(base: Path) -> dict[str, Callable[[], Any]]:
                                 cwd=base),
         "frozenlake": lambda: train(*TINY, "env=frozenlake", "+env.kwargs.map_name=9x9",
                                     f"hydra.run.dir={base / 'frozen'}", cwd=base),
-        "diagnose_help": lambda: run([sys.executable, "-m", "robust_ac.diagnose", "--help"],
+        "diagnose_help": lambda: run([sys.executable, "-m", "robust_ac.tools.diagnose", "--help"],
                                      base),
         "train_help": lambda: train("--help", cwd=base),
     }
@@ -472,7 +472,7 @@ def test_a_file_in_the_way_of_the_run_dir(tmp_path: Path, where: str, reason: st
 def test_diagnose_help_prints_usage(cli: RunGroups) -> None:
     proc = cli["diagnose_help"]
     assert proc.rc == 0, proc.err
-    assert proc.out.startswith("usage: python -m robust_ac.diagnose"), proc.out
+    assert proc.out.startswith("usage: python -m robust_ac.tools.diagnose"), proc.out
     assert "Traceback" not in proc.err and proc.err == ""
 
 

@@ -1,4 +1,4 @@
-"""``python -m robust_ac.diagnose``: the printed figures against independent numpy answers."""
+"""``python -m robust_ac.tools.diagnose``: the printed figures against independent numpy answers."""
 
 from __future__ import annotations
 
@@ -7,9 +7,10 @@ import re
 import numpy as np
 import pytest
 
-from robust_ac.diagnose import Diagnosis, main, verdict
 from robust_ac.envs import garnet, make_tabular
+from robust_ac.evaluation.diagnosis import Diagnosis, verdict
 from robust_ac.mdp import TabularMDP
+from robust_ac.tools.diagnose import main
 
 TOL = 1e-9
 

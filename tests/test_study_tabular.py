@@ -14,7 +14,7 @@ import pytest
 import torch
 from conftest import load_script
 
-from robust_ac.diagnose import diagnose
+from robust_ac.evaluation.diagnosis import diagnose
 from robust_ac.mdp import robust_value_iteration
 
 ROOT = Path(__file__).resolve().parents[1]
