@@ -9,13 +9,46 @@ copy, so the two paths draw the same actions from the same generator state.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import gymnasium as gym
+import numpy as np
 import torch
 from torch import Tensor
 
 from robust_ac.critics import Critic
 from robust_ac.envs.protocol import BatchedEnv, Enumerable
 from robust_ac.policies import GaussianPolicy, Policy
+
+
+@dataclass(frozen=True)
+class ActionSpace:
+    """What the learners read of an env's action space: ``continuous`` (a Box) or not (a
+    Discrete), ``n`` the number of actions (Discrete) or of dimensions (Box), and a Box's
+    bounds ``low``/``high`` flattened (``None`` for a Discrete)."""
+
+    continuous: bool
+    n: int
+    low: tuple[float, ...] | None = None
+    high: tuple[float, ...] | None = None
+
+    @property
+    def box(self) -> tuple[list[float], list[float]] | None:
+        """The bounds as ``make_policy``'s ``box`` takes them (``None``: Discrete)."""
+        if self.low is None or self.high is None:
+            return None
+        return list(self.low), list(self.high)
+
+
+def action_space(space: gym.Space) -> ActionSpace:
+    """The ``ActionSpace`` of a gymnasium ``Box`` or ``Discrete`` (anything else: ValueError)."""
+    if isinstance(space, gym.spaces.Box):
+        return ActionSpace(True, int(np.prod(space.shape)),
+                           tuple(float(x) for x in space.low.reshape(-1)),
+                           tuple(float(x) for x in space.high.reshape(-1)))
+    if isinstance(space, gym.spaces.Discrete):
+        return ActionSpace(False, int(space.n))
+    raise ValueError(f"unsupported action space {space}: Box or Discrete")
 
 
 def cdf_table(probs: Tensor) -> Tensor:

@@ -15,11 +15,16 @@ import copy
 import time
 from typing import Any
 
-import numpy as np
 import torch
 from torch import Tensor
 
-from robust_ac.actions import FrozenPolicy, critic_table, is_tabular, policy_table
+from robust_ac.actions import (
+    FrozenPolicy,
+    action_space,
+    critic_table,
+    is_tabular,
+    policy_table,
+)
 from robust_ac.algos.base import Algorithm
 from robust_ac.collector import Collector
 from robust_ac.config import ActorCriticConfig
@@ -75,15 +80,10 @@ def build_modules(env: BatchedEnv, model: Any, seed: int,
 
     index_input = isinstance(env.observation_space, gym.spaces.Discrete)
     n_in = obs_dim(env.observation_space)
-    space = env.action_space
-    box = None
-    if isinstance(space, gym.spaces.Box):  # continuous actions: Gaussian policy, Q(s, a)
-        box = ([float(x) for x in space.low.reshape(-1)], [float(x) for x in
-                                                            space.high.reshape(-1)])
-        n_actions = int(np.prod(space.shape))
-    elif n_actions is None:
-        assert isinstance(space, gym.spaces.Discrete)
-        n_actions = int(space.n)
+    space = action_space(env.action_space)
+    box = space.box  # continuous actions: Gaussian policy, Q(s, a)
+    if space.continuous or n_actions is None:
+        n_actions = space.n
     dtype = getattr(torch, str(model.get("dtype", "float64")))  # model.dtype: float32 | float64
     with torch.random.fork_rng(devices=[]):  # module initialisation from the seed only
         torch.manual_seed(seed)

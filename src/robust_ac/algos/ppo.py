@@ -24,7 +24,7 @@ import numpy as np
 import torch
 from torch import Tensor, nn
 
-from robust_ac.actions import policy_table
+from robust_ac.actions import action_space, policy_table
 from robust_ac.algos.base import Algorithm
 from robust_ac.collector import Collector, Rollout
 from robust_ac.config import PPOConfig
@@ -97,7 +97,8 @@ class RobustPPO(Algorithm):
         self.R, self.sigma = cfg.train_R, cfg.train_sigma
         self.gamma = float(env.gamma)
         self.device = env.device
-        self.continuous = isinstance(env.action_space, gym.spaces.Box)
+        self.actions = action_space(env.action_space)
+        self.continuous = self.actions.continuous
         self.index_input = isinstance(env.observation_space, gym.spaces.Discrete)
         self.policy, self.critic = self._modules(env, model, seed)
         params = list(self.policy.parameters()) + list(self.critic.parameters())
@@ -130,15 +131,7 @@ class RobustPPO(Algorithm):
     def _modules(self, env: BatchedEnv, model: Any, seed: int) -> tuple[Policy, ValueNet]:
         n_in = obs_dim(env.observation_space)
         dtype = getattr(torch, str(model.dtype))
-        space = env.action_space
-        box = None
-        if isinstance(space, gym.spaces.Box):
-            box = ([float(x) for x in space.low.reshape(-1)],
-                   [float(x) for x in space.high.reshape(-1)])
-            n_actions = int(np.prod(space.shape))
-        else:
-            assert isinstance(space, gym.spaces.Discrete)
-            n_actions = int(space.n)
+        box, n_actions = self.actions.box, self.actions.n
         with torch.random.fork_rng(devices=[]):  # initialisation from the seed only
             torch.manual_seed(seed)
             policy = make_policy("mlp", n_in, n_actions, tuple(model.policy_hidden),

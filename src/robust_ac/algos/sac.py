@@ -24,10 +24,10 @@ import time
 from typing import Any
 
 import gymnasium as gym
-import numpy as np
 import torch
 from torch import Tensor, nn
 
+from robust_ac.actions import action_space
 from robust_ac.algos.base import Algorithm
 from robust_ac.collector import Collector
 from robust_ac.config import SACConfig
@@ -53,6 +53,7 @@ class RobustSAC(Algorithm):
         if not isinstance(space, gym.spaces.Box):
             raise ValueError(f"{cfg.name} needs a Box action space, this env's is {space}: "
                              "use algo=robust_ppo")
+        actions = action_space(space)
         if model.gaussian_mean != "squashed":
             raise ValueError(f"{cfg.name}'s policy is the tanh-squashed Gaussian: "
                              "model.gaussian_mean=squashed")
@@ -62,10 +63,9 @@ class RobustSAC(Algorithm):
         self.device = env.device
         self.index_input = isinstance(env.observation_space, gym.spaces.Discrete)
         self.n_obs = obs_dim(env.observation_space)
-        self.n_actions = int(np.prod(space.shape))
+        self.n_actions = actions.n
         self.dtype = getattr(torch, str(model.dtype))
-        box = ([float(x) for x in space.low.reshape(-1)],
-               [float(x) for x in space.high.reshape(-1)])
+        box = actions.box
         with torch.random.fork_rng(devices=[]):  # initialisation from the seed only
             torch.manual_seed(seed)
             policy = make_policy("mlp", self.n_obs, self.n_actions, tuple(model.policy_hidden),
