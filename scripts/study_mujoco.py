@@ -47,7 +47,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import statistics
 import subprocess
 import sys
 import time
@@ -55,6 +54,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from robust_ac.run_dir import SUMMARY, read_summary
+from robust_ac.study import median, shared_worst_case
 
 ROOT = Path(__file__).resolve().parents[1]
 EVAL = ["eval.starts=16", "eval.rollouts=2", "eval.candidates=16", "eval.episodes=10",
@@ -96,7 +98,7 @@ def run(cmd: list[str], log: Path | None = None) -> None:
 
 def train(run_dir: Path, env: str, seed: int, iterations: int, overrides: list[str]) -> None:
     """``train.py`` into ``run_dir`` unless it holds a finished run."""
-    if (run_dir / "summary.json").exists():
+    if (run_dir / SUMMARY).exists():
         return
     its = [] if any(o.startswith("iterations=") for o in overrides) else \
         [f"iterations={iterations}"]
@@ -114,7 +116,7 @@ def score(run_dir: Path, episodes: int, grid: str, grid_episodes: int) -> dict[s
     if not stem.with_suffix(".json").exists():
         run([sys.executable, "-m", "robust_ac.tools.perturb", f"run={run_dir}", f"grid={grid}",
              f"episodes={grid_episodes}", "worst_case=false"], run_dir / "study_grid.log")
-    summary = json.loads((run_dir / "summary.json").read_text())
+    summary = read_summary(run_dir)
     record = json.loads(stem.with_suffix(".json").read_text())
     return {"return": json.loads(gym_json.read_text())["runs"][0]["mean"],
             "env_steps": summary["env_steps"], "wall_s": summary["wall_s"],
@@ -156,44 +158,11 @@ def sb3(out: Path, env_id: str, seed: int, steps: int, episodes: int, algo: str 
     return row
 
 
-WORST_CASE = {"starts": 64, "rollouts": 16, "sampled_candidates": 8, "max_steps": 2000,
-              "level": 0.95, "tail": 1e-6, "seed": 0}  # --worst-case's Monte-Carlo settings
-
-
 def worst_case(out: Path, dirs: dict[str, list[Path]], R: float) -> dict[str, list[float]]:
-    """Every run's worst-case J at ``R`` against one candidate set (``common_worst_case``: 8
-    visited states of each run's greedy policy, pooled), on the nominal env at the first
-    ``ppo`` run's discount; per method the runs' J, cached in ``out``."""
-    path = out / f"worst_case_R{R:g}.json"
-    names = {k: [d.name for d in ds] for k, ds in dirs.items()}
-    if path.exists():
-        cached = json.loads(path.read_text())
-        if cached["runs"] == names:
-            return cached["J"]
-    import torch
-
-    from robust_ac.envs import make
-    from robust_ac.evaluation import common_worst_case
-    from robust_ac.evaluation.perturbed import policy_act
-    from robust_ac.policy_io import load_policy
-    from robust_ac.run_dir import load_config
-
-    torch.set_num_threads(1)
-    cfg = load_config(dirs["ppo"][0])
-    env = make(cfg.env, float(cfg.gamma), torch.Generator()).env
-    flat = [d for ds in dirs.values() for d in ds]
-    policies = [load_policy(d).policy for d in flat]
-    makes = [lambda g, p=p: policy_act(p, env, "greedy", g) for p in policies]
-    print(f"+ worst-case J at R = {R:g} of {len(flat)} runs, one candidate set", flush=True)
-    res = iter(common_worst_case(env, makes, R, **WORST_CASE))
-    J = {k: [next(res).J for _ in ds] for k, ds in dirs.items()}
-    path.write_text(json.dumps({"runs": names, "settings": WORST_CASE, "J": J}, indent=1) + "\n")
-    return J
-
-
-def median(xs: list[float]) -> float:
-    """The median, as a float."""
-    return float(statistics.median(xs))
+    """Every run's worst-case J at ``R`` against one candidate set
+    (``robust_ac.study.shared_worst_case``, the first ``ppo`` run's discount); per method the
+    runs' J, cached in ``out``."""
+    return shared_worst_case(out / f"worst_case_R{R:g}.json", dirs, R)
 
 
 def table(rows: dict[str, list[dict[str, Any]]]) -> str:
