@@ -2,7 +2,7 @@
 
 Deep envs (``--part deep``): each (env, algo, R) of ``DEEP`` trained with its defaults
 (``python train.py env=<env> algo=<algo> R=<R> seed=<s>``), the saved policy played greedily
-for 100 episodes of ``gymnasium.make(<id>)`` (``scripts/eval_gym.py``'s ``episode_returns``);
+for 100 episodes of ``gymnasium.make(<id>)`` (``robust_ac.study.episode_returns``);
 per row the median over seeds, the env steps and the training wall-clock of each run.
 Tabular (``--part tabular``): the terminating MDPs of the tabular study where the robust and
 the nominal optima differ (``scripts/study_tabular.py``'s signed T-Garnets, instances 1-3,
@@ -16,7 +16,6 @@ and machine replacement), robust_ppo and ppo at R in {0.1, 0.2}, the exact relat
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import statistics
 import sys
@@ -26,15 +25,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from hydra import compose, initialize_config_dir
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from eval_gym import episode_returns
 from study_tabular import machine_replacement, signed_garnet
 
-from robust_ac.paths import CONFIG_DIR
-from robust_ac.trainer import train
+from robust_ac.study import GYM_SEED, episode_returns, train_run
 
 
 @dataclass(frozen=True)
@@ -78,12 +74,7 @@ TABULAR_INSTANCES = {"T-Garnet 1": lambda: signed_garnet(1), "T-Garnet 2": lambd
 
 def run(overrides: list[str], out: Path) -> dict[str, Any]:
     """Train (or read back a finished run in ``out``) and return its summary."""
-    summary_path = out / "summary.json"
-    if summary_path.exists():
-        return json.loads(summary_path.read_text())
-    with initialize_config_dir(config_dir=CONFIG_DIR, version_base="1.3"):
-        cfg = compose("config", overrides=[*overrides, "progress=false"])
-    return train(cfg, out)
+    return train_run(out, [*overrides, "progress=false"], fresh=False)[0]
 
 
 def deep(rows: tuple[Row, ...], seeds: list[int], out: Path, episodes: int) -> list[str]:
@@ -96,7 +87,7 @@ def deep(rows: tuple[Row, ...], seeds: list[int], out: Path, episodes: int) -> l
             run_dir = out / f"{row.env}_{row.algo}_R{row.R}{tag}_s{seed}"
             summary = run([f"env={row.env}", f"algo={row.algo}", f"R={row.R}",
                            f"seed={seed}", *row.overrides], run_dir)
-            scores.append(float(np.mean(episode_returns(run_dir, episodes, 10_000))))
+            scores.append(float(np.mean(episode_returns(run_dir, episodes, GYM_SEED))))
             walls.append(float(summary["wall_s"]))
             elapsed.append(float(summary.get("elapsed_s", summary["wall_s"])))
             steps.append(int(summary.get("env_steps", 0)))

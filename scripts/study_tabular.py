@@ -35,15 +35,11 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import shutil
-import statistics
 import subprocess
 import sys
 import time
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field, replace
-from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
@@ -52,7 +48,10 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
+from robust_ac import study  # noqa: E402
 from robust_ac.mdp import TabularMDP  # noqa: E402
+from robust_ac.study import markdown_table  # noqa: E402
+from robust_ac.study import median_or_nan as _median  # noqa: E402
 
 R_VALUES = (0.1, 0.2)
 SEEDS = tuple(range(5))
@@ -73,18 +72,9 @@ class Job:
 
 def run_job(job: Job, out: Path) -> dict[str, Any]:
     """Train ``job`` (or read its finished ``summary.json``); returns the summary."""
-    from hydra import compose, initialize_config_dir
-
-    from robust_ac.paths import CONFIG_DIR
-    from robust_ac.trainer import SUMMARY, train
-
     run_dir = out / "runs" / job.key
-    if (run_dir / SUMMARY).exists():
-        return _with_greedy(json.loads((run_dir / SUMMARY).read_text()), run_dir)
-    shutil.rmtree(run_dir, ignore_errors=True)  # an interrupted run starts again
-    with initialize_config_dir(config_dir=CONFIG_DIR, version_base="1.3"):
-        cfg = compose("config", overrides=[*job.overrides, "progress=false", "threads=1"])
-    return train(cfg, run_dir)
+    summary, cached = study.train_run(run_dir, [*job.overrides, "progress=false", "threads=1"])
+    return _with_greedy(summary, run_dir) if cached else summary
 
 
 def _with_greedy(summary: dict[str, Any], run_dir: Path) -> dict[str, Any]:
@@ -106,24 +96,18 @@ def _with_greedy(summary: dict[str, Any], run_dir: Path) -> dict[str, Any]:
 
 def run_all(jobs: Sequence[Job], out: Path, n_jobs: int) -> dict[str, dict[str, Any]]:
     """Every job's summary by key, ``n_jobs`` processes at a time (1: in this process)."""
-    results: dict[str, dict[str, Any]] = {}
+    finished = 0
     t0 = time.perf_counter()
 
     def done(job: Job, summary: dict[str, Any]) -> None:
-        results[job.key] = summary
-        print(f"[{len(results)}/{len(jobs)} {time.perf_counter() - t0:6.0f}s] {job.key}: "
+        nonlocal finished
+        finished += 1
+        print(f"[{finished}/{len(jobs)} {time.perf_counter() - t0:6.0f}s] {job.key}: "
               f"relative gap {summary['relative_gap']:.3g} ({summary['wall_s']:.1f}s)",
               flush=True)
 
-    if n_jobs <= 1:
-        for job in jobs:
-            done(job, run_job(job, out))
-        return results
-    with ProcessPoolExecutor(n_jobs, mp_context=get_context("spawn")) as pool:
-        futures = {pool.submit(run_job, job, out): job for job in jobs}
-        for future in as_completed(futures):
-            done(futures[future], future.result())
-    return results
+    summaries = study.run_jobs(run_job, jobs, out, n_jobs=n_jobs, done=done)
+    return {job.key: summary for job, summary in zip(jobs, summaries, strict=True)}
 
 
 # ------------------------------------------------------------------------------ settings
@@ -289,17 +273,13 @@ def suite_jobs(suite: Sequence[Family], budget: Budget, out: Path) -> list[Job]:
 def suite_diagnoses(suite: Sequence[Family], budget: Budget,
                     out: Path) -> dict[tuple[str, int, float], Any]:
     """``diagnose`` of every instance at every R, on the model the runs train on."""
-    from hydra import compose, initialize_config_dir
-
     from robust_ac.build import build, validate
     from robust_ac.evaluation.diagnosis import diagnose
-    from robust_ac.paths import CONFIG_DIR
 
     found = {}
     for family in suite:
         for inst in _instances(family, budget):
-            with initialize_config_dir(config_dir=CONFIG_DIR, version_base="1.3"):
-                cfg = compose("config", overrides=[*suite_env(family, inst, out), "algo=rpg"])
+            cfg = study.compose_config([*suite_env(family, inst, out), "algo=rpg"])
             mdp = build(validate(cfg)).mdp
             assert mdp is not None
             for R in budget.R:
@@ -308,10 +288,6 @@ def suite_diagnoses(suite: Sequence[Family], budget: Budget,
 
 
 # -------------------------------------------------------------------------------- tables
-def _median(xs: Sequence[float]) -> float:
-    return statistics.median(xs) if xs else math.nan
-
-
 def _gap(x: float) -> str:
     if math.isnan(x):
         return "n/a"
@@ -320,11 +296,6 @@ def _gap(x: float) -> str:
 
 def _pct(x: float) -> str:
     return "n/a" if math.isnan(x) else f"{100 * x:.2f}%"
-
-
-def _table(head: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
-    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    return "\n".join([*lines, *("| " + " | ".join(r) + " |" for r in rows)])
 
 
 def targets_table(envs: Sequence[TargetEnv], budget: Budget,
@@ -361,7 +332,7 @@ def targets_table(envs: Sequence[TargetEnv], budget: Budget,
             "robust_ac relative gap: median [min, max]", "robust_ac ≤ 2%",
             "robust_ac's arg-max policy: median [min, max]",
             "robust_ac normalized score (median)", "s/run rpg / robust_ac"]
-    return _table(head, rows), data
+    return markdown_table(head, rows, rule="---|"), data
 
 
 def _runs(res: dict[str, dict[str, Any]], family: Family, inst: int, R: float,
@@ -419,9 +390,10 @@ def suite_tables(suite: Sequence[Family], budget: Budget, res: dict[str, dict[st
             "rpg: worst-case J (gap)", "pg", "robust_ac", "ac", "robust_ac > ac"]
     detail_head = ["family", "instance", "R", "J*_R", "nominal optimum at R", "price",
                    "states differ (strictly)", "rpg", "pg", "robust_ac", "ac"]
-    return (_table(head, summary_rows) + "\n\nPer instance (exact worst-case J at R; "
-            "robust_ac/ac on the machine: median [min, max] over training seeds):\n\n"
-            + _table(detail_head, detail_rows)), data
+    return (markdown_table(head, summary_rows, rule="---|")
+            + "\n\nPer instance (exact worst-case J at R; robust_ac/ac on the machine: "
+            "median [min, max] over training seeds):\n\n"
+            + markdown_table(detail_head, detail_rows, rule="---|")), data
 
 
 def _cell(xs: Sequence[float]) -> str:
@@ -433,10 +405,7 @@ def _cell(xs: Sequence[float]) -> str:
 # ---------------------------------------------------------------------------- provenance
 def provenance() -> str:
     """The commit, whether the code and configs differ from it, and robust_ac's defaults."""
-    from hydra import compose, initialize_config_dir
     from omegaconf import OmegaConf
-
-    from robust_ac.paths import CONFIG_DIR
 
     def git(*args: str) -> str:
         try:
@@ -446,8 +415,7 @@ def provenance() -> str:
             return ""
 
     dirty = git("status", "--porcelain", "--", "src", "configs")
-    with initialize_config_dir(config_dir=CONFIG_DIR, version_base="1.3"):
-        algos = {a: compose("config", overrides=[f"algo={a}"]) for a in ("rpg", "robust_ac")}
+    algos = {a: study.compose_config([f"algo={a}"]) for a in ("rpg", "robust_ac")}
     parts = []
     for a, cfg in algos.items():
         node = OmegaConf.to_container(cfg.algo, resolve=False)
