@@ -16,7 +16,8 @@ from robust_ac.actions import FrozenPolicy
 from robust_ac.critics import ContinuousCritic
 from robust_ac.envs import BatchedSimulator, Transition
 from robust_ac.policies import GaussianPolicy, SoftmaxPolicy, make_policy
-from robust_ac.sampler import _clipped_surrogate, policy_entropy, sample_robust_gradient
+from robust_ac.sampler import sample_robust_gradient
+from robust_ac.surrogates import clipped_ratio_surrogate, policy_entropy
 from robust_ac.targets import state_values
 
 
@@ -263,7 +264,7 @@ def test_entropy_bonus_adds_beta_times_the_entropy_to_the_clipped_surrogate() ->
     values = torch.randn(6, 4, generator=torch.Generator().manual_seed(3), dtype=torch.float64)
 
     def surrogate(beta: float) -> Tensor:
-        return _clipped_surrogate(policy, lambda s: values[s], torch.arange(6), obs,
+        return clipped_ratio_surrogate(policy, lambda s: values[s], torch.arange(6), obs,
                                   torch.Generator().manual_seed(5), 0.2, ent_coef=beta)()
     torch.testing.assert_close(surrogate(0.3) - surrogate(0.0),
                                0.3 * policy_entropy(policy, obs))

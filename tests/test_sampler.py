@@ -30,12 +30,12 @@ from robust_ac.policies import DirectPolicy, MLPPolicy, SoftmaxPolicy, make_poli
 from robust_ac.sampler import (
     GradientSample,
     geometric_horizons,
-    mirror_target,
     rollout,
     sample_robust_gradient,
     vine_q,
     vine_rollouts,
 )
+from robust_ac.surrogates import mirror_target
 from robust_ac.uncertainty import min_weights
 
 torch.set_num_threads(1)
@@ -360,19 +360,19 @@ def test_mirror_logits_fit_in_expectation_is_the_weighted_advantage_step() -> No
 def test_mirror_logits_fit_floors_the_target_at_log_1e_minus_9() -> None:
     """The target's log-probabilities are floored at ``log 1e-9``: a policy already at the
     floor on a greedy state has zero residual (the logits stop growing)."""
-    from robust_ac.sampler import MIRROR_FLOOR, _logit_residual
+    from robust_ac.surrogates import MIRROR_FLOOR, logit_residual
 
     floor = MIRROR_FLOOR
     assert floor == 1e-9
     at_floor = torch.tensor([[1.0 - 2 * floor, floor, floor]], dtype=torch.float64)
     further = torch.tensor([[1.0 - 2e-12, 1e-12, 1e-12]], dtype=torch.float64)
-    assert float(_logit_residual(at_floor, further).abs().max()) < 1e-6
-    assert float(_logit_residual(further, further).abs().max()) > 4.0  # pulled back up
+    assert float(logit_residual(at_floor, further).abs().max()) < 1e-6
+    assert float(logit_residual(further, further).abs().max()) > 4.0  # pulled back up
 
 
 def test_stable_ranking_needs_the_greedy_gain_above_twice_the_critics_last_change() -> None:
     """``stable_ranking``: gain ``max_a Q - Σ π Q`` against ``2 max_a |Q - Q_prev|``."""
-    from robust_ac.sampler import stable_ranking
+    from robust_ac.surrogates import stable_ranking
 
     q = torch.tensor([[1.0, 0.0], [1.0, 0.0], [1.0, 0.0]], dtype=torch.float64)
     probs = torch.tensor([[0.0, 1.0], [0.0, 1.0], [1.0, 0.0]], dtype=torch.float64)

@@ -34,7 +34,8 @@ from robust_ac.nets import scale_policy_head
 from robust_ac.optim import make_optimizer
 from robust_ac.policies import Policy, SquashedGaussianPolicy, make_policy
 from robust_ac.robust_td import RobustTD
-from robust_ac.sampler import GradientSample, policy_entropy, sample_robust_gradient
+from robust_ac.sampler import GradientSample, sample_robust_gradient
+from robust_ac.surrogates import policy_entropy
 from robust_ac.targets import split_discount, state_values
 from robust_ac.worst_states import WorstStateMemory
 
