@@ -27,10 +27,11 @@ WORKDIR /app
 COPY pyproject.toml constraints.txt ./
 #    The stubs are the packages pyproject.toml lists (configs/ is mapped to robust_ac.conf).
 RUN mkdir -p src/robust_ac/algos src/robust_ac/envs src/robust_ac/evaluation \
-             src/robust_ac/uncertainty src/robust_ac/tools configs \
+             src/robust_ac/uncertainty src/robust_ac/tools src/robust_ac/study configs \
  && touch src/robust_ac/__init__.py src/robust_ac/algos/__init__.py \
           src/robust_ac/envs/__init__.py src/robust_ac/evaluation/__init__.py \
-          src/robust_ac/uncertainty/__init__.py src/robust_ac/tools/__init__.py README.md \
+          src/robust_ac/uncertainty/__init__.py src/robust_ac/tools/__init__.py \
+          src/robust_ac/study/__init__.py README.md \
  && pip install -e ".[dev]" -c constraints.txt --extra-index-url "${TORCH_INDEX_URL}"
 
 # 2) The source (the editable install above points at /app/src).

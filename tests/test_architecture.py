@@ -312,3 +312,14 @@ def code_map() -> str:
 def test_the_code_map_names_every_module(path: Path) -> None:
     assert path.name in code_map(), \
         f"docs/method.md's code map does not name {path.relative_to(SRC)}"
+
+
+def test_the_wheel_lists_every_package() -> None:
+    """A sub-package missing from pyproject.toml's ``packages`` is missing from the wheel
+    (``pip install .`` then fails to import it): every package under src/robust_ac is listed."""
+    import tomllib
+
+    listed = set(tomllib.loads((SRC.parents[1] / "pyproject.toml").read_text())
+                 ["tool"]["setuptools"]["packages"])
+    packages = {module_name(p) for p in SRC.rglob("__init__.py")}
+    assert packages <= listed, f"pyproject.toml does not list {sorted(packages - listed)}"
