@@ -5,222 +5,53 @@ node has and of what type (every field is ``MISSING`` here). ``robust_ac.build.v
 merges a composed config into its schemas (the env's by ``env.kind``, the algorithm's by
 ``algo.name``), so an unknown key or a wrongly typed value is rejected, then calls each
 schema's ``check``, which raises ``ConfigError`` naming the key, the value and what is
-allowed.
+allowed. The env schemas live in ``robust_ac.config_envs`` and the checks in
+``robust_ac.config_checks``; both are re-exported here.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from typing import Any
 
-from omegaconf import MISSING, OmegaConf
+from omegaconf import MISSING
 
+from robust_ac.config_checks import (
+    ENV_FAMILIES,
+    NET_DTYPES,
+    check,
+    check_choice,
+    check_families,
+    check_positive,
+    check_seed,
+    check_sigma,
+    check_unit,
+    fail,
+    is_number,
+)
+from robust_ac.config_envs import (
+    ENV_SCHEMAS,
+    MOVED_KEYS,
+    ClassicConfig,
+    EnvConfig,
+    GarnetConfig,
+    GymConfig,
+    MujocoConfig,
+    NpzConfig,
+    ToyTextConfig,
+    moved,
+)
 from robust_ac.errors import ConfigError
 
-NET_DTYPES = ("float32", "float64")  # model.dtype: torch dtypes by name
-ENV_FAMILIES = ("tabular", "discrete", "box")  # env.family: the algorithms' defaults per family
-
-
-def fail(key: str, value: object, allowed: str) -> None:
-    raise ConfigError(f"invalid config: {key}={value!r}; allowed: {allowed}")
-
-
-def check(ok: bool, key: str, value: object, allowed: str) -> None:
-    if not ok:
-        fail(key, value, allowed)
-
-
-def _number(v: object) -> bool:
-    return isinstance(v, int | float) and not isinstance(v, bool) and not math.isnan(v)
-
-
-def check_unit(key: str, v: float) -> None:
-    check(_number(v) and 0.0 <= v < 1.0, key, v, "a number in [0, 1)")
-
-
-def check_sigma(key: str, v: float) -> None:
-    check(_number(v) and v > 0, key, v, "a number > 0, or inf (the hard min)")
-
-
-def check_positive(key: str, v: object) -> None:
-    check(_number(v) and v > 0 and math.isfinite(v), key, v, "a positive number")  # type: ignore[operator,arg-type]
-
-
-def check_seed(key: str, v: object) -> None:
-    check(isinstance(v, int) and not isinstance(v, bool) and 0 <= v < 2**32, key, v,
-          "an integer in [0, 2**32)")
-
-
-def check_choice(key: str, v: object, choices: tuple[Any, ...]) -> None:
-    names = ["null" if c is None else str(c) for c in choices]
-    check(v in choices, key, v, ", ".join(names[:-1]) + f" or {names[-1]}")
-
-
-# ----------------------------------------------------------------------------- environments
-@dataclass
-class EnvConfig:
-    """Fields every env has: what the env is. ``kind`` picks the schema: garnet | toy_text |
-    classic | gym | npz. The learners' values live with the algorithm and model files, per
-    ``family`` (their ``families`` tables)."""
-
-    kind: str = MISSING
-    family: str = MISSING  # tabular | discrete | box: which per-family values apply
-    name: str = MISSING
-    gamma: float = MISSING  # the env's discount (the top-level ``gamma`` defaults to it)
-
-    def check(self) -> None:
-        check_unit("env.gamma", self.gamma)
-        check_choice("env.family", self.family, ENV_FAMILIES)
-
-
-# keys that left the env files for the algorithm and model files: ``env.<key>=...`` on the
-# command line (or in a saved run config) is told its new name
-MOVED_KEYS: dict[str, str] = {
-    **{f"env.{key}": f"algo.{key}" for key in (
-        "actor_lr", "critic_lr", "pairs", "critic_steps", "td_restart", "value_scale",
-        "lr_schedule", "critic_lr_schedule", "actor_step", "actor_steps", "td_explore",
-        "td_replay", "vine_horizon", "ent_coef")},
-    "env.ac_iterations": "algo.iterations",
-    "env.policy_hidden": "model.policy_hidden", "env.critic_hidden": "model.critic_hidden",
-    "env.policy_head_scale": "model.policy_head_scale", "env.net_dtype": "model.dtype"}
-
-
-def moved(key: str) -> str | None:
-    """The one-line refusal of a key that moved out of the env files, or ``None``."""
-    new = MOVED_KEYS.get(key)
-    if new is None:
-        return None
-    group, _, name = new.partition(".")
-    return (f"invalid config: {key} is no longer an env key (env files say only what the env "
-            f"is); allowed: {new}=... (the defaults per env family: {group}.families.<family>."
-            f"{name} in configs/{group}/)")
-
-
-def check_families(prefix: str, families: dict[str, Any], cls: type) -> None:
-    """A ``families`` table names env families only, and in each the keys of ``cls``."""
-    keys = {f.name for f in fields(cls)} - {"families", "name"}
-    for family, values in families.items():
-        check_choice(f"{prefix}families", family, ENV_FAMILIES)
-        for key in values:
-            check(key in keys, f"{prefix}families.{family}.{key}", values[key],
-                  f"a key of {prefix.rstrip('.')} ({', '.join(sorted(keys))})")
-
-
-@dataclass
-class GarnetConfig(EnvConfig):
-    """Garnet G(n_states, n_actions) (paper §7)."""
-
-    n_states: int = MISSING
-    n_actions: int = MISSING
-    branching: int | None = MISSING
-    reward: str = MISSING
-    seed: int = MISSING
-    terminal_prob: float = MISSING  # per-pair draw: each (s, a) ends the episode w.p. this
-
-    def check(self) -> None:
-        super().check()
-        check(self.name == "garnet", "env.name", self.name,
-              "garnet with env=garnet; any gymnasium id with env=gym env.name=<id>")
-        check_seed("env.seed", self.seed)
-        check_unit("env.terminal_prob", self.terminal_prob)
-        check_positive("env.n_states", self.n_states)
-        check_positive("env.n_actions", self.n_actions)
-        check(self.branching is None or 1 <= self.branching <= self.n_states, "env.branching",
-              self.branching, f"null (dense) or 1..{self.n_states}")
-        check_choice("env.reward", self.reward, ("paper", "random"))
-        check(self.reward != "paper" or self.n_actions >= 2, "env.n_actions", self.n_actions,
-              "at least 2 with env.reward=paper")
-
-
-@dataclass
-class ToyTextConfig(EnvConfig):
-    """A gymnasium env with a tabular model (``unwrapped.P``): Taxi, FrozenLake, ..."""
-
-    kwargs: dict[str, Any] = field(default_factory=dict)  # keyword arguments of gymnasium.make
-    observation: str = MISSING  # index (one-hot in the networks) | features (the env's own)
-
-    def check(self) -> None:
-        super().check()
-        check_choice("env.observation", self.observation, ("index", "features"))
-
-
-@dataclass
-class ClassicConfig(EnvConfig):
-    """A classic-control env, batched in torch (CartPole, Acrobot, MountainCar, Pendulum)."""
-
-    max_episode_steps: int | None = MISSING  # null: gymnasium's time limit
-    params: dict[str, float] = field(default_factory=dict)  # physical parameters (nominal: {})
-
-    def check(self) -> None:
-        super().check()
-        check(self.max_episode_steps is None or self.max_episode_steps > 0,
-              "env.max_episode_steps", self.max_episode_steps, "a positive integer or null")
-
-
-@dataclass
-class GymConfig(EnvConfig):
-    """Any registered gymnasium id (``module:EnvId`` included): a tabular model where the env
-    has one (``unwrapped.P``), else a batch of single envs restored through ``state``."""
-
-    kwargs: dict[str, Any] = field(default_factory=dict)
-    observation: str = MISSING  # tabular envs: index | features
-
-
-@dataclass
-class NpzConfig(EnvConfig):
-    """A tabular model from an ``.npz`` file (``robust_ac.envs.npz``; a run's ``mdp.npz``).
-
-    ``gamma`` defaults to the file's own (the ``npz_gamma`` resolver in ``configs/env/npz.yaml``)
-    and the top-level ``gamma`` to ``env.gamma``: ``gamma=...`` on the command line wins.
-    """
-
-    path: str = MISSING
-
-    def check(self) -> None:
-        super().check()
-        check(self.name == "npz", "env.name", self.name, "npz with env=npz")
-        check(isinstance(self.path, str) and self.path.strip() != "", "env.path", self.path,
-              "the path of an .npz file (e.g. a run's mdp.npz)")
-
-
-@dataclass
-class MujocoConfig(EnvConfig):
-    """A gymnasium v5 MuJoCo env batched on ``mujoco.batch`` (Hopper, Walker2d, HalfCheetah,
-    InvertedPendulum: ``robust_ac.envs.mujoco_batch``)."""
-
-    max_episode_steps: int | None = MISSING  # null: gymnasium's time limit (1000)
-    kwargs: dict[str, Any] = field(default_factory=dict)  # gymnasium's keyword arguments
-    params: dict[str, float] = field(default_factory=dict)  # physical parameters (nominal: {})
-    randomize: Any = None  # null | {name: [low, high]} | a configs/perturb grid's box
-    threads: int | None = None  # the batch's simulation threads (null: the CPUs, at most 8)
-
-    def check(self) -> None:
-        super().check()
-        check(self.max_episode_steps is None or self.max_episode_steps > 0,
-              "env.max_episode_steps", self.max_episode_steps, "a positive integer or null")
-        check(self.threads is None or (isinstance(self.threads, int) and self.threads >= 1),
-              "env.threads", self.threads, "a positive integer or null (the CPUs, at most 8)")
-
-
-ENV_SCHEMAS: dict[str, type[EnvConfig]] = {"garnet": GarnetConfig, "toy_text": ToyTextConfig,
-                                           "classic": ClassicConfig, "gym": GymConfig,
-                                           "npz": NpzConfig, "mujoco": MujocoConfig}
-
-
-def _npz_gamma(default: float, _parent_: Any) -> float:
-    """The ``npz_gamma`` resolver (``env.gamma: ${npz_gamma:0.9}``): the discount stored in
-    the ``.npz`` at the sibling ``path``, or ``default`` where the file has none, is not set
-    yet or cannot be read (``robust_ac.envs.make`` then reports why, in one line)."""
-    from robust_ac.envs.npz import file_gamma
-
-    if OmegaConf.is_missing(_parent_, "path") or not isinstance(_parent_.get("path"), str):
-        return float(default)
-    found = file_gamma(_parent_.path)
-    return float(default) if found is None else found
-
-
-OmegaConf.register_new_resolver("npz_gamma", _npz_gamma, replace=True)
+__all__ = [
+    "ENV_FAMILIES", "ENV_SCHEMAS", "MOVED_KEYS", "NET_DTYPES", "STOP_METRICS",
+    "ActorCriticConfig", "AlgoConfig", "ClassicConfig", "Config", "ConfigError", "EnvConfig",
+    "EvalConfig", "GarnetConfig", "GymConfig", "ModelConfig", "MujocoConfig", "NpzConfig",
+    "PPOConfig", "RARLConfig", "RPGConfig", "SACConfig", "ToyTextConfig", "check",
+    "check_choice", "check_families", "check_positive", "check_seed", "check_sigma",
+    "check_unit", "fail", "is_number", "moved", "parse_stop_at",
+]
 
 
 # ----------------------------------------------------------------------------------- models
@@ -244,7 +75,7 @@ class ModelConfig:
         check_choice("model.policy", self.policy, ("direct", "softmax", "mlp"))
         check_choice("model.gaussian_mean", self.gaussian_mean, ("linear", "tanh", "squashed"))
         check_choice("model.dtype", self.dtype, NET_DTYPES)
-        check(_number(self.policy_head_scale) and 0.0 < self.policy_head_scale <= 1.0,
+        check(is_number(self.policy_head_scale) and 0.0 < self.policy_head_scale <= 1.0,
               "model.policy_head_scale", self.policy_head_scale, "a number in (0, 1]")
         check_choice("model.critic", self.critic, ("tabular", "mlp"))
         for key in ("policy_hidden", "critic_hidden"):
@@ -336,7 +167,7 @@ class ActorCriticConfig(AlgoConfig):
         check_choice("algo.critic_optimizer", self.critic_optimizer, (None, "sgd", "adam"))
         check_choice("algo.worst_over", self.worst_over, ("auto", "all", "batch", "memory"))
         check_choice("algo.mu", self.mu, ("uniform", "rho"))
-        check(_number(self.td_restart) and 0.0 <= self.td_restart <= 1.0, "algo.td_restart",
+        check(is_number(self.td_restart) and 0.0 <= self.td_restart <= 1.0, "algo.td_restart",
               self.td_restart, "a probability in [0, 1]")
         check_choice("algo.actor_step", self.actor_step,
                      ("gradient", "natural", "mirror", "pathwise", "clipped"))
@@ -345,13 +176,13 @@ class ActorCriticConfig(AlgoConfig):
         from robust_ac.sampler import MIRROR_FITS, check_clipped_options
 
         check_choice("algo.mirror_fit", self.mirror_fit, MIRROR_FITS)
-        check(_number(self.mirror_mix) and 0.0 <= self.mirror_mix < 1.0, "algo.mirror_mix",
+        check(is_number(self.mirror_mix) and 0.0 <= self.mirror_mix < 1.0, "algo.mirror_mix",
               self.mirror_mix, "a probability in [0, 1)")
-        check(_number(self.clip_range) and 0.0 < self.clip_range < 1.0, "algo.clip_range",
+        check(is_number(self.clip_range) and 0.0 < self.clip_range < 1.0, "algo.clip_range",
               self.clip_range, "a number in (0, 1)")
         check(isinstance(self.vine_horizon, int) and self.vine_horizon >= 0,
               "algo.vine_horizon", self.vine_horizon, "an integer >= 0")
-        check(_number(self.ent_coef) and self.ent_coef >= 0.0, "algo.ent_coef",
+        check(is_number(self.ent_coef) and self.ent_coef >= 0.0, "algo.ent_coef",
               self.ent_coef, "a number >= 0")
         try:  # the rule lives with the sampler, which runs without a config too
             check_clipped_options(self.clip_range if self.actor_step == "clipped" else 0.0,
@@ -363,7 +194,7 @@ class ActorCriticConfig(AlgoConfig):
         check_choice("algo.value_scale", self.value_scale, ("fixed", "auto"))
         check_choice("algo.lr_schedule", self.lr_schedule, ("constant", "linear"))
         check_choice("algo.critic_lr_schedule", self.critic_lr_schedule, ("constant", "linear"))
-        check(_number(self.td_explore) and 0.0 <= self.td_explore <= 1.0, "algo.td_explore",
+        check(is_number(self.td_explore) and 0.0 <= self.td_explore <= 1.0, "algo.td_explore",
               self.td_explore, "a probability in [0, 1]")
         check(isinstance(self.td_replay, int) and self.td_replay >= 0, "algo.td_replay",
               self.td_replay, "an integer >= 0")
@@ -456,13 +287,13 @@ class PPOConfig(AlgoConfig):
                     "clip_range", "vf_coef", "max_grad_norm"):
             check_positive(f"algo.{key}", getattr(self, key))
         check(self.memory_size >= 2, "algo.memory_size", self.memory_size, "an integer >= 2")
-        check(_number(self.gae_lambda) and 0.0 <= self.gae_lambda <= 1.0, "algo.gae_lambda",
+        check(is_number(self.gae_lambda) and 0.0 <= self.gae_lambda <= 1.0, "algo.gae_lambda",
               self.gae_lambda, "a number in [0, 1]")
-        check(_number(self.ent_coef) and self.ent_coef >= 0.0, "algo.ent_coef",
+        check(is_number(self.ent_coef) and self.ent_coef >= 0.0, "algo.ent_coef",
               self.ent_coef, "a number >= 0")
-        check(_number(self.d_share) and 0.0 < self.d_share < 1.0, "algo.d_share",
+        check(is_number(self.d_share) and 0.0 < self.d_share < 1.0, "algo.d_share",
               self.d_share, "a number in (0, 1)")
-        check(_number(self.log_std_init), "algo.log_std_init", self.log_std_init, "a number")
+        check(is_number(self.log_std_init), "algo.log_std_init", self.log_std_init, "a number")
         for key in ("lr_schedule", "clip_schedule"):
             check_choice(f"algo.{key}", getattr(self, key), ("constant", "linear"))
         check_choice("algo.state_weighting", self.state_weighting, ("visited", "discounted"))
@@ -496,7 +327,7 @@ class SACConfig(AlgoConfig):
             check_positive(f"algo.{key}", getattr(self, key))
         check(isinstance(self.learning_starts, int) and self.learning_starts >= 0,
               "algo.learning_starts", self.learning_starts, "an integer >= 0")
-        check(_number(self.tau) and 0.0 < self.tau <= 1.0, "algo.tau", self.tau,
+        check(is_number(self.tau) and 0.0 < self.tau <= 1.0, "algo.tau", self.tau,
               "a number in (0, 1]")
         check(self.memory_size >= 2, "algo.memory_size", self.memory_size, "an integer >= 2")
         check_choice("algo.worst_over", self.worst_over, ("auto", "all", "memory"))
@@ -521,9 +352,9 @@ class EvalConfig:
         check_choice("eval.method", self.method, ("auto", "exact", "mc"))
         for key in ("episodes", "rollouts", "starts", "candidates", "max_steps"):
             check_positive(f"eval.{key}", getattr(self, key))
-        check(_number(self.level) and 0.0 < self.level < 1.0, "eval.level", self.level,
+        check(is_number(self.level) and 0.0 < self.level < 1.0, "eval.level", self.level,
               "a number in (0, 1)")
-        check(_number(self.tail) and 0.0 <= self.tail < 1.0, "eval.tail", self.tail,
+        check(is_number(self.tail) and 0.0 <= self.tail < 1.0, "eval.tail", self.tail,
               "a number in [0, 1) (0: run to max_steps)")
         check(self.every is None or (isinstance(self.every, int) and self.every > 0),
               "eval.every", self.every, "a positive integer (or null: every log step where "
