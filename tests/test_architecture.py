@@ -17,7 +17,8 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "robust_ac"
 # networks, action sampling and the worst-state memory
 MODEL_FREE = ["algos/actor_critic.py", "algos/rarl.py", "sampler.py", "robust_td.py",
               "nets.py", "policies.py", "critics.py", "actions.py", "worst_states.py",
-              "optim.py", "algos/base.py"]
+              "optim.py", "algos/base.py", "losses.py", "surrogates.py", "algos/ppo.py",
+              "algos/sac.py", "collector.py", "targets.py", "replay.py"]
 # what they must not import: the tabular model, its exact solvers and simulator
 FORBIDDEN = ("robust_ac.mdp", "robust_ac.gradients", "robust_ac.evaluation",
              "robust_ac.envs.simulator", "robust_ac.envs.garnet", "robust_ac.envs.toy_text",
