@@ -72,6 +72,15 @@ class Collector:
         self._length = torch.zeros(self.size, dtype=torch.long, device=env.device)
         self._from_rho = torch.ones(self.size, dtype=torch.bool, device=env.device)
 
+    def episode_state(self) -> tuple[Tensor, Tensor]:
+        """The running undiscounted return and length of every copy's episode (copies)."""
+        return self._return.clone(), self._length.clone()
+
+    def set_episode_state(self, returns: Tensor, lengths: Tensor) -> None:
+        """Restore what ``episode_state`` returned (on the env's device)."""
+        device = self.states.device
+        self._return, self._length = returns.to(device), lengths.to(device)
+
     def restart(self, rows: Tensor, states: Tensor) -> None:
         """Put copies ``rows`` (bool mask or indices) at ``states`` now (not from ρ)."""
         self.states = self.states.clone()

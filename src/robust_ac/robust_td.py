@@ -208,7 +208,7 @@ class RobustTD:
         """The chains' states and the critic optimiser (the critic is saved by its owner)."""
         chains = self.collector
         state = {"states": chains.states.clone(), "optimizer": self.optimizer.state_dict(),
-                 "episode": (chains._return.clone(), chains._length.clone())}
+                 "episode": chains.episode_state()}
         if self.replay is not None:
             state["replay"] = self.replay.state_dict()
         return state
@@ -222,6 +222,6 @@ class RobustTD:
         chains.states = states
         self.optimizer.load_state_dict(state["optimizer"])
         if "episode" in state:
-            chains._return, chains._length = (t.to(states.device) for t in state["episode"])
+            chains.set_episode_state(*state["episode"])
         if self.replay is not None and "replay" in state:
             self.replay.load_state_dict(state["replay"])

@@ -28,10 +28,10 @@ def export_policy(model: Any) -> Any:
     tanh MLP and action head, so its greedy action (arg-max logit; a Gaussian's mean, clipped
     to the Box) is SB3's ``predict(obs, deterministic=True)``. A Gaussian's exported log-std
     is 0 (SB3's gSDE noise is state-dependent; only the greedy action is scored here)."""
-    import gymnasium as gym
     import torch
     from torch import nn
 
+    from robust_ac.actions import action_space
     from robust_ac.policies import make_policy
 
     pol = model.policy
@@ -39,14 +39,8 @@ def export_policy(model: Any) -> Any:
         raise ValueError("only SB3's default MlpPolicy (tanh, no squashing) is exported")
     linears = [m for m in pol.mlp_extractor.policy_net if isinstance(m, nn.Linear)]
     linears.append(pol.action_net)
-    space = model.action_space
-    box = None
-    if isinstance(space, gym.spaces.Box):
-        box = ([float(x) for x in space.low.reshape(-1)],
-               [float(x) for x in space.high.reshape(-1)])
-        n_actions = int(np.prod(space.shape))
-    else:
-        n_actions = int(space.n)
+    space = action_space(model.action_space)
+    box, n_actions = space.box, space.n
     n_inputs = int(np.prod(model.observation_space.shape))
     ours = make_policy("mlp", n_inputs, n_actions, tuple(m.out_features for m in linears[:-1]),
                        "tanh", torch.float32, index_input=False, box=box)
