@@ -1,6 +1,7 @@
 """Train a robust (or vanilla) policy: ``python train.py env=garnet R=0.15``.
 
-A thin wrapper around ``robust_ac.trainer.train``; see ``configs/`` and the README.
+A thin wrapper around ``robust_ac.trainer.train``; see ``configs/`` and
+docs/reference/configuration.md.
 """
 
 from robust_ac.tools.train import main

@@ -357,7 +357,8 @@ def test_resume_is_bit_for_bit() -> None:
 
 def test_every_env_config_has_a_default_algorithm() -> None:
     """``python train.py env=<e>`` without ``algo=`` composes for every env file: the paper's
-    envs keep robust_ac, the deep envs get robust_ppo (README, "Which algorithm...")."""
+    envs keep robust_ac, the deep envs get robust_ppo (docs/reference/envs_and_algorithms.md,
+    "Algorithms")."""
     from hydra import compose, initialize_config_dir
 
     from robust_ac.paths import CONFIG_DIR

@@ -9,7 +9,7 @@ from tensorboard.backend.event_processing.event_accumulator import EventAccumula
 from robust_ac.paths import CONFIG_DIR
 from robust_ac.trainer import train
 
-# the tags the README documents; every logged step carries all of them
+# the tags docs/reference/outputs.md documents; every logged step carries all of them
 DOCUMENTED_SCALARS = ["robust/worst_case_J", "robust/nominal_J", "robust/J_star",
                       "robust/normalized_score", "losses/grad_norm", "charts/iterations_per_s"]
 HPARAMS_TAG = "hyperparameters/text_summary"  # SummaryWriter.add_text("hyperparameters", ...)

@@ -24,7 +24,7 @@ import numpy as np
 
 from robust_ac.run_dir import Method, RunDirError, last_error, method_of, read_config, read_metrics
 
-PROG = "robust_ac.plot"
+PROG = "robust-ac-plot"
 SCORE = "robust/worst_case_J"
 MC_SCORE = "eval/greedy_return_mean"
 ITERS_PER_S = "charts/iterations_per_s"
