@@ -135,3 +135,16 @@ def test_eval_every_evaluates_on_its_steps_and_at_the_end(tmp_path: Path) -> Non
     evaluated = [int(r["iteration"]) for r in rows if r["robust/worst_case_J"]]
     assert evaluated == [0, 20, 40, 45]
     assert float(rows[-1]["robust/worst_case_J"]) == s["worst_case_J"]
+
+
+def test_summary_splits_the_time_into_setup_training_and_evaluation(tmp_path: Path) -> None:
+    from robust_ac.tools.summary import summary_block
+
+    summary = train(compose_cfg("algo=rpg", "progress=false", "iterations=4"), tmp_path)
+    parts = [summary[k] for k in ("time_setup_s", "time_train_s", "time_eval_s")]
+    assert all(p >= 0 for p in parts) and parts[0] > 0 and parts[2] > 0
+    assert sum(parts) == pytest.approx(summary["elapsed_s"], rel=1e-6)
+    block = summary_block("run finished", tmp_path, {**summary, "greedy_return_mean": 9.5,
+                                                     "nominal_return_mean": 8.25})
+    assert "  time split " in block and "set-up " in block and "evaluation " in block
+    assert "greedy_return_mean" in block and "9.5" in block and "8.25" in block

@@ -10,7 +10,11 @@ Two durations go into ``summary.json`` (summed over the sessions of a resumed ru
 between them and the checkpoints), ``elapsed_s`` the whole of ``train``: checking the config,
 building the env, the algorithm and the evaluator (on a tabular env the robust optimum J*),
 the first evaluation, the loop and the final files. Python's start and Hydra's composition
-before ``train`` is called (a few seconds) are in neither.
+before ``train`` is called (a few seconds) are in neither. ``elapsed_s`` splits into
+``time_setup_s`` (checking the config and building the run, up to the first evaluation),
+``time_eval_s`` (every evaluation: the first, those between iterations and the final one) and
+``time_train_s`` (the rest: the iterations with their logging, the checkpoints and the final
+files), likewise summed over sessions.
 """
 
 from __future__ import annotations
@@ -213,12 +217,16 @@ class _Run:
         resuming = cfg.resume is not None
         out_dir.mkdir(parents=True, exist_ok=True)
         self.start, self.wall_before, self.elapsed_before = 0, 0.0, 0.0
+        # the set-up and evaluation seconds of the earlier sessions, then of this one too
+        self.setup_s, self.eval_s = 0.0, 0.0
         if resuming:
             state = load_checkpoint(self.ckpt_path, RUN_KEYS)
             self.algo.load_state_dict(state["algorithm"])
             set_rng_state(state["rng"], run.generator)
             self.start, self.wall_before = int(state["iteration"]), float(state["wall_s"])
             self.elapsed_before = float(state.get("elapsed_s", state["wall_s"]))
+            self.setup_s = float(state.get("time_setup_s", 0.0))
+            self.eval_s = float(state.get("time_eval_s", 0.0))
             truncate_metrics(out_dir, self.start)
         else:
             write_config(out_dir, cfg)
@@ -237,6 +245,7 @@ class _Run:
     def checkpoint(self, t: int, wall: float) -> None:
         save_checkpoint(self.ckpt_path, {
             "iteration": t, "wall_s": wall, "elapsed_s": self.elapsed(),
+            "time_setup_s": self.setup_s, "time_eval_s": self.eval_s,
             "rng": rng_state(self.run.generator),
             "algorithm": self.algo.state_dict(),
             "config": OmegaConf.to_container(self.cfg, resolve=True)})
@@ -249,11 +258,19 @@ class _Run:
         if not evaluate:
             self.logger.log(step, metrics)
             return
-        self.last_eval = self.evaluator(self.algo)
+        self.last_eval = self.evaluate()
         _check_finite(self.last_eval, self.algo, t)
         self.logger.log(step, {**self.last_eval, **metrics})
         if self.policy_log is not None:
             self.policy_log.add(step, self.algo.policy_matrix())
+
+    def evaluate(self) -> dict[str, float]:
+        """A fresh evaluation, its seconds added to ``eval_s``."""
+        began = time.perf_counter()
+        try:
+            return self.evaluator(self.algo)
+        finally:
+            self.eval_s += time.perf_counter() - began
 
     def reached(self, done: int) -> bool:
         """Whether the last evaluation reached ``stop_at`` (then ``stopped`` says where)."""
@@ -274,6 +291,7 @@ class _Run:
         """Iterations ``start..iterations`` (fewer when ``stop_at`` is reached at an
         evaluation); returns the training wall time (all sessions)."""
         cfg, iterations = self.cfg, self.iterations
+        self.setup_s += time.perf_counter() - self.started
         if self.start == 0:
             self.evaluate_and_log(0, {}, 0)
         t0 = time.perf_counter()
@@ -322,7 +340,7 @@ class _Run:
         loop; ``elapsed_s``: the whole run, set-up and the first evaluation included)."""
         cfg = self.cfg
         self.checkpoint(self.done, wall)
-        final = self.last_eval or self.evaluator(self.algo)
+        final = self.last_eval or self.evaluate()
         summary: dict[str, Any] = {
             **self.evaluator.summary(final), "iterations": self.done, "wall_s": wall,
             "algo": cfg.algo.name, "env": cfg.env.name, "R": float(cfg.R),
@@ -332,7 +350,9 @@ class _Run:
         steps = self.algo.env_steps()
         if steps is not None:
             summary["env_steps"] = steps
-        summary["elapsed_s"] = self.elapsed()
+        elapsed = summary["elapsed_s"] = self.elapsed()
+        summary.update(time_setup_s=self.setup_s, time_eval_s=self.eval_s,
+                       time_train_s=max(0.0, elapsed - self.setup_s - self.eval_s))
         _finish(self.out_dir, self.run, cfg, summary)
         return summary
 

@@ -7,7 +7,10 @@ from pathlib import Path
 from typing import Any
 
 HEADLINE = ("worst_case_J", "worst_case_J_ci", "normalized_score", "relative_gap",
-            "greedy_relative_gap", "nominal_return_mean")
+            "greedy_relative_gap", "nominal_return_mean", "greedy_return_mean")
+# the time split of summary.json (set-up, training, evaluation: they sum to elapsed_s)
+SPLIT = (("set-up", "time_setup_s"), ("training", "time_train_s"),
+         ("evaluation", "time_eval_s"))
 
 
 def format_number(value: Any) -> str:
@@ -33,7 +36,9 @@ def duration(seconds: float) -> str:
 def summary_block(title: str, out_dir: Path, summary: dict[str, Any]) -> str:
     """The readable end-of-run block: where the run is, what it was, how long it took
     (``elapsed``: the whole run, set-up and the first evaluation included; ``training loop``:
-    the iterations alone, ``wall_s``), its headline numbers."""
+    the iterations alone, ``wall_s``; ``time split``: set-up, training and evaluation, which
+    sum to ``elapsed``), its headline numbers (the nominal return of the sampled policy and
+    the greedy return of its arg-max where Monte Carlo scores the run)."""
     rows = [("run dir", str(out_dir))]
     rows += [(k, format_number(summary[k])) for k in ("algo", "env", "R", "seed", "iterations")
              if k in summary]
@@ -47,6 +52,9 @@ def summary_block(title: str, out_dir: Path, summary: dict[str, Any]) -> str:
         rows.append(("elapsed", duration(float(summary["elapsed_s"]))))
     if "wall_s" in summary:
         rows.append(("training loop", duration(float(summary["wall_s"]))))
+    if all(key in summary for _, key in SPLIT):
+        rows.append(("time split", ", ".join(f"{name} {duration(float(summary[key]))}"
+                                             for name, key in SPLIT)))
     rows += [(k, format_number(summary[k])) for k in HEADLINE if k in summary]
     width = max(len(k) for k, _ in rows)
     return "\n".join([title, *(f"  {k:<{width}}  {v}" for k, v in rows)])
