@@ -10,8 +10,12 @@ return and the seeds' min and max. ``--json`` writes the runs, the methods and `
 
     python scripts/eval_gym.py outputs/*/*_CartPole-v1_* --episodes 100
 
-A run dir without a saved policy (an unfinished run, a model-based algorithm) is one line
-on stderr and exit status 2.
+Returns print with four significant digits, and one decimal from 1000 on (0.851, -263.1,
+9954.2); ``--json`` holds them in full.
+
+A run dir without a saved policy (an unfinished run, a model-based algorithm) or with one
+that cannot be loaded (an empty, truncated or foreign ``policy.pt``) is one line on stderr
+and exit status 2.
 """
 
 from __future__ import annotations
@@ -26,10 +30,17 @@ from typing import Any
 import numpy as np
 
 from robust_ac import load_policy
+from robust_ac.errors import ConfigError
 from robust_ac.run_dir import CONFIG, Method, RunDirError, method_of, read_config
 from robust_ac.study import episode_returns, group_by, median_range
 
-__all__ = ["by_method", "episode_returns", "main", "run_method"]
+__all__ = ["by_method", "episode_returns", "main", "number", "run_method"]
+
+
+def number(x: float) -> str:
+    """A return as printed: four significant digits, one decimal from 1000 on (0.851,
+    -263.1, 9954.2)."""
+    return f"{x:.1f}" if abs(x) >= 1000 else f"{x:.4g}"
 
 
 def run_method(run_dir: Path, summary: dict[str, Any]) -> Method:
@@ -71,7 +82,7 @@ def main(argv: list[str] | None = None) -> int:
     for run in args.runs:
         try:
             ret = episode_returns(run, args.episodes, args.seed, not args.stochastic)
-        except FileNotFoundError as err:
+        except (FileNotFoundError, ConfigError) as err:  # no policy.pt, or an unreadable one
             print(f"eval_gym: {err}", file=sys.stderr)
             return 2
         summary = json.loads((run / "summary.json").read_text()) if (
@@ -81,13 +92,15 @@ def main(argv: list[str] | None = None) -> int:
                      "method": method.label, "seed": summary.get("seed"),
                      "mean": float(np.mean(ret)), "std": float(np.std(ret)),
                      "episodes": len(ret), "wall_s": summary.get("wall_s"), "_method": method})
-        print(f"{run}: {method.label}  mean {rows[-1]['mean']:.1f}  std {rows[-1]['std']:.1f}  "
+        print(f"{run}: {method.label}  mean {number(rows[-1]['mean'])}  "
+              f"std {number(rows[-1]['std'])}  "
               f"over {len(ret)} episodes (training wall "
               f"{summary.get('wall_s', float('nan')):.0f} s)")
     methods = by_method(rows)
     for m in methods:
         print(f"{m['env_id']} {m['method']}: median over {m['n_seeds']} seed(s) of the mean "
-              f"return {m['median']:.1f} (min {m['min']:.1f}, max {m['max']:.1f})")
+              f"return {number(m['median'])} (min {number(m['min'])}, "
+              f"max {number(m['max'])})")
     median = statistics.median(r["mean"] for r in rows) if len(methods) == 1 else None
     if args.json:
         for row in rows:

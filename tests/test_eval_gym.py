@@ -65,14 +65,31 @@ def test_one_row_per_method_with_the_seeds_as_the_band(
         assert (m["min"], m["max"]) == (min(means), max(means))
         assert m["runs"] == [str(runs[algo, 0]), str(runs[algo, 1])]
         rows = [line for line in printed if line.startswith(f"FrozenLake-v1 {label}:")]
-        assert len(rows) == 1 and f"median over 2 seed(s) of the mean return {m['median']:.1f}" \
-            in rows[0]
+        assert len(rows) == 1 and ("median over 2 seed(s) of the mean return "
+                                   f"{eval_gym.number(m['median'])}") in rows[0]
     assert methods["robust_ac train_R=0.15"]["median"] == 0.75
     assert methods["ac train_R=0"]["median"] == 0.25
+    # printed as they are (with .1f they read 0.8 and 0.2)
+    assert ("FrozenLake-v1 robust_ac train_R=0.15: median over 2 seed(s) of the mean return "
+            "0.75 (min 0.5, max 1)") in printed
+    assert ("FrozenLake-v1 ac train_R=0: median over 2 seed(s) of the mean return 0.25 "
+            "(min 0, max 0.5)") in printed
+    assert any(line.startswith(f"{runs['ac', 1]}: ac train_R=0  mean 0.5  std 0.5  over 2 ")
+               for line in printed), printed
     # one method: the joint median is back, and equals the method's
     assert eval_gym.main([str(runs["ac", 0]), str(runs["ac", 1]), "--json", str(out)]) == 0
     data = json.loads(out.read_text())
     assert len(data["methods"]) == 1 and data["median"] == data["methods"][0]["median"] == 0.25
+
+
+@pytest.mark.parametrize(("value", "text"), [
+    (0.851, "0.851"), (-263.1, "-263.1"), (9954.2, "9954.2"), (0.75, "0.75"), (1.0, "1"),
+    (0.0, "0"), (-0.0123456, "-0.01235"), (123.456, "123.5"), (-12345.67, "-12345.7"),
+    (float("nan"), "nan")])
+def test_returns_print_with_enough_digits(value: float, text: str) -> None:
+    """Four significant digits, one decimal from 1000 on: 0.851 is not 0.8, 9954.2 not
+    9954."""
+    assert load_script("eval_gym").number(value) == text
 
 
 def test_the_command_line_still_plays_a_run(runs: dict[tuple[str, int], Path],

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 from collections.abc import Callable
 from pathlib import Path
 
@@ -10,7 +12,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch
-from conftest import load_script
+from conftest import SCRIPTS, load_script
 from hydra import compose, initialize_config_dir
 
 from robust_ac import load_policy
@@ -139,3 +141,93 @@ def test_eval_gym_scores_a_saved_policy_and_refuses_a_dir_without_one(
     assert eval_gym.main([str(tmp_path / "empty")]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "holds no saved policy" in err
+
+
+def _saved_policy(path: Path) -> Path:
+    """A small saved policy (CartPole's sizes, untrained) in ``path``, no training needed."""
+    from robust_ac.policies import make_policy
+    from robust_ac.policy_io import save_policy
+
+    path.mkdir(parents=True, exist_ok=True)
+    policy = make_policy("mlp", 4, 2, (8,), "tanh", torch.float64, index_input=False)
+    save_policy(path / "policy.pt", policy, "CartPole-v1")
+    return path
+
+
+def _corrupt(run: Path, kind: str) -> None:
+    """Make ``run``'s policy.pt ``kind`` of broken."""
+    file = run / "policy.pt"
+    if kind == "empty":
+        file.write_bytes(b"")
+    elif kind == "truncated":
+        file.write_bytes(file.read_bytes()[: file.stat().st_size // 2])
+    elif kind == "random":
+        file.write_bytes(bytes(np.random.default_rng(0).integers(0, 256, 512, dtype=np.uint8)))
+    elif kind == "text":
+        file.write_text("this is not a policy\n")
+    elif kind == "not_a_policy":  # a torch.save file of something else (a checkpoint)
+        torch.save({"iteration": 3, "rng": {}}, file)
+    elif kind == "weights_do_not_fit":
+        payload = torch.load(file, weights_only=False)
+        payload["spec"]["hidden"] = [16]
+        torch.save(payload, file)
+
+
+CORRUPT = {"empty": "the file is empty", "truncated": "truncated or damaged",
+           "random": "bytes that torch.save did not write",
+           "text": "bytes that torch.save did not write",
+           "not_a_policy": "not a saved policy: no spec, state_dict, env_id, features",
+           "weights_do_not_fit": "its spec and weights do not fit"}
+
+
+@pytest.mark.parametrize("kind", sorted(CORRUPT))
+def test_a_corrupt_policy_is_one_line_naming_the_file_the_reason_and_the_fix(
+        tmp_path: Path, kind: str) -> None:
+    """An empty, truncated, random, text or foreign ``policy.pt``: a ``PolicyError`` (a
+    ``ConfigError``: the tools print it as one line, exit 2), not pickle's or torch's own."""
+    from robust_ac.config import ConfigError
+    from robust_ac.policy_io import PolicyError
+
+    run = _saved_policy(tmp_path / "run")
+    load_policy(run)  # intact: loads
+    _corrupt(run, kind)
+    with pytest.raises(PolicyError) as info:
+        load_policy(run)
+    message = str(info.value)
+    assert isinstance(info.value, ConfigError) and "\n" not in message, message
+    assert message.startswith(f"policy {run / 'policy.pt'} is unreadable ("), message
+    assert CORRUPT[kind] in message, message
+    assert message.endswith("retrain the run, or point at another run dir"), message
+
+
+def test_eval_gym_refuses_a_corrupt_policy_in_one_line(tmp_path: Path) -> None:
+    """scripts/eval_gym.py on a run dir whose policy.pt is truncated: one line, exit 2."""
+    run = _saved_policy(tmp_path / "run")
+    _corrupt(run, "truncated")
+    proc = subprocess.run([sys.executable, str(SCRIPTS / "eval_gym.py"), str(run)],
+                          capture_output=True, text=True, timeout=300, check=False)
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr
+    assert lines[0].startswith(f"eval_gym: policy {run / 'policy.pt'} is unreadable ("), lines
+    assert "retrain the run" in lines[0]
+
+
+def test_perturb_refuses_a_corrupt_policy_in_one_line(tmp_path: Path) -> None:
+    """robust-ac-perturb (``python -m robust_ac.tools.perturb``) on a CartPole run dir whose
+    policy.pt is empty: one line naming the file and the fix, exit 2."""
+    from omegaconf import OmegaConf
+
+    run = _saved_policy(tmp_path / "run")
+    with initialize_config_dir(config_dir=CONFIG_DIR, version_base="1.3"):
+        cfg = compose("config", overrides=["env=cartpole", "algo=robust_ac"])
+    (run / "config.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))
+    _corrupt(run, "empty")
+    proc = subprocess.run([sys.executable, "-m", "robust_ac.tools.perturb", f"run={run}",
+                           "param=length", "values=[1]"], cwd=tmp_path, capture_output=True,
+                          text=True, timeout=300, check=False)
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr
+    assert f"policy {run / 'policy.pt'} is unreadable (the file is empty)" in lines[0], lines
+    assert "retrain the run, or point at another run dir" in lines[0]

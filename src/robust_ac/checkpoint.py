@@ -2,7 +2,8 @@
 
 A file that cannot be read back (empty, truncated, not written by ``torch.save``, or missing
 the keys a run checkpoint has) raises ``CheckpointError``, a ``ConfigError`` whose one-line
-message is ``checkpoint <path> is unreadable (<reason>)``.
+message is ``checkpoint <path> is unreadable (<reason>)``; ``why_unreadable`` gives that reason
+for any file ``torch.load`` failed on (``robust_ac.policy_io`` says it of a ``policy.pt``).
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from robust_ac.config import ConfigError
+from robust_ac.errors import ConfigError
 from robust_ac.run_dir import CHECKPOINT as CHECKPOINT  # the file name, for importers
 
 RUN_KEYS = ("iteration", "wall_s", "rng", "algorithm")  # what the trainer's checkpoints hold
@@ -77,7 +78,7 @@ def _probe_write(path: Path) -> None:
         raise OSError(err.errno, err.strerror, str(path)) from err
 
 
-def _why_unreadable(path: Path, err: BaseException) -> str:
+def why_unreadable(path: Path, err: BaseException) -> str:
     """A short reason ``torch.load`` failed on ``path`` (its own message is often cryptic)."""
     size = path.stat().st_size
     if size == 0:
@@ -109,7 +110,7 @@ def load_checkpoint(path: Path, required: Iterable[str] = ()) -> dict[str, Any]:
         state = torch.load(path, map_location="cpu", weights_only=False)
     except Exception as err:  # pickle, zip and torch errors of every kind
         raise CheckpointError(f"checkpoint {path} is unreadable "
-                              f"({_why_unreadable(path, err)})") from err
+                              f"({why_unreadable(path, err)})") from err
     if not isinstance(state, dict):
         raise CheckpointError(f"checkpoint {path} is unreadable (it holds a "
                               f"{type(state).__name__}, not a checkpoint dict)")

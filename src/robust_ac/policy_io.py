@@ -9,6 +9,10 @@ own env (a state index for toy-text envs, the observation vector for classic con
     policy = load_policy("outputs/2026-12-13/12-00-00_robust_ac_CartPole-v1_R0.05_s0")
     env = gym.make("CartPole-v1"); obs, _ = env.reset(seed=0)
     action, _ = policy.predict(obs, deterministic=True)
+
+A ``policy.pt`` that cannot be read back (empty, truncated, not written by ``torch.save``, or
+not a saved policy) raises ``PolicyError``, a ``ConfigError`` whose one-line message names
+the file and the reason (``checkpoint.why_unreadable``) and says what to do.
 """
 
 from __future__ import annotations
@@ -20,10 +24,19 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from robust_ac.checkpoint import why_unreadable
+from robust_ac.errors import ConfigError
 from robust_ac.policies import GaussianPolicy, Policy, make_policy
 from robust_ac.run_dir import POLICY
 
 POLICY_FILE = POLICY  # the run dir's policy file (robust_ac.run_dir)
+PAYLOAD_KEYS = ("spec", "state_dict", "env_id", "features")  # what save_policy writes
+FIX = "retrain the run, or point at another run dir"
+
+
+class PolicyError(ConfigError):
+    """A ``policy.pt`` that cannot be loaded; the message names the file, the reason and
+    what to do."""
 
 
 def save_policy(path: str | Path, policy: Policy, env_id: str,
@@ -95,12 +108,34 @@ class LoadedPolicy:
 
 
 def load_policy(run_dir: str | Path) -> LoadedPolicy:
-    """The policy a run saved (``<run_dir>/policy.pt``); raises ``FileNotFoundError``."""
+    """The policy a run saved (``<run_dir>/policy.pt``); raises ``FileNotFoundError`` when
+    there is none and ``PolicyError`` when it cannot be loaded."""
     path = Path(run_dir) / POLICY_FILE
     if not path.exists():
         raise FileNotFoundError(f"{run_dir} holds no saved policy ({POLICY_FILE}): is it a "
                                 "finished run directory?")
-    payload = torch.load(path, map_location="cpu", weights_only=False)
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=False)
+    except Exception as err:  # pickle, zip and torch errors of every kind
+        raise PolicyError(f"policy {path} is unreadable ({why_unreadable(path, err)}); "
+                          f"{FIX}") from err
+    if not isinstance(payload, dict):
+        raise PolicyError(f"policy {path} is unreadable (it holds a "
+                          f"{type(payload).__name__}, not a saved policy); {FIX}")
+    missing = [k for k in PAYLOAD_KEYS if k not in payload]
+    if missing:
+        raise PolicyError(f"policy {path} is unreadable (not a saved policy: no "
+                          f"{', '.join(missing)}); {FIX}")
+    try:
+        return _policy_of(payload)
+    except Exception as err:  # a spec or weights that do not fit each other
+        detail = " ".join(str(err).split())[:200]
+        raise PolicyError(f"policy {path} is unreadable (its spec and weights do not fit: "
+                          f"{type(err).__name__}: {detail}); {FIX}") from err
+
+
+def _policy_of(payload: dict[str, Any]) -> LoadedPolicy:
+    """The policy ``save_policy`` wrote into ``payload``."""
     spec = payload["spec"]
     box = spec.get("box")
     policy = make_policy("mlp" if spec["kind"] == "gaussian" else spec["kind"],
