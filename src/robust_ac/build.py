@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -201,9 +202,25 @@ class ExactRunEvaluator:
                 "greedy_relative_gap": metrics["robust/greedy_relative_gap"]}
 
 
+# an evaluation simulates at most this many env steps per training env step so far
+# (planned, an upper bound: every rollout run to its horizon, every episode to its limit)
+EVAL_SHARE = 1.0
+# the fewest start states, sampled candidates, memory candidates and nominal episodes
+# that a capped evaluation keeps (``MonteCarloRunEvaluator.plan``)
+EVAL_FLOOR = {"starts": 8, "candidates": 8, "memory": 8, "episodes": 10}
+
+
 class MonteCarloRunEvaluator:
     """Scores an algorithm's policy by Monte Carlo (``robust_ac.evaluation.monte_carlo``),
-    with the algorithm's worst-state memory (if any) among nature's candidates."""
+    with the algorithm's worst-state memory (if any) among nature's candidates.
+
+    Its cost is proportional to training (``plan``): where the algorithm counts its env
+    steps, an evaluation whose planned env steps (the start, sampled and memory rows times
+    ``eval.rollouts`` rollouts of the rollout horizon, plus the stochastic and greedy nominal
+    episodes to the env's time limit) exceed ``EVAL_SHARE`` times the steps trained so far
+    thins its starts, sampled candidates, memory candidates and episodes by one factor
+    (never below ``EVAL_FLOOR``); ``eval.rollouts`` and the horizon stay. A run long enough
+    for the whole plan is scored with ``eval.*`` as configured."""
 
     exact = False
 
@@ -223,13 +240,58 @@ class MonteCarloRunEvaluator:
                                              max_steps=eval_cfg.max_steps,
                                              level=eval_cfg.level, seed=seed,
                                              tail=eval_cfg.tail)
+        self.configured = {"starts": int(eval_cfg.starts),
+                           "candidates": int(eval_cfg.candidates),
+                           "episodes": int(eval_cfg.episodes)}
+
+    def rollout_horizon(self) -> int:
+        """The steps of one discounted rollout: ``max_steps``, or fewer where
+        ``(γ(1-R))^t`` falls to ``tail`` first."""
+        ev = self.evaluator
+        c, cap = float(self.env.gamma) * (1.0 - float(ev.R)), int(ev.max_steps)
+        if c <= 0.0:
+            return 1
+        if ev.tail > 0.0 and c < 1.0:
+            return max(1, min(cap, math.ceil(math.log(ev.tail) / math.log(c))))
+        return cap
+
+    def plan(self, trained: int | None, memory: int) -> dict[str, int]:
+        """The starts, sampled candidates, memory candidates and episodes of an evaluation
+        after ``trained`` training env steps (``None``: uncounted, the configured ones)."""
+        full = {**self.configured, "memory": memory}
+        if trained is None:
+            return full
+        limit = getattr(self.env, "max_episode_steps", None)
+        length = min(int(self.evaluator.max_steps), int(limit or self.evaluator.max_steps))
+        row_steps = int(self.evaluator.rollouts) * self.rollout_horizon()
+
+        def cost(p: dict[str, int]) -> int:
+            return (p["starts"] + p["candidates"] + p["memory"]) * row_steps + \
+                2 * p["episodes"] * length
+
+        budget = EVAL_SHARE * trained if math.isfinite(EVAL_SHARE) else math.inf
+        if cost(full) <= budget:
+            return full
+        factor = budget / cost(full)
+        return {k: min(v, max(EVAL_FLOOR[k], round(factor * v))) for k, v in full.items()}
 
     def __call__(self, algorithm: Algorithm) -> dict[str, float]:
         states = algorithm.worst_states()
         if self.own_physics and states is not None:
             env: Any = self.env
             states = env.with_physics(states, **env.params)
-        return self.evaluator(algorithm.policy, states)
+        size = 0 if states is None else int(states.shape[0])
+        plan = self.plan(algorithm.env_steps(), size)
+        if states is not None and plan["memory"] < size:  # evenly spaced over the memory
+            states = states[torch.linspace(0, size - 1, plan["memory"]).round().long()]
+        ev = self.evaluator
+        ev.starts, ev.candidates, ev.episodes = plan["starts"], plan["candidates"], \
+            plan["episodes"]
+        try:
+            return ev(algorithm.policy, states)
+        finally:
+            ev.starts, ev.candidates, ev.episodes = (self.configured[k] for k in
+                                                    ("starts", "candidates", "episodes"))
 
     def summary(self, metrics: dict[str, float]) -> dict[str, Any]:
         out: dict[str, Any] = {
