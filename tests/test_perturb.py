@@ -364,3 +364,33 @@ def test_a_gaussian_policy_is_perturbed_too(tmp_path: Path) -> None:
     greedy = nominal_returns(env, frozen.greedy, 20, 200, torch.Generator().manual_seed(3))
     assert np.array_equal(res.returns[0], greedy.numpy())
     assert not np.array_equal(res.returns[1], res.returns[0])
+
+
+def test_2d_grids_default_to_returns_only_and_progress_is_a_key() -> None:
+    """A 2-D grid computes the worst-case J per point only on request; one parameter keeps
+    it by default; progress=false is a key like train.py's."""
+    assert parse(["run=a", "grid=hopper_friction_mass"]).worst_case is False
+    assert parse(["run=a", "grid=hopper_friction_mass", "worst_case=true"]).worst_case is True
+    assert parse(["run=a", "grid=hopper_torsomass"]).worst_case is True
+    one = parse(["run=a", "param=length", "values=[1]"])
+    assert one.worst_case is True and one.progress is True
+    assert not parse(["run=a", "param=length", "values=[1]", "worst_case=false"]).worst_case
+    assert not parse(["run=a", "param=length", "values=[1]", "progress=false"]).progress
+    with pytest.raises(ConfigError, match="progress") as err:
+        parse(["run=a", "param=length", "values=[1]", "progress=3"])
+    assert "\n" not in str(err.value)
+
+
+def test_progress_bars_on_stderr_and_progress_false(runs: dict[str, Path],
+                                                    capsys: pytest.CaptureFixture[str]) -> None:
+    """A bar per stage on stderr (the returns' copy-steps, the worst-case J's values), each
+    run to 100 %; ``progress=false``: nothing on stderr; stdout the same either way."""
+    args = [f"run={runs['s0']}", "param=length", "values=[0.5,1.0]", "episodes=3",
+            "plot=false"]
+    main(args)
+    out, err = capsys.readouterr()
+    assert "returns, 2 point(s) x 3 episodes" in err and "copy-step" in err
+    assert "worst-case J at R = " in err and "2/2" in err and "100%" in err
+    main([*args, "progress=false"])
+    quiet_out, quiet_err = capsys.readouterr()
+    assert quiet_err == "" and quiet_out == out

@@ -137,3 +137,44 @@ def test_the_evaluator_runs_on_rows_that_carry_their_physics() -> None:
     got = MonteCarloEvaluator(carrying, 0.1, **kw)(policy)
     want = MonteCarloEvaluator(plain, 0.1, **kw)(policy)
     assert got == want
+
+
+class _Recorder:
+    """A ``Progress`` that keeps what it heard: per stage its total and the units done."""
+
+    def __init__(self) -> None:
+        self.stages: list[list] = []
+
+    def start(self, desc: str, total: int, unit: str) -> None:
+        self.stages.append([desc, total, unit, 0, False])
+
+    def update(self, n: int = 1) -> None:
+        self.stages[-1][3] += n
+
+    def finish(self) -> None:
+        self.stages[-1][4] = True
+
+
+def test_progress_hears_every_stage_and_changes_no_number() -> None:
+    """The returns are one stage of copy-steps that ends at its total whether the episodes
+    end early or run to the limit; the worst-case J one unit per point; the numbers are those
+    of a run without progress, bit for bit."""
+    env = BatchedCartPole()
+    grid = Grid.of(length=[0.25, 1.0], masspole=[0.1, 0.3])
+    seen = _Recorder()
+    res = evaluate_grid(env, _policy(), grid, episodes=3, max_steps=40, R=0.1,
+                        worst_case=SMALL, seed=1, progress=seen)
+    plain = evaluate_grid(env, _policy(), grid, episodes=3, max_steps=40, R=0.1,
+                          worst_case=SMALL, seed=1)
+    assert np.array_equal(res.returns["greedy"], plain.returns["greedy"])
+    assert np.array_equal(res.J, plain.J)
+    (desc, total, unit, done, closed), (desc_j, points, unit_j, done_j, closed_j) = seen.stages
+    assert "4 point(s) x 3 episodes" in desc and unit == "copy-step"
+    assert total == done == 4 * 3 * 40 and closed
+    assert "R = 0.1" in desc_j and unit_j == "point" and points == done_j == 4 and closed_j
+    for steps in (1, 500):  # every copy alive at the limit; every copy ended well before it
+        seen = _Recorder()
+        grid_returns(env, _balance if steps == 1 else (lambda s: torch.zeros(
+            s.shape[0], dtype=torch.long)), grid.points, 2, steps,
+            torch.Generator().manual_seed(0), seen)
+        assert seen.stages[0][1] == seen.stages[0][3] == 4 * 2 * steps

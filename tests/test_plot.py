@@ -249,3 +249,49 @@ def test_perturbation_curves_grouped_by_method(sweep: Path, tmp_path: Path,
     assert main([str(root), "--perturb", "--y", J]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 2 and "with --perturb" in err
+
+
+def test_a_2d_grid_from_perturb_is_a_heat_map(tmp_path: Path,
+                                               capsys: pytest.CaptureFixture[str]) -> None:
+    """A tiny CartPole run, perturbed over a 2-D grid by robust_ac.tools.perturb itself: its
+    ``perturb_<a>_<b>.csv`` (``greedy_mean``, no ``mean``) is drawn as a heat map titled with
+    the method, R and the uncertainty set; the nominal point is marked where it is on the
+    grid, and said to lie outside where it is not; the CSVs of 1-D and 2-D grids plot
+    together."""
+    from robust_ac.curves import GridPanel
+    from robust_ac.tools.perturb import Options
+    from robust_ac.tools.perturb import run as perturb
+
+    with initialize_config_dir(config_dir=CONFIG_DIR, version_base="1.3"):
+        cfg = compose("config", overrides=[
+            "env=cartpole", "algo=robust_ac", "iterations=1", "algo.critic_steps=2",
+            "algo.td_batch=8", "algo.pairs=8", "progress=false", "eval.episodes=2",
+            "eval.rollouts=2", "eval.starts=2", "eval.candidates=2", "eval.max_steps=20"])
+    inside, outside = tmp_path / "inside", tmp_path / "outside"
+    train(cfg, inside)
+    shutil.copytree(inside, outside)
+    for run, length in ((inside, [0.25, 0.5, 1.0]), (outside, [1.0, 2.0])):
+        axes = {"length": length, "masspole": [0.05, 0.1]}
+        perturb(Options(runs=[run], param="length", values=length, episodes=2, max_steps=20,
+                        worst_case=False, axes=axes, progress=False))
+        assert is_png(run / "perturb_length_masspole.png")
+    perturb(Options(runs=[inside], param="length", values=[0.5, 1.0], episodes=2,
+                    max_steps=20, worst_case=False, progress=False))  # a 1-D CSV beside
+    capsys.readouterr()
+    for run, where in ((inside, "nominal (length 0.5, masspole 0.1): x"),
+                       (outside, "nominal (length 0.5, masspole 0.1) lies outside the grid")):
+        out = tmp_path / f"{run.name}.png"
+        assert main([str(run), "--perturb", "--out", str(out)]) == 0
+        printed = capsys.readouterr().out
+        assert where in printed and is_png(out)
+        _, _, panels = plot([run], out=out, perturb=[])
+        grid = [p for p in panels if isinstance(p, GridPanel)]
+        assert len(grid) == 1 and grid[0].inside is (run is inside)
+        assert grid[0].title.startswith(f"CartPole-v1: robust_ac train_R={cfg.algo.train_R:g}, "
+                                        f"R = {cfg.R:g} (R-contamination)")
+        assert where in grid[0].title
+        rows = read_csv(out.with_name(f"{out.stem}_grid.csv"))
+        assert len(rows) == grid[0].median.size and {r["a"] for r in rows} == {"length"}
+    assert len(panels) == 1  # outside: the grid alone
+    _, _, both = plot([inside], out=tmp_path / "both.png", perturb=[])
+    assert sorted(type(p).__name__ for p in both) == ["GridPanel", "Panel"]

@@ -6,13 +6,16 @@ methods). Each method is one curve: at every log step the median over its seeds,
 between the seeds' min and max (``iqr``: their 25th and 75th percentiles). Runs on different
 envs go to different panels, and so do runs evaluated at different ``R`` when the column is a
 ``robust/`` one. ``perturb_panels`` gives the perturbation curves of the
-``perturb_<param>.csv`` files instead. ``write_curves_csv`` writes the plotted numbers, and
-``robust_ac.figures.draw_panels`` the figure; the command line is ``robust_ac.tools.plot``.
+``perturb_<param>.csv`` files instead, and a heat map (``GridPanel``) per method of each 2-D
+grid's ``perturb_<a>_<b>.csv``. ``write_curves_csv`` (and ``write_grid_csv``) write the
+plotted numbers, and ``robust_ac.figures.draw_panels`` the figure; the command line is
+``robust_ac.tools.plot``.
 """
 
 from __future__ import annotations
 
 import csv
+import json
 import math
 import sys
 from collections.abc import Mapping, Sequence
@@ -34,6 +37,9 @@ WALL_COLUMNS = ("charts/wall_s", "time/wall_s")
 X_CHOICES = ("iteration", "env_steps", "wall")
 X_LABELS = {"iteration": "iteration", "env_steps": "env steps", "wall": "wall time (s)"}
 CSV_FIELDS = ("env", "R", "y", "method", "x", "median", "low", "high", "n_seeds")
+GRID_CSV_FIELDS = ("env", "R", "grid", "method", "a", "a_value", "b", "b_value", "median",
+                   "low", "high", "n_seeds")
+UNCERTAINTY = "R-contamination"
 
 
 class PlotError(Exception):
@@ -290,9 +296,11 @@ def read_perturb(path: Path, x: str) -> tuple[dict[float, float], dict[float, fl
 
 
 def perturb_panels(runs: Sequence[RunCurves], params: Sequence[str], x: str = "value",
-                   band: str = "minmax") -> list[Panel]:
+                   band: str = "minmax") -> list[Panel | GridPanel]:
     """Per env and perturbed parameter (``params``, or every ``perturb_<param>.csv`` found),
-    one curve per method: the median over its seeds of the mean return at each value."""
+    one curve per method: the median over its seeds of the mean return at each value; per 2-D
+    grid (``perturb_<a>_<b>.csv``; ``params`` may name it ``<a>_<b>``) a heat map per
+    method, the median over its seeds at each point."""
     found: dict[tuple[str, str], list[tuple[RunCurves, Path]]] = {}
     for r in runs:
         for path in sorted(r.path.glob("perturb_*.csv")):
@@ -303,8 +311,13 @@ def perturb_panels(runs: Sequence[RunCurves], params: Sequence[str], x: str = "v
         which = ", ".join(f"perturb_{p}.csv" for p in params) if params else "perturb_<param>.csv"
         raise PlotError(f"no run found holds {which} (python -m robust_ac.tools.perturb "
                         "run=<run dir> param=<name> ... writes one)")
-    out = []
+    out: list[Panel | GridPanel] = []
     for env, param in sorted(found):
+        with found[env, param][0][1].open(newline="") as f:
+            fields = next(csv.reader(f), [])
+        if "mean" not in fields and any(c.endswith("_mean") for c in fields):  # a 2-D grid
+            out.extend(_grid_panels(env, f"perturb_{param}", found[env, param], band))
+            continue
         by_method: dict[Method, list[tuple[RunCurves, Path]]] = {}
         for r, path in found[env, param]:
             by_method.setdefault(r.method, []).append((r, path))
@@ -318,13 +331,133 @@ def perturb_panels(runs: Sequence[RunCurves], params: Sequence[str], x: str = "v
     return out
 
 
+# ----------------------------------------------------------------- 2-D grids: heat maps
+def nominal_inside(nominal: Mapping[str, float], axes: Mapping[str, Sequence[float]]) -> bool:
+    """Whether the nominal point lies within the grid's box (both ends included)."""
+    return all(min(v) <= nominal[k] <= max(v) for k, v in axes.items())
+
+
+def grid_title(env: str, method: str, R: float | None, nominal: Mapping[str, float] | None,
+               axes: Mapping[str, Sequence[float]], seeds: int = 1) -> str:
+    """A heat map's title: the env, the method, R and the uncertainty set; then where the
+    nominal point is (marked ``x`` on the map) or that it lies outside the grid."""
+    radius = f"R = {R:g}" if R is not None and math.isfinite(R) else "R not recorded"
+    head = f"{env}: {method}, {radius} ({UNCERTAINTY})"
+    if seeds > 1:
+        head += f", median of {seeds} seeds"
+    if nominal is None or any(k not in nominal for k in axes):
+        return f"{head}\nthe nominal point is not recorded"
+    at = ", ".join(f"{k} {nominal[k]:.4g}" for k in axes)
+    if nominal_inside(nominal, axes):
+        return f"{head}\nnominal ({at}): x"
+    return f"{head}\nnominal ({at}) lies outside the grid"
+
+
+@dataclass
+class GridPanel:
+    """One method's heat map of a 2-D grid: per point the median over its seeds of the mean
+    return (``low``, ``high``: the band's ends), rows the first name."""
+
+    env: str
+    R: float | None
+    grid: str  # the file stem, perturb_<a>_<b>
+    method: Method
+    axes: dict[str, list[float]]
+    median: np.ndarray
+    low: np.ndarray
+    high: np.ndarray
+    n_seeds: int
+    nominal: dict[str, float] | None = None
+    y: str = "greedy_mean"
+
+    @property
+    def title(self) -> str:
+        return grid_title(self.env, self.method.label, self.R, self.nominal, self.axes,
+                          self.n_seeds)
+
+    @property
+    def inside(self) -> bool | None:
+        """Whether the nominal point is on the map (None: not recorded)."""
+        return None if self.nominal is None else nominal_inside(self.nominal, self.axes)
+
+
+def read_grid(path: Path) -> tuple[dict[str, list[float]], str, np.ndarray, dict[str, Any]]:
+    """A run's ``perturb_<a>_<b>.csv``: the axes, the mean column (``greedy_mean`` or
+    ``sampled_mean``), the means ``(len a, len b)`` and the JSON record beside it ({} if
+    none)."""
+    with path.open(newline="") as f:
+        reader = csv.DictReader(f)
+        fields = list(reader.fieldnames or [])
+        means = [c for c in fields if c.endswith("_mean")]
+        first = fields.index(means[0]) if means else 0
+        names = fields[:first]
+        if len(names) != 2:
+            raise PlotError(f"{path} has no mean or value column, nor two parameter columns "
+                            "before a <mode>_mean column (is it robust_ac.tools.perturb's "
+                            "per-run CSV?)")
+        rows = list(reader)
+    try:
+        a, b, y = (np.array([float(r[c]) for r in rows]) for c in (*names, means[0]))
+    except (TypeError, ValueError):
+        raise PlotError(f"{path}: a value is not a number") from None
+    axes = {names[0]: sorted(set(a.tolist())), names[1]: sorted(set(b.tolist()))}
+    table = np.full((len(axes[names[0]]), len(axes[names[1]])), math.nan)
+    if len(rows) != table.size:
+        raise PlotError(f"{path}: its rows are not a product grid of {names[0]} x {names[1]}")
+    table[np.searchsorted(axes[names[0]], a), np.searchsorted(axes[names[1]], b)] = y
+    side = path.with_suffix(".json")
+    record = json.loads(side.read_text()) if side.is_file() else {}
+    return axes, means[0], table, record
+
+
+def _grid_panels(env: str, stem: str, group: list[tuple[RunCurves, Path]],
+                 band: str) -> list[GridPanel]:
+    by_method: dict[Method, list[tuple[RunCurves, Path]]] = {}
+    for r, path in group:
+        by_method.setdefault(r.method, []).append((r, path))
+    out = []
+    for method in sorted(by_method):
+        read = [read_grid(path) for _, path in by_method[method]]
+        axes, y, _, record = read[0]
+        if any(other[0] != axes for other in read[1:]):
+            raise PlotError(f"the {method.label} runs' {stem}.csv grids differ; re-run "
+                            "robust-ac-perturb with one grid for all of them")
+        tables = np.stack([t for _, _, t, _ in read])
+        q = (0, 100) if band == "minmax" else (25, 75)
+        low, high = np.percentile(tables, q, axis=0)
+        R = record.get("R")
+        R = by_method[method][0][0].R if R is None else float(R)
+        nominal = record.get("nominal")
+        out.append(GridPanel(env, R, stem, method, axes, np.median(tables, axis=0), low, high,
+                             len(read), None if nominal is None else
+                             {k: float(v) for k, v in nominal.items()}, y))
+    return out
+
+
 # ------------------------------------------------------------------------------ output
-def write_curves_csv(path: Path, figure_panels: Sequence[Panel]) -> None:
+def write_grid_csv(path: Path, grid_panels: Sequence[GridPanel]) -> None:
+    """The heat maps' numbers: one row per panel and point (``GRID_CSV_FIELDS``)."""
+    with path.open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(GRID_CSV_FIELDS)
+        for p in grid_panels:
+            a, b = p.axes
+            for i, av in enumerate(p.axes[a]):
+                for j, bv in enumerate(p.axes[b]):
+                    w.writerow([p.env, "" if p.R is None else repr(p.R), p.grid,
+                                p.method.label, a, repr(av), b, repr(bv),
+                                repr(float(p.median[i, j])), repr(float(p.low[i, j])),
+                                repr(float(p.high[i, j])), p.n_seeds])
+
+
+def write_curves_csv(path: Path, figure_panels: Sequence[Panel | GridPanel]) -> None:
     """The plotted numbers: one row per panel, method and x (``CSV_FIELDS``)."""
     with path.open("w", newline="") as f:
         w = csv.writer(f)
         w.writerow(CSV_FIELDS)
         for p in figure_panels:
+            if isinstance(p, GridPanel):
+                continue  # write_grid_csv
             for method, (_, rows) in p.curves.items():
                 for row in rows:
                     w.writerow([p.env, "" if p.R is None else repr(p.R), p.y, method.label,
@@ -332,7 +465,35 @@ def write_curves_csv(path: Path, figure_panels: Sequence[Panel]) -> None:
                                 row.n_seeds])
 
 
-__all__ = ["CSV_FIELDS", "MC_SCORE", "PERTURB_X", "PROG", "SCORE", "X_CHOICES", "X_LABELS",
-           "BandRow", "Method", "Panel", "PlotError", "RunCurves", "check_columns",
-           "default_y", "env_step_series", "load_run_curves", "panels", "perturb_panels",
-           "read_perturb", "seed_band", "wall_series", "write_curves_csv", "x_series"]
+__all__ = [
+    "CSV_FIELDS",
+    "GRID_CSV_FIELDS",
+    "MC_SCORE",
+    "PERTURB_X",
+    "PROG",
+    "SCORE",
+    "UNCERTAINTY",
+    "X_CHOICES",
+    "X_LABELS",
+    "BandRow",
+    "GridPanel",
+    "Method",
+    "Panel",
+    "PlotError",
+    "RunCurves",
+    "check_columns",
+    "default_y",
+    "env_step_series",
+    "grid_title",
+    "load_run_curves",
+    "nominal_inside",
+    "panels",
+    "perturb_panels",
+    "read_grid",
+    "read_perturb",
+    "seed_band",
+    "wall_series",
+    "write_curves_csv",
+    "write_grid_csv",
+    "x_series",
+]

@@ -3,20 +3,21 @@
 matplotlib (``pip install -e ".[plots]"``) is imported inside each function, with the Agg
 backend; ``draw_band`` draws on an axis the caller made. ``plot_run`` is one run's return
 (± one std) and worst-case J against the values of a parameter, ``plot_runs`` the median and
-5-95 % band per method of several runs, ``plot_grid`` the heat maps of a 2-D grid and
-``draw_panels`` the panels of ``robust_ac.curves``.
+5-95 % band per method of several runs, ``plot_grid`` the heat maps of a 2-D grid (the
+nominal point marked ``x`` where it lies in the grid; ``draw_heatmap`` one map) and
+``draw_panels`` the panels of ``robust_ac.curves`` (curves and heat maps).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from robust_ac.curves import Panel, PlotError
+from robust_ac.curves import GridPanel, Panel, PlotError, nominal_inside
 from robust_ac.evaluation import perturbed
 from robust_ac.evaluation.sweep import Sweep
 from robust_ac.report import band, group_by_method, method_label
@@ -116,35 +117,48 @@ def plot_runs(results: Sequence[Sweep], path: str | Path) -> None:
     plt.close(fig)
 
 
-def plot_grid(res: perturbed.GridResult, mode: str, path: str | Path, title: str) -> None:
-    """Heat maps of the mean return (and, where computed, the worst-case J) over the grid."""
+def draw_heatmap(fig: Any, ax: Any, values: np.ndarray, axes: Mapping[str, Sequence[float]],
+                 label: str, nominal: Mapping[str, float] | None = None) -> None:
+    """``values`` (rows: the first name's values, columns: the second's) as a heat map, each
+    cell centred on its point; the nominal point marked ``x`` where it lies in the grid."""
+    a, b = axes
+    im = ax.pcolormesh(np.asarray(axes[b]), np.asarray(axes[a]), values, shading="nearest",
+                       cmap="viridis")
+    fig.colorbar(im, ax=ax, label=label)
+    if nominal is not None and all(k in nominal for k in axes) and nominal_inside(nominal,
+                                                                                 axes):
+        ax.plot([nominal[b]], [nominal[a]], "x", color="red", ms=9, mew=2, label="nominal")
+        ax.legend(fontsize=7, loc="upper right")
+    ax.set_xlabel(b)
+    ax.set_ylabel(a)
+
+
+def plot_grid(res: perturbed.GridResult, mode: str, path: str | Path, title: str,
+              nominal: Mapping[str, float] | None = None) -> None:
+    """Heat maps of the mean return (and, where computed, the worst-case J) over the grid,
+    the nominal point marked where it is in the grid (``title``: ``curves.grid_title``)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    a, b = res.grid.names
     maps = [(res.table(mode), f"{mode} return")]
     if res.worst_case is not None:
         maps.append((res.J.reshape(res.grid.shape), f"worst-case J at R = {res.R:g}"))
-    fig, axes = plt.subplots(1, len(maps), figsize=(4.6 * len(maps), 3.8), squeeze=False)
-    ya, xb = res.grid.axes[a], res.grid.axes[b]
+    fig, axes = plt.subplots(1, len(maps), figsize=(5.2 * len(maps), 4.2), squeeze=False)
     for ax, (values, label) in zip(axes[0], maps, strict=True):
-        im = ax.imshow(values, origin="lower", aspect="auto", cmap="viridis",
-                       extent=(xb[0], xb[-1], ya[0], ya[-1]))
-        fig.colorbar(im, ax=ax, label=label)
-        ax.set_xlabel(b)
-        ax.set_ylabel(a)
-    axes[0][0].set_title(title, fontsize=8)
-    fig.tight_layout()
+        draw_heatmap(fig, ax, values, res.grid.axes, label, nominal)
+    fig.suptitle(title, fontsize=8)
+    fig.tight_layout(rect=(0, 0, 1, 0.9))
     fig.savefig(path, dpi=120)
     plt.close(fig)
 
 
 
 # ---------------------------------------------------------------------------- panels
-def draw_panels(path: Path, figure_panels: Sequence[Panel]) -> None:
-    """The panels of ``robust_ac.curves`` into one figure (``PlotError`` without matplotlib)."""
+def draw_panels(path: Path, figure_panels: Sequence[Panel | GridPanel]) -> None:
+    """The panels of ``robust_ac.curves`` into one figure, a heat map for a ``GridPanel``
+    (``PlotError`` without matplotlib)."""
     try:
         import matplotlib
     except ImportError as err:
@@ -152,13 +166,18 @@ def draw_panels(path: Path, figure_panels: Sequence[Panel]) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    methods = sorted({m for p in figure_panels for m in p.curves})
+    methods = sorted({m for p in figure_panels if isinstance(p, Panel) for m in p.curves})
     colors = {m: f"C{k % 10}" for k, m in enumerate(methods)}
     n = len(figure_panels)
     ncols = min(n, 3)
     nrows = math.ceil(n / ncols)
     fig, axes = plt.subplots(nrows, ncols, figsize=(5.2 * ncols, 3.8 * nrows), squeeze=False)
     for ax, p in zip(axes.flat, figure_panels, strict=False):
+        if isinstance(p, GridPanel):
+            draw_heatmap(fig, ax, p.median, p.axes, p.y.replace("_", " ").replace("mean",
+                         "mean return"), p.nominal)
+            ax.set_title(p.title, fontsize=8)
+            continue
         for method, (group, rows) in p.curves.items():
             if not rows:
                 continue
@@ -186,4 +205,5 @@ def draw_panels(path: Path, figure_panels: Sequence[Panel]) -> None:
 
 
 
-__all__ = ["draw_band", "draw_panels", "is_png", "plot_grid", "plot_run", "plot_runs"]
+__all__ = ["draw_band", "draw_heatmap", "draw_panels", "is_png", "plot_grid", "plot_run",
+           "plot_runs"]

@@ -29,7 +29,7 @@ import itertools
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 import torch
@@ -41,6 +41,18 @@ from robust_ac.evaluation.monte_carlo import MCResult, env_generator, mc_worst_c
 
 Act = Callable[[Tensor], Tensor]  # states (B, ...) -> actions (B, ...)
 MODES = ("greedy", "sampled")
+
+
+class Progress(Protocol):
+    """Where the evaluation reports how far it is (the command line's progress bar): a stage
+    begins with ``start`` (what it does, how many units, the unit's name), ``update`` adds
+    units done, ``finish`` ends the stage."""
+
+    def start(self, desc: str, total: int, unit: str) -> None: ...
+
+    def update(self, n: int = 1) -> None: ...
+
+    def finish(self) -> None: ...
 
 
 def linspace(start: float, stop: float, num: int) -> list[float]:
@@ -97,7 +109,8 @@ def check_grid(env: Perturbable, grid: Grid) -> None:
 
 
 def grid_returns(env: Perturbable, act: Act, points: Sequence[Mapping[str, float]],
-                 episodes: int, max_steps: int, generator: torch.Generator) -> Tensor:
+                 episodes: int, max_steps: int, generator: torch.Generator,
+                 progress: Progress | None = None) -> Tensor:
     """The undiscounted return ``(len(points), episodes)`` of one episode per copy at each
     point (a dict of parameter values; every other parameter as ``env``'s).
 
@@ -107,6 +120,8 @@ def grid_returns(env: Perturbable, act: Act, points: Sequence[Mapping[str, float
     truncated step or after ``max_steps`` steps, and its copy leaves the batch. ``act`` maps
     states to actions and draws its randomness, if any, from ``generator``; the env's
     generator is swapped for ``generator`` during the call (``env`` is not modified).
+    ``progress``: ``len(points) · episodes · max_steps`` copy-steps in all; each time step
+    adds one per live copy, and a copy that ends adds the steps it will not take.
     """
     if len(points) == 0 or episodes < 1 or max_steps < 1:
         raise ValueError("grid_returns needs at least one point, episodes >= 1 and "
@@ -117,13 +132,21 @@ def grid_returns(env: Perturbable, act: Act, points: Sequence[Mapping[str, float
         n = states.shape[0]
         ret = torch.zeros(n, dtype=torch.float64, device=states.device)
         live = torch.arange(n, device=states.device)
-        for _ in range(max_steps):
+        if progress is not None:
+            progress.start(f"returns, {len(points)} point(s) x {episodes} episodes",
+                           n * max_steps, "copy-step")
+        for t in range(1, max_steps + 1):
             tr = env.step(states, act(states))
             ret.index_add_(0, live, tr.rewards.to(torch.float64))
             keep = ~(tr.terminated | tr.truncated)
+            if progress is not None:  # an ended copy's remaining steps are done too
+                ended = int(live.numel() - int(keep.sum()))
+                progress.update(int(live.numel()) + ended * (max_steps - t))
             states, live = tr.next_states[keep], live[keep]
             if live.numel() == 0:
                 break
+        if progress is not None:
+            progress.finish()
     return ret.reshape(len(points), episodes)
 
 
@@ -143,11 +166,15 @@ class WorstCaseSettings:
 def grid_worst_case(env: Perturbable, make_act: Callable[[Perturbable, torch.Generator], Act],
                     R: float, points: Sequence[Mapping[str, float]],
                     settings: WorstCaseSettings, seed: int,
-                    candidates: Tensor | None = None) -> list[MCResult]:
+                    candidates: Tensor | None = None,
+                    progress: Progress | None = None) -> list[MCResult]:
     """``mc_worst_case`` at each point: on ``env.perturbed(**point)``, with a generator
     seeded with ``seed`` and the actions ``make_act(that env, that generator)``.
-    ``candidates``: extra plain state rows for nature (each takes every point's physics)."""
+    ``candidates``: extra plain state rows for nature (each takes every point's physics).
+    ``progress``: one unit per point."""
     out = []
+    if progress is not None:
+        progress.start(f"worst-case J at R = {R:g}", len(points), "point")
     for p in points:
         at = env.perturbed(**dict(p))
         gen = torch.Generator(at.device).manual_seed(int(seed))
@@ -157,6 +184,10 @@ def grid_worst_case(env: Perturbable, make_act: Callable[[Perturbable, torch.Gen
                                  max_steps=settings.max_steps, level=settings.level,
                                  generator=gen, bootstrap=settings.bootstrap,
                                  tail=settings.tail))
+        if progress is not None:
+            progress.update(1)
+    if progress is not None:
+        progress.finish()
     return out
 
 
@@ -252,13 +283,14 @@ class GridResult:
 def evaluate_grid(env: Perturbable, policy: nn.Module, grid: Grid, *, episodes: int = 100,
                   max_steps: int | None = None, modes: Sequence[str] = ("greedy",),
                   R: float | None = None, worst_case: WorstCaseSettings | None = None,
-                  seed: int = 0, candidates: Tensor | None = None) -> GridResult:
+                  seed: int = 0, candidates: Tensor | None = None,
+                  progress: Progress | None = None) -> GridResult:
     """A policy over ``grid``: the returns of each of ``modes`` (``grid_returns``, each mode
     from its own generator seeded with ``seed``) and, given ``R`` and ``worst_case``, the
     worst-case J of the sampled policy at each point (``grid_worst_case``).
 
     ``max_steps`` caps the nominal episodes (default: the env's time limit, else
-    ``worst_case.max_steps``, else 2000).
+    ``worst_case.max_steps``, else 2000). ``progress`` hears of every stage (``Progress``).
     """
     check_grid(env, grid)
     bad = [m for m in modes if m not in MODES]
@@ -274,13 +306,14 @@ def evaluate_grid(env: Perturbable, policy: nn.Module, grid: Grid, *, episodes: 
     for mode in modes:
         gen = torch.Generator(env.device).manual_seed(int(seed))
         act = policy_act(policy, env, mode, gen)
-        returns[mode] = grid_returns(env, act, points, episodes, steps, gen).cpu().numpy()
+        returns[mode] = grid_returns(env, act, points, episodes, steps, gen,
+                                     progress).cpu().numpy()
     mc = None
     if R is not None and worst_case is not None:
         mc = grid_worst_case(env, lambda e, g: policy_act(policy, e, "sampled", g), R, points,
-                             worst_case, seed, candidates)
+                             worst_case, seed, candidates, progress)
     return GridResult(grid, returns, R, mc)
 
 
-__all__ = ["MODES", "Grid", "GridResult", "WorstCaseSettings", "check_grid", "evaluate_grid",
-           "grid_returns", "grid_worst_case", "linspace", "policy_act"]
+__all__ = ["MODES", "Grid", "GridResult", "Progress", "WorstCaseSettings", "check_grid",
+           "evaluate_grid", "grid_returns", "grid_worst_case", "linspace", "policy_act"]

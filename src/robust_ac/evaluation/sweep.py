@@ -313,16 +313,17 @@ def _fitting_policy(run: Path, env: Perturbable, name: str) -> Any:
 
 
 def sweep(prepared: Prepared, param: str, scale: bool, episodes: int = 100, seed: int = 0,
-          deterministic: bool = True) -> Sweep:
+          deterministic: bool = True, progress: perturbed.Progress | None = None) -> Sweep:
     """The returns of a prepared run at its values, seeded, and the worst-case J where
-    ``prepared.R`` is set (``perturbed.evaluate_grid``)."""
+    ``prepared.R`` is set (``perturbed.evaluate_grid``; ``progress`` hears of each stage)."""
     mode = "greedy" if deterministic else "sampled"
     rc = prepared.config
     settings = rc.worst_case if rc is not None else perturbed.WorstCaseSettings()
     res = perturbed.evaluate_grid(
         prepared.env, prepared.policy, perturbed.Grid.of(**{param: prepared.values}),
         episodes=episodes, max_steps=prepared.max_steps, modes=(mode,), R=prepared.R,
-        worst_case=settings if prepared.R is not None else None, seed=seed)
+        worst_case=settings if prepared.R is not None else None, seed=seed,
+        progress=progress)
     computed = res.worst_case is not None
     return Sweep(str(getattr(prepared.env, "name", "?")), param, prepared.nominal,
                  np.asarray(prepared.values), res.returns[mode], scale, prepared.run,
@@ -346,10 +347,12 @@ def perturb_run(run_dir: str | Path, param: str, values: Sequence[float], *,
 
 
 def sweep_grid(prepared: Prepared, axes: dict[str, list[float]], episodes: int = 100,
-               seed: int = 0, deterministic: bool = True) -> perturbed.GridResult:
+               seed: int = 0, deterministic: bool = True,
+               progress: perturbed.Progress | None = None) -> perturbed.GridResult:
     """A prepared run's returns (and worst-case J, where ``prepared.R`` is set) at every
     point of the grid of ``axes`` (absolute values per parameter; checked first:
-    ``ConfigError`` naming a parameter the env lacks or a value it refuses)."""
+    ``ConfigError`` naming a parameter the env lacks or a value it refuses). The returns of
+    all points are ONE batch of copies (``perturbed.grid_returns``)."""
     env = prepared.env
     for name, values in axes.items():
         if name not in env.param_names:
@@ -366,7 +369,8 @@ def sweep_grid(prepared: Prepared, axes: dict[str, list[float]], episodes: int =
     return perturbed.evaluate_grid(
         env, prepared.policy, perturbed.Grid.of(**axes), episodes=episodes,
         max_steps=prepared.max_steps, modes=(mode,), R=prepared.R,
-        worst_case=settings if prepared.R is not None else None, seed=seed)
+        worst_case=settings if prepared.R is not None else None, seed=seed,
+        progress=progress)
 
 
 __all__ = ["NO_PARAMETERS", "Act", "Prepared", "RunConfig", "Sweep", "check_values",

@@ -33,10 +33,16 @@ Keys (Hydra override syntax, as ``train.py``)::
                                       true: factors of the run's own value (the grids' choice)
     episodes=100  seed=0  deterministic=true
     max_steps=null                    null: the env's time limit (CartPole 500, Pendulum 200)
-    worst_case=true                   false: the returns alone (no Monte-Carlo worst-case J)
+    worst_case=null                   true: also the Monte-Carlo worst-case J at every value or
+                                      point; false: the returns alone; null (the default): true
+                                      for one parameter, false for a 2-D grid (the J costs a
+                                      separate Monte-Carlo evaluation per point: ~45 s per point
+                                      on Hopper, 121 points)
     R=null                            the radius of the worst-case J; null: each run's R
     out=.                             where the combined outputs of several runs go
     plot=true  threads=1
+    progress=true                     a progress bar (tqdm, on stderr) per stage: the returns'
+                                      time steps, the worst-case J's points; false: none
 
 A 2-D grid (``params:`` in the grid file, e.g. ``hopper_friction_mass``: M2TD3's world
 friction × torso mass) writes into each run dir ``perturb_<a>_<b>.csv`` (one row per point:
@@ -68,6 +74,7 @@ command line, runs it and prints (also ``robust-ac-perturb``).
 from __future__ import annotations
 
 import importlib.util
+import math
 import os
 import sys
 from collections.abc import Sequence
@@ -78,6 +85,7 @@ from typing import Any
 import torch
 
 from robust_ac.config import ConfigError, check
+from robust_ac.curves import grid_title
 from robust_ac.evaluation import perturbed
 from robust_ac.evaluation.grids import grid_axes, grids, is_number, load_grid, values_of
 from robust_ac.evaluation.sweep import Prepared, prepare, sweep, sweep_grid
@@ -94,10 +102,11 @@ from robust_ac.report import (
     write_grid,
     write_json,
 )
+from robust_ac.run_dir import Method
 
 PROG = "robust-ac perturb"
 KEYS = ("run", "param", "values", "linspace", "grid", "scale", "episodes", "seed",
-        "deterministic", "max_steps", "worst_case", "R", "out", "plot", "threads")
+        "deterministic", "max_steps", "worst_case", "R", "out", "plot", "threads", "progress")
 
 
 # ---------------------------------------------------------------------------- options
@@ -120,6 +129,7 @@ class Options:
     worst_case: bool = True
     R: float | None = None  # the worst-case J's radius (None: each run's R)
     axes: dict[str, list[float]] | None = None  # a 2-D grid's absolute values per name
+    progress: bool = True  # a tqdm bar per stage on stderr
 
 
 def parse_overrides(argv: Sequence[str]) -> dict[str, Any]:
@@ -186,6 +196,9 @@ def parse(argv: Sequence[str]) -> Options:
                           "name (CartPole: length, masspole, masscart, force_mag, gravity)")
     max_steps = spec.get("max_steps")
     R = spec.get("R")
+    two_d = axes is not None and len(axes) == 2
+    worst_case = spec.get("worst_case")
+    worst_case = not two_d if worst_case is None else _bool("worst_case", worst_case)
     if R is not None:
         check(is_number(R) and 0.0 <= R < 1.0, "R", R, "a number in [0, 1) or null "
               "(each run's R)")
@@ -198,8 +211,8 @@ def parse(argv: Sequence[str]) -> Options:
         max_steps=None if max_steps is None else _int("max_steps", max_steps, 1),
         out=Path(str(spec.get("out", "."))), plot=_bool("plot", spec.get("plot", True)),
         threads=_int("threads", spec.get("threads", 1), 1), env=spec.get("env"),
-        worst_case=_bool("worst_case", spec.get("worst_case", True)),
-        R=None if R is None else float(R), axes=axes)
+        worst_case=worst_case, R=None if R is None else float(R), axes=axes,
+        progress=_bool("progress", spec.get("progress", True)))
 
 
 # ---------------------------------------------------------------------------- running
@@ -225,14 +238,44 @@ def check_runs(opts: Options) -> list[Prepared]:
     return prepared
 
 
+class Bar:
+    """``perturbed.Progress`` as one tqdm bar per stage on stderr (as the trainer's bar:
+    ``progress=false`` turns it off); ``prefix`` names the run."""
+
+    def __init__(self, enabled: bool, prefix: str = "") -> None:
+        self.enabled, self.prefix = enabled, prefix
+        self.bar: Any = None
+
+    def start(self, desc: str, total: int, unit: str) -> None:
+        from tqdm import tqdm
+
+        self.finish()
+        self.bar = tqdm(total=total, desc=f"{self.prefix}{desc}", unit=unit,
+                        unit_scale=total >= 10_000,
+                        disable=not self.enabled, dynamic_ncols=True, file=sys.stderr)
+
+    def update(self, n: int = 1) -> None:
+        if self.bar is not None:
+            self.bar.update(n)
+
+    def finish(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+            self.bar = None
+
+
+def _bar(opts: Options, p: Prepared, several: bool) -> Bar:
+    return Bar(opts.progress, f"{p.run.name}: " if several else "")
+
+
 def run(opts: Options) -> list[Any]:
     """Simulate and write every output of a checked command line."""
     torch.set_num_threads(opts.threads)
     prepared = check_runs(opts)
     if opts.axes is not None and len(opts.axes) == 2:
-        return [run_grid(p, opts) for p in prepared]
-    results = [sweep(p, opts.param, opts.scale, opts.episodes, opts.seed, opts.deterministic)
-               for p in prepared]
+        return [run_grid(p, opts, _bar(opts, p, len(prepared) > 1)) for p in prepared]
+    results = [sweep(p, opts.param, opts.scale, opts.episodes, opts.seed, opts.deterministic,
+                     _bar(opts, p, len(prepared) > 1)) for p in prepared]
     name = f"perturb_{opts.param}"
     for res in results:
         assert res.run is not None
@@ -257,18 +300,25 @@ def run(opts: Options) -> list[Any]:
     return results
 
 
-def run_grid(prepared: Prepared, opts: Options) -> perturbed.GridResult:
-    """A run's returns (and worst-case J) at every point of a 2-D grid, written to
-    ``perturb_<a>_<b>.csv`` (one row per point), ``.json`` (the points, the grid's average
+def run_grid(prepared: Prepared, opts: Options,
+             progress: perturbed.Progress | None = None) -> perturbed.GridResult:
+    """A run's returns (and, where asked, worst-case J) at every point of a 2-D grid, written
+    to ``perturb_<a>_<b>.csv`` (one row per point), ``.json`` (the points, the grid's average
     and worst case) and ``.png`` (heat maps), and printed."""
     assert opts.axes is not None
-    res = sweep_grid(prepared, opts.axes, opts.episodes, opts.seed, opts.deterministic)
+    res = sweep_grid(prepared, opts.axes, opts.episodes, opts.seed, opts.deterministic,
+                     progress)
     mode = "greedy" if opts.deterministic else "sampled"
     stem = prepared.run / ("perturb_" + "_".join(opts.axes))
     record = grid_record(res, prepared, opts.axes, opts.episodes, mode)
     written = write_grid(res, record, stem)
     if opts.plot:
-        plot_grid(res, mode, stem.with_suffix(".png"), f"{record['env']}: {prepared.run.name}")
+        rc = prepared.config
+        method = Method(rc.algo, rc.train_R) if rc is not None else Method("?", math.nan)
+        R = prepared.R if prepared.R is not None else rc.R if rc is not None else None
+        plot_grid(res, mode, stem.with_suffix(".png"),
+                  grid_title(record["env"], method.label, R, record["nominal"], opts.axes),
+                  record["nominal"])
         written.append(stem.with_suffix(".png"))
     print(grid_table(res, mode, record))
     print(f"  wrote {', '.join(map(str, written))}")
@@ -296,7 +346,7 @@ def main(argv: Sequence[str] | None = None) -> None:
         sys.exit(2)
 
 
-__all__ = ["KEYS", "PROG", "Options", "check_runs", "main", "parse",
+__all__ = ["KEYS", "PROG", "Bar", "Options", "check_runs", "main", "parse",
            "parse_overrides", "run", "run_grid"]
 
 if __name__ == "__main__":

@@ -26,6 +26,12 @@ without such a column this says so in one line and plots against iterations).
 ``python -m robust_ac.tools.perturb`` wrote into each run dir (every parameter found, or the ones
 named): one panel per env and parameter, per method the median over its seeds of the mean
 return at each value, with the same band; ``--x factor``: against the value over the run's own.
+A 2-D grid's ``perturb_<a>_<b>.csv`` (``--perturb <a>_<b>`` names it) is a heat map per method:
+the median over its seeds of each point's mean return, titled with the env, the method
+(algo, train_R), R and the uncertainty set (R-contamination); the nominal point is marked
+``x``, or the title says it lies outside the grid (Hopper's torso mass 3.67 kg is outside
+M2TD3's 0.1-3.0 box). Its numbers go to ``<out>_grid.csv`` (``env, R, grid, method, a,
+a_value, b, b_value, median, low, high, n_seeds``).
 
 Writes the figure (``--out``, default ``curves.png``) and the plotted numbers next to it as CSV
 (``curves.csv``: ``env, R, y, method, x, median, low, high, n_seeds``; ``R`` is empty where the
@@ -50,6 +56,7 @@ from robust_ac.curves import (
     PROG,
     SCORE,
     X_CHOICES,
+    GridPanel,
     Panel,
     PlotError,
     check_columns,
@@ -57,6 +64,7 @@ from robust_ac.curves import (
     panels,
     perturb_panels,
     write_curves_csv,
+    write_grid_csv,
     x_series,
 )
 from robust_ac.figures import draw_panels
@@ -65,7 +73,8 @@ from robust_ac.run_dir import RunDirError, find_run_dirs
 
 def plot(paths: Sequence[str | Path], ys: Sequence[str] | None = None,
          x: str | None = None, out: str | Path = "curves.png", band: str = "minmax",
-         perturb: Sequence[str] | None = None) -> tuple[Path, Path, list[Panel]]:
+         perturb: Sequence[str] | None = None
+         ) -> tuple[Path, Path, list[Panel | GridPanel]]:
     """Find the runs under ``paths``, draw them into ``out`` and write the CSV beside it;
     returns both paths and the panels. ``perturb`` (a list, empty for every parameter found):
     the perturbation curves instead of the learning curves. Raises ``PlotError`` for a user
@@ -97,14 +106,16 @@ def plot(paths: Sequence[str | Path], ys: Sequence[str] | None = None,
         runs = [r for r in runs if not r.failed]
         if not runs:
             raise PlotError("every run found failed (error.txt)")
+    figure_panels: list[Panel | GridPanel]
     if perturb is not None:
         figure_panels = perturb_panels(runs, perturb, x, band)
     else:
         if ys:
             check_columns(runs, ys)
         x, _ = x_series(runs, x)  # iteration (and a note) where some run lacks x
-        figure_panels = panels(runs, ys, x, band)
-    figure_panels = [p for p in figure_panels if any(rows for _, rows in p.curves.values())]
+        figure_panels = list(panels(runs, ys, x, band))
+    figure_panels = [p for p in figure_panels if isinstance(p, GridPanel)
+                     or any(rows for _, rows in p.curves.values())]
     if not figure_panels:
         wanted = ", ".join(ys) if ys else f"{SCORE} or {MC_SCORE}"
         raise PlotError(f"no run logs a value of {wanted}" if perturb is None
@@ -112,8 +123,16 @@ def plot(paths: Sequence[str | Path], ys: Sequence[str] | None = None,
     out.parent.mkdir(parents=True, exist_ok=True)
     csv_path = out.with_suffix(".csv")
     write_curves_csv(csv_path, figure_panels)
+    _write_grids(out, figure_panels)
     draw_panels(out, figure_panels)
     return out, csv_path, figure_panels
+
+
+def _write_grids(out: Path, figure_panels: Sequence[Panel | GridPanel]) -> None:
+    """The heat maps' numbers into ``<out>_grid.csv``, where there are any."""
+    grid_panels = [p for p in figure_panels if isinstance(p, GridPanel)]
+    if grid_panels:
+        write_grid_csv(out.with_name(f"{out.stem}_grid.csv"), grid_panels)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -146,13 +165,19 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"{PROG}: {err}", file=sys.stderr)
         return 2
     for p in figure_panels:
+        if isinstance(p, GridPanel):
+            print(f"{p.grid} | {p.title.replace(chr(10), ' | ')} | grid mean "
+                  f"{float(p.median.mean()):.4g}, lowest {float(p.median.min()):.4g}")
+            continue
         for method, (group, rows) in p.curves.items():
             if rows:
                 last = rows[-1]
                 print(f"{p.title} | {p.y} | {method.label}: {len(group)} seed(s), at "
                       f"{p.x} {last.x:g} median {last.median:.4g} [{last.low:.4g}, "
                       f"{last.high:.4g}]")
-    print(f"wrote {out} and {csv_path}")
+    grids = out.with_name(f"{out.stem}_grid.csv")
+    extra = f" and {grids}" if any(isinstance(p, GridPanel) for p in figure_panels) else ""
+    print(f"wrote {out} and {csv_path}{extra}")
     return 0
 
 
