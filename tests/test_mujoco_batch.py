@@ -438,7 +438,8 @@ def test_env_configs_build_the_batched_envs() -> None:
 def test_train_then_perturb_over_a_2d_grid(tmp_path: Path) -> None:
     """A tiny robust PPO run on env=hopper, then ``python -m robust_ac.tools.perturb`` over
     M2TD3's friction x mass grid: the CSV has one row per point, the JSON the grid's average and
-    worst case of those rows, and the heat map is a PNG."""
+    worst case of those rows, and the heat map is a PNG; ``robust-ac-plot --perturb`` draws
+    the CSV as a heat map whose title says the nominal torso mass lies outside the grid."""
     from hydra import compose, initialize_config_dir
 
     from robust_ac.figures import is_png
@@ -463,3 +464,10 @@ def test_train_then_perturb_over_a_2d_grid(tmp_path: Path) -> None:
     assert record["summary"]["average"] == pytest.approx(means.mean())
     assert record["summary"]["worst"] == pytest.approx(means.min())
     assert is_png(stem.with_suffix(".png"))
+    from robust_ac.tools.plot import plot
+
+    out = tmp_path / "grid.png"
+    _, _, panels = plot([tmp_path], out=out, perturb=[])
+    assert is_png(out) and len(panels) == 1  # robust-ac-plot --perturb draws it: a heat map
+    assert "torsomass 3.665) lies outside the grid" in panels[0].title
+    assert "(R-contamination)" in panels[0].title

@@ -45,11 +45,15 @@ Keys (Hydra override syntax, as ``train.py``)::
                                       time steps, the worst-case J's points; false: none
 
 A 2-D grid (``params:`` in the grid file, e.g. ``hopper_friction_mass``: M2TD3's world
-friction × torso mass) writes into each run dir ``perturb_<a>_<b>.csv`` (one row per point:
-both values, the mean and std of the return, the worst-case J where computed),
-``perturb_<a>_<b>.json`` (the points, and the grid's average and worst case: the mean over
-points of each point's mean return, the lowest one and where) and ``perturb_<a>_<b>.png``
-(heat maps), and prints the table.
+friction × torso mass) evaluates every point's returns as one batch of copies and, only with
+``worst_case=true``, the worst-case J at every point (one Monte-Carlo evaluation per point).
+It writes into each run dir ``perturb_<a>_<b>.csv`` (one row per point: both values, the mean
+and std of the return, the worst-case J where computed), ``perturb_<a>_<b>.json`` (the
+points, the nominal values, and the grid's average and worst case: the mean over points of
+each point's mean return, the lowest one and where) and ``perturb_<a>_<b>.png`` (heat maps
+titled with the env, the method, R and R-contamination; the nominal point marked ``x``, or
+the title says it lies outside the grid), and prints the table. Every stage shows a tqdm bar
+on stderr (the returns in copy-steps, the worst-case J per point) once every check passed.
 
 Writes into each run dir ``perturb_<param>.csv`` (columns value, mean, std, episodes, factor:
 the absolute value, the mean and standard deviation of the return over the episodes, their
