@@ -34,8 +34,9 @@ from robust_ac.report import band, group_by_method, method_label
 from robust_ac.tools.perturb import main, parse
 from robust_ac.trainer import train
 
-TINY = ["env=cartpole", "algo=robust_ac", "iterations=2", "algo.critic_steps=2", "algo.td_batch=8",
-        "algo.pairs=8", "progress=false", "eval.episodes=4", "eval.rollouts=2",
+# R pinned: the tests name it, whatever the env family's default radius
+TINY = ["env=cartpole", "R=0.15", "algo=robust_ac", "iterations=2", "algo.critic_steps=2",
+        "algo.td_batch=8", "algo.pairs=8", "progress=false", "eval.episodes=4", "eval.rollouts=2",
         "eval.starts=4", "eval.candidates=4", "eval.max_steps=50"]
 
 # a start state and an action schedule per env: one where every parameter matters
