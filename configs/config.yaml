@@ -36,12 +36,13 @@ eval:
 hydra:
   # unique by default: a time stamp to the microsecond and a random suffix (${uid:}), so two
   # runs started together never share a directory; an explicit hydra.run.dir that already
-  # holds a run is refused (exit 2) unless the command is a resume=
+  # holds a run is refused (exit 2) unless the command is a resume=; ${safe_name:} turns every
+  # character of the name outside [A-Za-z0-9._=,+-] (the : of env.name=module:EnvId) into _
   run:
-    dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S.%f}_${algo.name}_${env.name}_R${R}_s${seed}_${uid:}
+    dir: outputs/${now:%Y-%m-%d}/${safe_name:${now:%H-%M-%S.%f}_${algo.name}_${env.name}_R${R}_s${seed}}_${uid:}
   sweep:
     dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S.%f}_${uid:}
-    subdir: ${hydra.job.num}_${algo.name}_R${R}_s${seed}
+    subdir: ${safe_name:${hydra.job.num}_${algo.name}_R${R}_s${seed}}
   callbacks:
     failure_report:
       _target_: robust_ac.tools.launch.FailureReport

@@ -344,3 +344,42 @@ def test_a_sweep_checks_every_job_before_the_first_starts(checks: dict[str, Any]
     assert "Traceback" not in proc.stderr
     assert not sweep.exists() or not list(sweep.rglob("summary.json"))
     assert not sweep.exists(), list(sweep.rglob("*"))
+
+
+# ----------------------------------------------------------------------------------------
+# resume= of a run whose config.yaml is damaged
+# ----------------------------------------------------------------------------------------
+
+DAMAGED_CONFIGS = {"not_yaml": (b"algo: [unclosed\n  : : bad\n", "is not valid YAML (ParserError"),
+                   "binary": (b"\x00\xff\xfe garbage", "is not valid YAML (UnicodeDecodeError"),
+                   "a_list": (b"- a\n- b\n", "is not a run's config"),
+                   "empty": (b"", "env is missing")}
+
+
+@pytest.mark.parametrize("kind", sorted(DAMAGED_CONFIGS))
+def test_a_damaged_saved_config_is_a_one_line_resume_error(tmp_path: Path, kind: str) -> None:
+    """What ``python train.py resume=<dir>`` prints (the CLI case below: the first)."""
+    content, piece = DAMAGED_CONFIGS[kind]
+    (tmp_path / "config.yaml").write_bytes(content)
+    with pytest.raises(ConfigError) as info:
+        load_run_config(tmp_path)
+    message = str(info.value)
+    assert message.startswith(f"invalid config: resume={str(tmp_path)!r}; allowed: a run "
+                              "directory whose config.yaml fits the config schemas ("), message
+    assert piece in message and "\n" not in message, message
+
+
+def test_the_cli_refuses_to_resume_a_run_whose_config_is_not_yaml(tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "config.yaml").write_bytes(DAMAGED_CONFIGS["not_yaml"][0])
+    env = {k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"}
+    proc = subprocess.run([sys.executable, str(REPO / "train.py"), f"resume={run}"],
+                          cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300,
+                          check=False)
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr
+    assert lines[0].startswith(f"error: invalid config: resume={str(run)!r}; allowed: "), lines
+    assert f"{run / 'config.yaml'} is not valid YAML (ParserError" in lines[0], lines
+    assert sorted(p.name for p in run.iterdir()) == ["config.yaml"]  # nothing written

@@ -1,9 +1,11 @@
 """Where the project's YAML configs are, for every module that composes them (the command
-line tools of ``robust_ac.tools``, the scripts, the tests), and the ``${uid:}`` resolver they
-use (``hydra.run.dir``, ``hydra.sweep.dir``)."""
+line tools of ``robust_ac.tools``, the scripts, the tests), and the resolvers of the run
+directory's name they use: ``${uid:}`` (``hydra.run.dir``, ``hydra.sweep.dir``) and
+``${safe_name:...}`` (``hydra.run.dir``, ``hydra.sweep.subdir``)."""
 
 from __future__ import annotations
 
+import re
 import secrets
 from pathlib import Path
 
@@ -13,6 +15,19 @@ from omegaconf import OmegaConf
 # resolver cache into every job of a sweep, so the sweep dir is one dir)
 OmegaConf.register_new_resolver("uid", lambda: secrets.token_hex(2), use_cache=True,
                                 replace=True)
+
+UNSAFE = re.compile(r"[^A-Za-z0-9._=,+-]")  # what some file system refuses in a name
+
+
+def safe_name(name: object) -> str:
+    """``name`` with every character outside ``[A-Za-z0-9._=,+-]`` replaced by ``_``
+    (``:`` of ``env.name=module:EnvId``, ``/ \\ * ? " < > |``, spaces): a directory name that
+    every file system takes; a name that is already safe is returned unchanged."""
+    return UNSAFE.sub("_", str(name))
+
+
+# ${safe_name:...}: the run dir's name from the overrides (algo, env, R, seed), made safe
+OmegaConf.register_new_resolver("safe_name", safe_name, replace=True)
 
 
 def config_dir() -> str:
@@ -25,4 +40,4 @@ def config_dir() -> str:
 
 CONFIG_DIR = config_dir()
 
-__all__ = ["CONFIG_DIR", "config_dir"]
+__all__ = ["CONFIG_DIR", "UNSAFE", "config_dir", "safe_name"]

@@ -11,6 +11,7 @@ the base class ``robust_ac.envs.physical.PhysicalEnv`` (physical parameters, the
 
 from __future__ import annotations
 
+import importlib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -30,6 +31,37 @@ ALIASES = {"taxi": "Taxi-v4", "frozenlake": "FrozenLake-v1", "cliffwalking": "Cl
            "cartpole": "CartPole-v1", "acrobot": "Acrobot-v1", "mountaincar": "MountainCar-v0",
            "pendulum": "Pendulum-v1", "hopper": "Hopper-v5", "halfcheetah": "HalfCheetah-v5",
            "walker2d": "Walker2d-v5", "inverted_pendulum": "InvertedPendulum-v5"}
+
+
+def import_env_module(name: str) -> None:
+    """For ``name`` = ``module:EnvId``: import ``module`` (which registers ``EnvId`` with
+    ``gymnasium.register``) and check that ``EnvId`` is registered; a ``ConfigError`` naming
+    the module or the id otherwise. A plain id does nothing here."""
+    module, _, bare = name.rpartition(":")
+    if not module:
+        return
+    where = f"invalid config: env.name={name!r}: "
+    try:
+        importlib.import_module(module)
+    except ModuleNotFoundError as err:
+        if err.name is not None and (module == err.name or module.startswith(f"{err.name}.")):
+            raise ConfigError(
+                f"{where}no module named {module!r}; allowed: a module importable from the "
+                f"directory you run in (on PYTHONPATH, e.g. PYTHONPATH=$PWD, or pip-installed;"
+                f" docs/guides/custom_env.md)") from err
+        raise ConfigError(f"{where}importing module {module!r} failed (ModuleNotFoundError: "
+                          f"{err}); allowed: a module whose own imports are installed") from err
+    except Exception as err:  # the module's own code failed
+        detail = " ".join(str(err).split())[:200]
+        raise ConfigError(f"{where}importing module {module!r} failed ({type(err).__name__}: "
+                          f"{detail}); allowed: a module that imports without error") from err
+    try:
+        gym.spec(bare)
+    except Exception as err:  # gymnasium raises several error types here
+        raise ConfigError(f"{where}module {module!r} imports but registers no gymnasium id "
+                          f"{bare!r}; allowed: an id the module registers with "
+                          f"gymnasium.register(id={bare!r}, ...) (docs/guides/custom_env.md)"
+                          ) from err
 
 
 def make_tabular(name: str, gamma: float = 0.9, **kwargs: Any) -> TabularMDP:
@@ -180,6 +212,7 @@ def make(env_cfg: Any, gamma: float, generator: torch.Generator,
         return Built(_mujoco(env_cfg, env_id, gamma, generator, device), None)
     if kind == "gym":
         kwargs = dict(env_cfg.kwargs)
+        import_env_module(env_id)
         if _has_model(env_id, kwargs):
             return _tabular(env_cfg, gamma, generator, device)
         from robust_ac.envs.gym_adapter import GymBatchedEnv
@@ -195,5 +228,5 @@ def make(env_cfg: Any, gamma: float, generator: torch.Generator,
 
 
 __all__ = ["ALIASES", "BatchedEnv", "BatchedSimulator", "Built", "Enumerable", "Transition",
-           "TwoPlayerEnv", "from_gymnasium", "garnet", "load_npz", "make", "make_tabular",
-           "state_features"]
+           "TwoPlayerEnv", "from_gymnasium", "garnet", "import_env_module", "load_npz", "make",
+           "make_tabular", "state_features"]
