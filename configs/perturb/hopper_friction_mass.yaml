@@ -6,6 +6,8 @@
 # set 0.9 (the foot 2.0), so below 0.9 it changes nothing and below 2.0 not the foot's
 # contacts. hopper_friction_scale_mass moves every contact instead.
 #   python -m robust_ac.tools.perturb run=<run dir> grid=hopper_friction_mass
+#   (the returns alone; worst_case=true adds the worst-case J, one Monte-Carlo evaluation
+#   per point)
 env: Hopper-v5
 scale: false
 params:                          # [start, stop, num], numpy.linspace: both ends

@@ -3,6 +3,8 @@
 # friction 0.7, torso 3.67 kg). As on Hopper, the body geoms set their own friction (0.9, the
 # feet 1.9), so the floor's acts on a contact only above its body geom's.
 #   python -m robust_ac.tools.perturb run=<run dir> grid=walker2d_friction_mass
+#   (the returns alone; worst_case=true adds the worst-case J, one Monte-Carlo evaluation
+#   per point)
 env: Walker2d-v5
 scale: false
 params:                          # [start, stop, num], numpy.linspace: both ends
