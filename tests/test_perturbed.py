@@ -148,7 +148,7 @@ class _Recorder:
     def start(self, desc: str, total: int, unit: str) -> None:
         self.stages.append([desc, total, unit, 0, False])
 
-    def update(self, n: int = 1) -> None:
+    def update(self, n: int = 1, live: int | None = None) -> None:
         self.stages[-1][3] += n
 
     def finish(self) -> None:

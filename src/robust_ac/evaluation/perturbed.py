@@ -46,11 +46,12 @@ MODES = ("greedy", "sampled")
 class Progress(Protocol):
     """Where the evaluation reports how far it is (the command line's progress bar): a stage
     begins with ``start`` (what it does, how many units, the unit's name), ``update`` adds
-    units done, ``finish`` ends the stage."""
+    units done (``live``: the copies still running, where the stage has copies), ``finish``
+    ends the stage."""
 
     def start(self, desc: str, total: int, unit: str) -> None: ...
 
-    def update(self, n: int = 1) -> None: ...
+    def update(self, n: int = 1, live: int | None = None) -> None: ...
 
     def finish(self) -> None: ...
 
@@ -141,7 +142,8 @@ def grid_returns(env: Perturbable, act: Act, points: Sequence[Mapping[str, float
             keep = ~(tr.terminated | tr.truncated)
             if progress is not None:  # an ended copy's remaining steps are done too
                 ended = int(live.numel() - int(keep.sum()))
-                progress.update(int(live.numel()) + ended * (max_steps - t))
+                progress.update(int(live.numel()) + ended * (max_steps - t),
+                                live=int(live.numel()) - ended)
             states, live = tr.next_states[keep], live[keep]
             if live.numel() == 0:
                 break

@@ -258,8 +258,10 @@ class Bar:
                         unit_scale=total >= 10_000,
                         disable=not self.enabled, dynamic_ncols=True, file=sys.stderr)
 
-    def update(self, n: int = 1) -> None:
+    def update(self, n: int = 1, live: int | None = None) -> None:
         if self.bar is not None:
+            if live is not None:
+                self.bar.set_postfix(live=live, refresh=False)
             self.bar.update(n)
 
     def finish(self) -> None:
