@@ -42,7 +42,8 @@ Keys (Hydra override syntax, as ``train.py``)::
     out=.                             where the combined outputs of several runs go
     plot=true  threads=1
     progress=true                     a progress bar (tqdm, on stderr) per stage: the returns'
-                                      time steps, the worst-case J's points; false: none
+                                      copy-steps (its ETA: every episode to the time limit, an
+                                      upper bound), the worst-case J's points; false: none
 
 A 2-D grid (``params:`` in the grid file, e.g. ``hopper_friction_mass``: M2TD3's world
 friction × torso mass) evaluates every point's returns as one batch of copies and, only with
