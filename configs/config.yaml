@@ -3,13 +3,13 @@
 # An env file says what the env is; each algo file chooses its model (policy and critic
 # classes) and holds its values per env family; override any of them on the command line.
 defaults:
+  - _self_                # first: these are the defaults the env, algo and eval files override (R: the env family's)
   - env: garnet
   - algo: default/${env}   # each env's default algorithm (configs/algo/default/<env>.yaml); algo=<name> overrides
-  - _self_
   - optional eval: ${env}  # an env's own evaluation settings where it has them (configs/eval/<env>.yaml: the slow path's)
 
 seed: 0              # the run's seed for python, numpy, torch and the env's generator (same seed and config: bit-identical runs)
-R: 0.15              # the uncertainty radius the policy is evaluated at (its worst-case J)
+R: 0.15              # the uncertainty radius the policy is evaluated at (its worst-case J); each env family sets its own (configs/env/family/<family>.yaml: 0.15 tabular, 0.01 discrete and box)
 sigma: inf           # the soft-min temperature of the smoothed methods srpg and srac (inf: the hard min)
 gamma: ${env.gamma}  # the discount, by default the env's own (0.9 on the paper's envs, 0.99 on classic control)
 iterations: null     # the run's budget in iterations (null: the algorithm's default, algo.iterations)
@@ -26,7 +26,7 @@ eval:
   method: auto       # how runs are scored: auto (exact where a tabular model exists, else mc), exact or mc
   episodes: 100      # the nominal episodes whose undiscounted return is reported
   rollouts: 16       # mc: the discounted rollouts per start or candidate state
-  starts: 256        # mc: the start states drawn from rho
+  starts: 256        # mc: the start states drawn from rho (a short run uses fewer: an evaluation simulates at most as many env steps as trained so far, docs/guides/runs.md)
   candidates: 256    # mc: the candidate states sampled for nature besides the worst-state memory
   max_steps: 2000    # mc: the cap on the steps of nominal episodes and discounted rollouts
   tail: 1.0e-6       # mc: discounted rollouts stop once (γ(1-R))^t <= tail, the relative error they leave

@@ -148,3 +148,59 @@ def test_summary_splits_the_time_into_setup_training_and_evaluation(tmp_path: Pa
                                                      "nominal_return_mean": 8.25})
     assert "  time split " in block and "set-up " in block and "evaluation " in block
     assert "greedy_return_mean" in block and "9.5" in block and "8.25" in block
+
+
+@pytest.mark.parametrize(("overrides", "warns"), [
+    (["env=cartpole", "R=0.15"], "6.31 steps, 79x shorter than CartPole-v1's 500-step"),
+    (["env=hopper", "R=0.05"], "16.8 steps, 60x shorter than Hopper-v5's 1000-step"),
+    (["env=cartpole"], None), (["env=hopper"], None),  # the family default R = 0.01: 50 steps
+    (["env=cartpole", "R=0.15", "env.max_episode_steps=100"], None),  # 16x: under 20x
+    (["env=garnet"], None), (["env=taxi"], None),  # exact evaluation: no time limit
+])
+def test_a_horizon_far_below_the_episodes_is_one_warning(overrides: list[str],
+                                                         warns: str | None) -> None:
+    from robust_ac.tools.launch import horizon_warning
+
+    line = horizon_warning(compose_cfg(*overrides))
+    if warns is None:
+        assert line is None
+    else:
+        assert line is not None and line.startswith("warning: R=") and warns in line
+        assert "\n" not in line and "docs/guides/choosing_R.md" in line
+
+
+@pytest.mark.parametrize(("env", "R"), [
+    ("garnet", 0.15), ("taxi", 0.15), ("cliffwalking", 0.15), ("frozenlake", 0.15),
+    ("npz", 0.15), ("cartpole", 0.01), ("acrobot", 0.01), ("mountaincar", 0.01),
+    ("pendulum", 0.01), ("hopper", 0.01), ("walker2d", 0.01), ("halfcheetah", 0.01),
+    ("inverted_pendulum", 0.01)])
+def test_the_default_R_is_the_env_familys(env: str, R: float) -> None:
+    assert compose_cfg(f"env={env}").R == R
+    assert compose_cfg(f"env={env}", "R=0.15").R == 0.15  # the command line wins
+    for name in ("gym", "gym_box"):
+        assert compose_cfg(f"env={name}", "env.name=CartPole-v1").R == 0.01
+
+
+def test_the_cli_prints_the_horizon_warning_once(tmp_path: Path) -> None:
+    proc = subprocess.run([sys.executable, str(ROOT / "train.py"), "env=cartpole", "R=0.15",
+                           "iterations=1", "progress=false", f"hydra.run.dir={tmp_path / 'r'}"],
+                          capture_output=True, text=True, cwd=ROOT, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    lines = [ln for ln in proc.stderr.splitlines() if ln.startswith("warning:")]
+    assert len(lines) == 1 and "79x shorter than CartPole-v1" in lines[0], proc.stderr
+
+
+def test_a_monte_carlo_evaluation_costs_at_most_the_training_so_far() -> None:
+    from robust_ac.build import EVAL_FLOOR, build
+
+    evaluator = build(validate(compose_cfg("env=cartpole", "R=0.15"))).evaluator
+    full = {"starts": 256, "candidates": 256, "episodes": 100, "memory": 1024}
+    assert evaluator.rollout_horizon() == 81  # (0.99 * 0.85)^81 <= 1e-6 < (0.99 * 0.85)^80
+    assert evaluator.plan(None, 1024) == full  # the algorithm counts no env steps
+    assert evaluator.plan(10**9, 1024) == full  # a long run: eval.* as configured
+    assert evaluator.plan(0, 1024) == EVAL_FLOOR  # nothing trained yet: the floors
+    plan = evaluator.plan(200_000, 1024)  # the plan (1536 rows x 16 x 81 + 2 x 100 x 500)
+    factor = 200_000 / (1536 * 16 * 81 + 2 * 100 * 500)  # is thinned by one factor
+    assert plan == {k: max(EVAL_FLOOR[k], round(factor * v)) for k, v in full.items()}
+    rows = plan["starts"] + plan["candidates"] + plan["memory"]
+    assert rows * 16 * 81 + 2 * plan["episodes"] * 500 <= 200_000 * 1.01

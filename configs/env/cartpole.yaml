@@ -1,4 +1,7 @@
 # gymnasium's CartPole-v1, batched in torch with gymnasium's exact dynamics (robust_ac.envs.classic).
+defaults:
+  - family/discrete      # the run's default R (configs/env/family/discrete.yaml)
+  - _self_
 kind: classic            # the schema that checks this file: garnet, toy_text, classic, gym or npz
 family: discrete         # which per-family values the algorithm and model files apply (Discrete actions)
 name: CartPole-v1        # the gymnasium id

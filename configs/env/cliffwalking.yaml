@@ -1,4 +1,7 @@
 # gymnasium's CliffWalking-v1, its exact model.
+defaults:
+  - family/tabular       # the run's default R (configs/env/family/tabular.yaml)
+  - _self_
 kind: toy_text           # the schema that checks this file: garnet, toy_text, classic, gym or npz
 family: tabular          # which per-family values the algorithm and model files apply (a tabular model)
 name: CliffWalking-v1    # the gymnasium id

@@ -1,4 +1,7 @@
 # Garnet G(n_states, n_actions) (paper §7). env.seed picks the MDP; the run's seed is separate.
+defaults:
+  - family/tabular       # the run's default R (configs/env/family/tabular.yaml)
+  - _self_
 kind: garnet             # the schema that checks this file: garnet, toy_text, classic, gym or npz
 family: tabular          # which per-family values the algorithm and model files apply (a tabular model)
 name: garnet             # the env's name in run directories and logs

@@ -3,5 +3,6 @@
 # single envs restored through unwrapped.state).
 defaults:
   - gym
+  - family/box     # the run's default R (configs/env/family/box.yaml)
   - _self_
 family: box              # which per-family values the algorithm and model files apply (Box actions)

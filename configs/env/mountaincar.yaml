@@ -1,4 +1,7 @@
 # gymnasium's MountainCar-v0, batched in torch with gymnasium's exact dynamics (robust_ac.envs.classic).
+defaults:
+  - family/discrete      # the run's default R (configs/env/family/discrete.yaml)
+  - _self_
 kind: classic            # the schema that checks this file: garnet, toy_text, classic, gym or npz
 family: discrete         # which per-family values the algorithm and model files apply (Discrete actions)
 name: MountainCar-v0     # the gymnasium id

@@ -1,4 +1,7 @@
 # gymnasium's Pendulum-v1, batched in torch with gymnasium's exact dynamics (robust_ac.envs.classic).
+defaults:
+  - family/box           # the run's default R (configs/env/family/box.yaml)
+  - _self_
 kind: classic            # the schema that checks this file: garnet, toy_text, classic, gym or npz
 family: box              # which per-family values the algorithm and model files apply (Box actions)
 name: Pendulum-v1        # the gymnasium id

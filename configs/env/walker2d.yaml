@@ -1,5 +1,8 @@
 # gymnasium's Walker2d-v5, batched on MuJoCo's own batched stepping with gymnasium's v5 obs, reward,
 # termination, time limit and reset noise (robust_ac.envs.mujoco_batch).
+defaults:
+  - family/box           # the run's default R (configs/env/family/box.yaml)
+  - _self_
 kind: mujoco        # the schema: garnet | toy_text | classic | mujoco | gym | npz
 family: box         # the algorithms' defaults per env family: tabular | discrete | box
 name: Walker2d-v5   # the gymnasium id

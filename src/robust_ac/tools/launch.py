@@ -1,7 +1,8 @@
 """What ``robust-ac-train`` checks around Hydra's launch: Hydra's own errors in one line,
 the jobs of a multirun validated before the first starts (``check_sweep``), the sweep's
 failure report (``FailureReport``, the ``hydra.callbacks`` of ``configs/config.yaml``) and
-the env-family warning of a gymnasium id (``family_warning``)."""
+the env-family warning of a gymnasium id (``family_warning``) and the warning of a horizon far
+shorter than the env's episodes (``horizon_warning``)."""
 
 from __future__ import annotations
 
@@ -191,3 +192,41 @@ def family_warning(env: Any) -> str | None:
     also = f" (or env={port}, its own config)" if port else ""
     return (f"warning: {env.name} has {have} action space, but env.family={family} holds "
             f"the {values} family's values; use env={want} env.name={env.name}{also}")
+
+
+# warn when the env's time limit is more than this many equivalent horizons 1/(1-γ(1-R))
+HORIZON_FACTOR = 20
+
+
+def horizon_warning(cfg: Any) -> str | None:
+    """One line when the run's equivalent horizon ``1/(1-γ(1-R))`` is more than
+    ``HORIZON_FACTOR`` times shorter than the env's episodes (its time limit:
+    ``env.max_episode_steps``, else gymnasium's), on the envs without a tabular model (a
+    tabular model's exact evaluation has no time limit): the worst-case J then barely sees
+    what happens after the first few steps (docs/guides/choosing_R.md)."""
+    env = cfg.env
+    if env.get("family") == "tabular" or env.get("kind") in ("garnet", "npz", "toy_text"):
+        return None
+    limit = env.get("max_episode_steps")
+    if limit is None:
+        import gymnasium as gym
+
+        from robust_ac.envs import ALIASES
+
+        env_id = ALIASES.get(str(env.name).lower(), str(env.name))
+        try:
+            limit = gym.spec(env_id.rpartition(":")[2]).max_episode_steps
+        except Exception:  # building the run reports what is wrong with the id
+            return None
+    gamma, R = float(cfg.gamma), float(cfg.R)
+    if not limit or gamma * (1.0 - R) >= 1.0:
+        return None
+    horizon = 1.0 / (1.0 - gamma * (1.0 - R))
+    if limit <= HORIZON_FACTOR * horizon:
+        return None
+    longest = 1.0 / (1.0 - gamma * 0.99)  # R = 0.01
+    return (f"warning: R={R:g} at gamma={gamma:g} gives an equivalent horizon "
+            f"1/(1-gamma(1-R)) of {horizon:.3g} steps, {limit / horizon:.0f}x shorter than "
+            f"{env.name}'s {int(limit)}-step episodes: its worst-case J barely sees rewards "
+            f"past that horizon; a smaller R plans further (R=0.01: {longest:.3g} steps; "
+            "docs/guides/choosing_R.md)")

@@ -54,6 +54,7 @@ from robust_ac.run_dir import (
 from robust_ac.tools.launch import (
     fail,
     family_warning,
+    horizon_warning,
     hydra_error,
     not_in_struct,
     override_key,
@@ -149,9 +150,9 @@ def run(cfg: DictConfig) -> dict[str, Any] | None:  # noqa: C901 (one handler pe
             print(summary_block("run already finished: nothing to resume", out_dir, summary))
             return summary
         if cfg.resume is None:
-            warning = family_warning(cfg.env)
-            if warning:
-                print(warning, file=sys.stderr, flush=True)
+            for warning in (family_warning(cfg.env), horizon_warning(cfg)):
+                if warning:
+                    print(warning, file=sys.stderr, flush=True)
         summary = run_training(cfg, out_dir)
     except ConfigError as err:
         if cfg.resume is None:
