@@ -481,3 +481,36 @@ def test_cuda_requested_without_a_gpu_is_a_config_error(tmp_path: Path) -> None:
         train(compose_cfg("algo=rpg", "device=cuda", "progress=false"), tmp_path / "run")
 
 
+
+
+def test_a_monte_carlo_run_resumed_evaluates_as_the_uninterrupted_one(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """CartPole robust_ppo (Monte-Carlo scoring, its own generator) stopped by SIGTERM after
+    an evaluation and resumed: every evaluation, the final one and summary.json included,
+    is the uninterrupted run's (the evaluator's generator is checkpointed)."""
+    overrides = ["env=cartpole", "algo=robust_ppo", "R=0.15", "iterations=4", "log_every=2",
+                 "eval.every=2", "algo.n_envs=8", "algo.n_steps=32", "algo.batch_size=64",
+                 "progress=false", "seed=3"]
+    ref_dir, run_dir = tmp_path / "reference", tmp_path / "run"
+    train(compose_cfg(*overrides), ref_dir)
+
+    def sigterm_at_1(_algo: Algorithm, t: int, _metrics: dict[str, float]) -> None:
+        if t == 1:
+            os.kill(os.getpid(), signal.SIGTERM)
+
+    def unhandled(_signum: int, _frame: object) -> None:
+        raise AssertionError("SIGTERM reached the test: the trainer did not handle it")
+
+    previous = signal.signal(signal.SIGTERM, unhandled)
+    try:
+        with monkeypatch.context() as m:
+            wrap_algorithm(m, "robust_ppo", sigterm_at_1)
+            with pytest.raises(TrainingInterrupted, match="resume="):
+                train(compose_cfg(*overrides), run_dir)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    assert load_checkpoint(run_dir / CHECKPOINT)["iteration"] == 2
+    train(compose_cfg(*overrides, f"resume={run_dir}"), run_dir)
+    assert summary_without_timing(run_dir) == summary_without_timing(ref_dir)
+    assert metrics_rows(run_dir) == metrics_rows(ref_dir)
+    assert "robust/worst_case_J" in metrics_rows(run_dir)[-1]

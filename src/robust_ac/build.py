@@ -11,6 +11,7 @@ a tabular model exists, Monte Carlo otherwise). Scripts and tests use it as the 
 from __future__ import annotations
 
 import dataclasses
+import importlib
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -35,7 +36,7 @@ from robust_ac.config import (
     ModelConfig,
     moved,
 )
-from robust_ac.envs import ALIASES, BatchedEnv, import_env_module, make
+from robust_ac.envs import ALIASES, BatchedEnv, make
 from robust_ac.evaluation import Evaluator
 from robust_ac.mdp import TabularMDP
 
@@ -156,9 +157,11 @@ def _check_registered(name: str) -> None:
     import gymnasium as gym
 
     env_id = ALIASES.get(name.lower(), name)
-    import_env_module(env_id)  # module:EnvId: one line naming the module or the id
     try:
-        gym.spec(env_id.rpartition(":")[2])
+        module, _, bare = env_id.rpartition(":")
+        if module:  # module:EnvId: gymnasium.make imports the module, gymnasium.spec does not
+            importlib.import_module(module)
+        gym.spec(bare)
     except Exception as err:  # gymnasium raises several error types here
         raise ConfigError(f"invalid config: env.name={name!r}; allowed: a registered gymnasium "
                           f"id (module:EnvId imports the module), e.g. taxi, frozenlake, "
@@ -187,6 +190,13 @@ class ExactRunEvaluator:
 
     def __call__(self, algorithm: Algorithm) -> dict[str, float]:
         return self.evaluator.tables(algorithm.tables())
+
+    def rng_state(self) -> torch.Tensor | None:
+        """The state of the evaluator's random generator (exact scoring draws nothing)."""
+        return None
+
+    def set_rng_state(self, state: torch.Tensor | None) -> None:
+        """Restore ``rng_state`` (nothing to restore here)."""
 
     def summary(self, metrics: dict[str, float]) -> dict[str, Any]:
         """The summary.json entries of the last evaluation."""
@@ -240,6 +250,16 @@ class MonteCarloRunEvaluator:
         self.configured = {"starts": int(eval_cfg.starts),
                            "candidates": int(eval_cfg.candidates),
                            "episodes": int(eval_cfg.episodes)}
+
+    def rng_state(self) -> torch.Tensor:
+        """The state of the evaluator's own generator, which every evaluation draws from:
+        checkpointed, so a resumed run evaluates as the uninterrupted one."""
+        return self.evaluator.generator.get_state()
+
+    def set_rng_state(self, state: torch.Tensor | None) -> None:
+        """Restore ``rng_state`` (``None``: a checkpoint written before it was saved)."""
+        if state is not None:
+            self.evaluator.generator.set_state(state)
 
     def rollout_horizon(self) -> int:
         """The steps of one discounted rollout: ``max_steps``, or fewer where

@@ -223,6 +223,7 @@ class _Run:
             state = load_checkpoint(self.ckpt_path, RUN_KEYS)
             self.algo.load_state_dict(state["algorithm"])
             set_rng_state(state["rng"], run.generator)
+            self.evaluator.set_rng_state(state.get("eval_rng"))
             self.start, self.wall_before = int(state["iteration"]), float(state["wall_s"])
             self.elapsed_before = float(state.get("elapsed_s", state["wall_s"]))
             self.setup_s = float(state.get("time_setup_s", 0.0))
@@ -247,6 +248,7 @@ class _Run:
             "iteration": t, "wall_s": wall, "elapsed_s": self.elapsed(),
             "time_setup_s": self.setup_s, "time_eval_s": self.eval_s,
             "rng": rng_state(self.run.generator),
+            "eval_rng": self.evaluator.rng_state(),
             "algorithm": self.algo.state_dict(),
             "config": OmegaConf.to_container(self.cfg, resolve=True)})
         if self.policy_log is not None:
