@@ -11,7 +11,6 @@ a tabular model exists, Monte Carlo otherwise). Scripts and tests use it as the 
 from __future__ import annotations
 
 import dataclasses
-import importlib
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -36,7 +35,7 @@ from robust_ac.config import (
     ModelConfig,
     moved,
 )
-from robust_ac.envs import ALIASES, BatchedEnv, make
+from robust_ac.envs import ALIASES, BatchedEnv, import_env_module, make
 from robust_ac.evaluation import Evaluator
 from robust_ac.mdp import TabularMDP
 
@@ -157,11 +156,9 @@ def _check_registered(name: str) -> None:
     import gymnasium as gym
 
     env_id = ALIASES.get(name.lower(), name)
+    import_env_module(env_id)  # module:EnvId: one line naming the module or the id
     try:
-        module, _, bare = env_id.rpartition(":")
-        if module:  # module:EnvId: gymnasium.make imports the module, gymnasium.spec does not
-            importlib.import_module(module)
-        gym.spec(bare)
+        gym.spec(env_id.rpartition(":")[2])
     except Exception as err:  # gymnasium raises several error types here
         raise ConfigError(f"invalid config: env.name={name!r}; allowed: a registered gymnasium "
                           f"id (module:EnvId imports the module), e.g. taxi, frozenlake, "
