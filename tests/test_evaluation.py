@@ -71,7 +71,9 @@ def test_every_summary_key_against_numpy(tmp_path: Path, algo: str, one_thread: 
         algo, "garnet", R, 4)
     assert summary["train_R"] == R
     assert set(summary) == {*expected, "iterations", "wall_s", "elapsed_s", "algo", "env", "R",
-                            "train_R", "seed"}
+                            "train_R", "seed", "time_setup_s", "time_train_s", "time_eval_s"}
+    assert summary["time_setup_s"] + summary["time_train_s"] + summary["time_eval_s"] == \
+        pytest.approx(summary["elapsed_s"], rel=1e-6, abs=1e-6)
 
 
 def test_critic_error_and_adversary_on_worst_against_numpy(make_mdp, make_policy) -> None:

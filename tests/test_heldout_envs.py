@@ -9,7 +9,7 @@ import os
 import subprocess
 import sys
 import warnings
-from concurrent.futures import ThreadPoolExecutor
+from collections.abc import Callable
 from pathlib import Path
 
 import gymnasium as gym
@@ -61,27 +61,38 @@ def test_env_checker_and_restorable_state(env_id: str) -> None:
 
 
 @pytest.fixture(scope="module")
-def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Result]:
+def runs(tmp_path_factory: pytest.TempPathFactory) -> Callable[[str], Result]:
+    """Trains an env of the suite for two iterations through train.py (once per env)."""
     base = tmp_path_factory.mktemp("heldout")
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join(
         [str(Path(heldout_envs.__file__).parent), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
+    done: dict[str, Result] = {}
 
     def run(env_id: str) -> Result:
-        run_dir = base / env_id.replace("/", "_")
-        args = [f"env={SUITE[env_id][2]}", f"env.name=heldout_envs:{env_id}", *TINY,
-                f"hydra.run.dir={run_dir}"]
-        proc = subprocess.run([sys.executable, str(REPO / "train.py"), *args], cwd=base,
-                              env=env, capture_output=True, text=True, timeout=300, check=False)
-        return run_dir, proc
+        if env_id not in done:
+            run_dir = base / env_id.replace("/", "_")
+            args = [f"env={SUITE[env_id][2]}", f"env.name=heldout_envs:{env_id}", *TINY,
+                    f"hydra.run.dir={run_dir}"]
+            proc = subprocess.run([sys.executable, str(REPO / "train.py"), *args], cwd=base,
+                                  env=env, capture_output=True, text=True, timeout=300,
+                                  check=False)
+            done[env_id] = run_dir, proc
+        return done[env_id]
 
-    with ThreadPoolExecutor(max_workers=3) as pool:
-        return dict(zip(SUITE, pool.map(run, SUITE), strict=True))
+    return run
 
 
-@pytest.mark.parametrize("env_id", list(SUITE))
+# one Discrete and one Box env in the default run (each train.py start costs seconds); the
+# whole suite with -m slow
+FAST = {next(i for i in SUITE if SUITE[i][2] == "gym"), next(i for i in SUITE
+                                                           if SUITE[i][2] == "gym_box")}
+
+
+@pytest.mark.parametrize("env_id", [e if e in FAST else pytest.param(e, marks=pytest.mark.slow)
+                                    for e in SUITE])
 def test_two_iterations_through_train_py(runs, env_id: str) -> None:
-    run_dir, proc = runs[env_id]
+    run_dir, proc = runs(env_id)
     assert proc.returncode == 0, proc.stderr[-2000:]
     summary = json.loads((run_dir / "summary.json").read_text())
     assert summary["env"] == f"heldout_envs:{env_id}"
