@@ -163,11 +163,15 @@ class Reach2D(_Base):
     def _start(self) -> np.ndarray:
         return self.np_random.uniform(-1.0, 1.0, size=4)
 
-    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+    def _move(self, action: Any) -> float:
+        """Move p by 0.1 × the clipped action; the distance to the target after the move."""
         u = np.clip(np.asarray(action, dtype=np.float64).reshape(2), -1.0, 1.0)
         p = np.clip(self.state[:2] + 0.1 * u, -2.0, 2.0)
         self.state = np.concatenate([p, self.state[2:]])
-        dist = float(np.linalg.norm(p - self.state[2:]))
+        return float(np.linalg.norm(p - self.state[2:]))
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        dist = self._move(action)
         return self._get_obs(), -dist, dist < 0.05, False, {}
 
 
@@ -208,22 +212,12 @@ class LQR1D(_Base):
         return self._get_obs(), float(reward), False, False, {}
 
 
-class BoxSparse(_Base):
+class BoxSparse(Reach2D):
     """Reach2D's dynamics with a sparse reward: +1 a step while within 0.2 of the target,
     else 0; no termination. Obs (p, g)."""
 
-    def __init__(self) -> None:
-        self.observation_space = spaces.Box(-2.0, 2.0, (4,), F32)
-        self.action_space = spaces.Box(-1.0, 1.0, (2,), F32)
-
-    def _start(self) -> np.ndarray:
-        return self.np_random.uniform(-1.0, 1.0, size=4)
-
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        u = np.clip(np.asarray(action, dtype=np.float64).reshape(2), -1.0, 1.0)
-        p = np.clip(self.state[:2] + 0.1 * u, -2.0, 2.0)
-        self.state = np.concatenate([p, self.state[2:]])
-        near = float(np.linalg.norm(p - self.state[2:])) < 0.2
+        near = self._move(action) < 0.2
         return self._get_obs(), 1.0 if near else 0.0, False, False, {}
 
 

@@ -12,15 +12,8 @@ their own physics (one Python loop over time steps, none over copies or values);
 worst-case J at each value is the Monte-Carlo evaluator's (``mc_worst_case``, with the
 run's ``eval.*`` settings and its R unless ``R=`` is given) on an env with that value.
 
-Every value gets the same ``episodes`` initial states (common random numbers: the curve's
-differences are the physics', not the start states'), drawn first from a generator seeded
-with ``seed``, exactly as ``nominal_returns`` draws them. So with ``deterministic=true`` (the
-greedy, arg-max action: the default) the returns at the nominal value are those of
-``nominal_returns`` on the unperturbed env with the same seed, episode for episode; with
-``deterministic=false`` (actions sampled from π) they agree within Monte-Carlo error only
-(the action draws are batched differently). The worst-case J (of the sampled policy π) at the
-run's own value is the ``robust/worst_case_J`` that ``MonteCarloEvaluator`` gives with the
-same seed and settings.
+Start states, the greedy/sampled action and how the numbers relate to the training run's
+own evaluation: ``robust_ac.evaluation.sweep``.
 
 Keys (Hydra override syntax, as ``train.py``)::
 
